@@ -1,0 +1,70 @@
+"""Franka's torque interface limits, and the clamp + rate limit every command obeys."""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from haptwin.errors import ConfigError
+
+
+def _franka_tau_max() -> tuple[float, ...]:
+    return (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
+
+
+@dataclass(frozen=True)
+class TorqueLimits:
+    """Per-joint torque bound and torque rate bound.
+
+    Attributes:
+        tau_max: symmetric torque limit per joint [N·m], (7,). Franka: 87/87/87/87/12/12/12.
+        rate_max: torque rate limit [N·m/s]; libfranka's ``kMaxTorqueRate`` is 1000,
+            i.e. 1 N·m per 1 ms tick.
+    """
+
+    tau_max: tuple[float, ...] = field(default_factory=_franka_tau_max)
+    rate_max: float = 1000.0
+
+    def __post_init__(self) -> None:
+        tau = np.asarray(self.tau_max, dtype=float)
+        if tau.shape != (7,) or not np.all(np.isfinite(tau)) or np.any(tau <= 0):
+            raise ConfigError(
+                "tau_max", f"must be 7 positive finite torques in N·m, got {self.tau_max}"
+            )
+        if not (np.isfinite(self.rate_max) and self.rate_max > 0):
+            raise ConfigError(
+                "rate_max", f"must be a positive finite rate in N·m/s, got {self.rate_max}"
+            )
+
+    @functools.cached_property
+    def tau_max_array(self) -> np.ndarray:
+        """``tau_max`` as a read-only float64 array [N·m], (7,)."""
+        out = np.asarray(self.tau_max, dtype=float)
+        out.setflags(write=False)
+        return out
+
+
+def clamp_and_rate_limit(
+    tau: np.ndarray, tau_last: np.ndarray, limits: TorqueLimits, dt: float
+) -> np.ndarray:
+    """Clamp ``tau`` to ±``tau_max``, then move at most ``rate_max * dt`` from ``tau_last``.
+
+    As libfranka's ``limitRate`` and franka_ros's ``saturateTorqueRate``: the change
+    from the last command is bounded after the magnitude clamp, so a command within the
+    limits is reached in a ramp of ``rate_max * dt`` per tick. ``tau_last`` must itself
+    be within the limits; then the result always is.
+
+    Args:
+        tau: desired torque [N·m], (7,), finite.
+        tau_last: torque commanded on the previous tick [N·m], (7,).
+        dt: tick length [s].
+    """
+    tau_max = limits.tau_max_array
+    step = limits.rate_max * dt
+    out = np.minimum(tau, tau_max)
+    np.maximum(out, -tau_max, out=out)
+    np.minimum(out, tau_last + step, out=out)
+    np.maximum(out, tau_last - step, out=out)
+    return out

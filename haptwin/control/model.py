@@ -1,0 +1,119 @@
+"""Pinocchio model of one Panda arm: 7 DoF, fingers locked, optional payload.
+
+Built from example-robot-data's URDF (``control.urdf``); nothing kinematic is copied by
+hand. All quantities are expressed in the arm's base frame (``panda_link0``), which is
+where a Franka reports ``O_T_EE``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from haptwin.control.payload import Payload
+from haptwin.control.urdf import ARM_JOINTS, FINGER_JOINTS, FLANGE_JOINT, TCP_FRAME, panda_urdf_path
+from haptwin.errors import ConfigError
+
+EE_FRAME = "ee"
+
+
+def _finger_reference(full: pin.Model, finger_opening: float) -> np.ndarray:
+    q_ref = pin.neutral(full)
+    for name in FINGER_JOINTS:
+        q_ref[full.joints[full.getJointId(name)].idx_q] = finger_opening
+    return q_ref
+
+
+class ArmModel:
+    """Rigid-body model of a 7-DoF Panda with its hand, as the control loop sees it.
+
+    Args:
+        payload: body fixed to the hand (the peg), or ``None``.
+        tool_offset: distance [m] from the TCP, along the TCP z axis, of the end-effector
+            frame ``ee``. Master and slave use the same offset so that equal joint
+            angles give equal end-effector poses.
+        finger_opening: position [m] at which each finger joint is locked (0 to 0.04).
+        armature: reflected rotor inertia of each joint [kg·m²], added to M(q).
+    """
+
+    dof = 7
+
+    def __init__(
+        self,
+        payload: Payload | None = None,
+        tool_offset: float = 0.0,
+        finger_opening: float = 0.0,
+        armature: float = 0.0,
+    ) -> None:
+        if not 0.0 <= finger_opening <= 0.04:
+            raise ConfigError("finger_opening", f"must lie in [0, 0.04] m, got {finger_opening}")
+        if not np.isfinite(tool_offset):
+            raise ConfigError("tool_offset", f"must be finite, got {tool_offset}")
+        full = pin.buildModelFromUrdf(str(panda_urdf_path()))
+        locked = [full.getJointId(name) for name in FINGER_JOINTS]
+        model = pin.buildReducedModel(full, locked, _finger_reference(full, finger_opening))
+        if [model.names[i] for i in range(1, model.njoints)] != list(ARM_JOINTS):
+            raise ConfigError("urdf", f"unexpected joints {list(model.names)}")
+
+        tcp_id = model.getFrameId(TCP_FRAME)
+        tcp = model.frames[tcp_id]
+        ee_placement = tcp.placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, tool_offset]))
+        self.ee_frame_id = model.addFrame(
+            pin.Frame(EE_FRAME, tcp.parentJoint, tcp_id, ee_placement, pin.FrameType.OP_FRAME)
+        )
+        self.payload = payload
+        if payload is not None:
+            flange = model.getJointId(FLANGE_JOINT)
+            if tcp.parentJoint != flange:
+                raise ConfigError("urdf", "the TCP frame does not ride on joint 7")
+            inertia = pin.Inertia(payload.mass, np.asarray(payload.com), payload.inertia_matrix)
+            model.appendBodyToJoint(flange, inertia, tcp.placement)
+
+        model.armature[:] = armature
+        self.model = model
+        self.data = model.createData()
+        self.tool_offset = float(tool_offset)
+        self.finger_opening = float(finger_opening)
+        #: Joint position limits [rad], (7,).
+        self.q_lower = model.lowerPositionLimit.copy()
+        self.q_upper = model.upperPositionLimit.copy()
+        #: Joint velocity limits [rad/s], (7,).
+        self.dq_limit = model.velocityLimit.copy()
+        #: Joint torque limits [N·m], (7,).
+        self.tau_limit = model.effortLimit.copy()
+
+    @property
+    def total_mass(self) -> float:
+        """Mass of all moving links, hand and payload [kg]."""
+        return float(sum(inertia.mass for inertia in self.model.inertias))
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """Joint torques g(q) [N·m], (7,), that hold the arm against gravity (eq. 2)."""
+        return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia M(q) [kg·m²], (7, 7), symmetric (eq. 2)."""
+        m = pin.crba(self.model, self.data, q)
+        return np.triu(m) + np.triu(m, 1).T
+
+    def ee_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """End-effector position [m], (3,), and rotation, (3, 3), in the base frame."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        placement = self.data.oMf[self.ee_frame_id]
+        return placement.translation.copy(), placement.rotation.copy()
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """End-effector Jacobian (6, 7), rows [linear; angular], base-aligned axes.
+
+        ``J @ dq`` is the end-effector's linear [m/s] and angular [rad/s] velocity in
+        base-frame axes (pinocchio's LOCAL_WORLD_ALIGNED), so ``J.T @ [f; m]`` maps a
+        base-frame wrench at the end effector to joint torques (eq. 1).
+        """
+        return pin.computeFrameJacobian(
+            self.model, self.data, q, self.ee_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        ).copy()
+
+    def frame_position(self, q: np.ndarray, frame: str) -> np.ndarray:
+        """Position [m], (3,), of a named URDF frame in the base frame."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self.model.getFrameId(frame)].translation.copy()

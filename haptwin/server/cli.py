@@ -1,0 +1,38 @@
+"""The ``haptwin`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+
+def _doctor(args: argparse.Namespace) -> int:
+    from haptwin.server.doctor import format_report, run_doctor
+
+    report = run_doctor()
+    print(json.dumps(report) if args.json else format_report(report))
+    return 0 if report["ok"] else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every ``haptwin`` subcommand."""
+    parser = argparse.ArgumentParser(prog="haptwin", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    doctor = sub.add_parser(
+        "doctor", help="check the installation: models, scene, optional packages"
+    )
+    doctor.add_argument("--json", action="store_true", help="print one JSON object")
+    doctor.set_defaults(func=_doctor)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``haptwin`` console script."""
+    args = build_parser().parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,171 @@
+"""A simulated Franka arm under joint torque control, inside a ``TwinWorld``.
+
+It behaves as Franka's torque interface does:
+
+- commands exclude gravity; the robot adds g(q) from its own model and known payload;
+- each command is clamped to 87/87/87/87/12/12/12 N·m and rate-limited to 1000 N·m/s;
+- approaching a joint position limit, or exceeding a joint velocity limit, is a reflex:
+  the brakes hold the arm, the error is reported and commands are ignored until
+  ``recover()``; a non-finite command is refused the same way;
+- ``tau_J`` is the link-side joint torque (MuJoCo torque sensor at each joint origin),
+  with the sensor imperfections of ``TorqueSensorModel``.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+
+from haptwin.control.arm_state import ArmMode, ArmState
+from haptwin.control.limits import TorqueLimits, clamp_and_rate_limit
+from haptwin.control.model import ArmModel
+from haptwin.control.urdf import ARM_JOINTS
+from haptwin.errors import HaptwinError
+from haptwin.sim.sensor import TorqueSensorModel
+
+if TYPE_CHECKING:
+    from haptwin.sim.world import TwinWorld
+
+JOINT_POSITION_LIMITS_VIOLATION = "joint_position_limits_violation"
+JOINT_VELOCITY_VIOLATION = "joint_velocity_violation"
+COMMAND_NOT_FINITE = "command_not_finite"
+
+
+class CommandShapeError(HaptwinError, ValueError):
+    """A torque command was not seven numbers."""
+
+
+class SimulatedFranka:
+    """One arm of a ``TwinWorld``; implements ``control.drivers.ArmDriver``.
+
+    Do not construct directly: ``TwinWorld`` makes ``world.master`` and ``world.slave``.
+    """
+
+    def __init__(
+        self,
+        world: TwinWorld,
+        name: str,
+        model: ArmModel,
+        sensor: TorqueSensorModel,
+        limits: TorqueLimits,
+        base_position: np.ndarray,
+        reflex_margin: float,
+    ) -> None:
+        self.name = name
+        self.model = model
+        self.limits = limits
+        self._world = world
+        self._sensor = sensor
+        self._base = np.asarray(base_position, dtype=float)
+        self._lower_trip = model.q_lower + reflex_margin
+        self._upper_trip = model.q_upper - reflex_margin
+        m = world.model
+        joint_ids = [
+            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{name}_{j}") for j in ARM_JOINTS
+        ]
+        self.qpos_index = np.array([m.jnt_qposadr[j] for j in joint_ids])
+        self.dof_index = np.array([m.jnt_dofadr[j] for j in joint_ids])
+        self.actuator_index = np.array(
+            [
+                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{name}_motor{i}")
+                for i in range(1, 8)
+            ]
+        )
+        sensor_ids = [
+            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{name}_tau_J{i}")
+            for i in range(1, 8)
+        ]
+        # Torque sensors report (x, y, z) in the site frame; the joint axis is z.
+        self.sensor_index = np.array([m.sensor_adr[s] + 2 for s in sensor_ids])
+        self._command = np.zeros(7)
+        self._applied = np.zeros(7)
+        self._tau_J = np.zeros(7)
+        self._errors: list[str] = []
+        self._held_q: np.ndarray | None = None
+
+    # -- ArmDriver ---------------------------------------------------------------------
+
+    def read(self) -> ArmState:
+        """The state after the latest world step (``tau_J`` measured during that step)."""
+        d = self._world.data
+        q = d.qpos[self.qpos_index].copy()
+        position, rotation = self.model.ee_pose(q)
+        return ArmState(
+            time=float(d.time),
+            q=q,
+            dq=d.qvel[self.dof_index].copy(),
+            tau_J=self._tau_J.copy(),
+            tau_J_d=self._applied.copy(),
+            ee_position=position,
+            ee_rotation=rotation,
+            mode=ArmMode.REFLEX if self._held_q is not None else ArmMode.MOVE,
+            errors=tuple(self._errors),
+        )
+
+    def write(self, tau: np.ndarray) -> None:
+        """Command joint torques [N·m], (7,), gravity excluded, applied from the next step."""
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (7,):
+            raise CommandShapeError(
+                f"{self.name}: torque command must have shape (7,), got {tau.shape}"
+            )
+        if not np.all(np.isfinite(tau)):
+            self._reflex(COMMAND_NOT_FINITE)
+            return
+        self._command[:] = tau
+
+    def recover(self) -> None:
+        """Release the brakes and clear errors; the command restarts from zero torque."""
+        self._errors.clear()
+        self._held_q = None
+        self._command[:] = 0.0
+        self._applied[:] = 0.0
+
+    # -- called by TwinWorld around each physics step ----------------------------------
+
+    def _actuate(self) -> None:
+        d = self._world.data
+        q = d.qpos[self.qpos_index]
+        if self._held_q is None:
+            self._applied = clamp_and_rate_limit(
+                self._command, self._applied, self.limits, self._world.timestep
+            )
+        d.ctrl[self.actuator_index] = self._applied + self.model.gravity(q)
+
+    def _after_step(self) -> None:
+        d = self._world.data
+        if self._held_q is not None:
+            d.qpos[self.qpos_index] = self._held_q
+            d.qvel[self.dof_index] = 0.0
+        q = d.qpos[self.qpos_index]
+        self._tau_J = self._sensor.measure(d.sensordata[self.sensor_index], q)
+        if self._held_q is None:
+            self._check_reflexes(q, d.qvel[self.dof_index])
+
+    def _check_reflexes(self, q: np.ndarray, dq: np.ndarray) -> None:
+        # Cheap screens first: this runs every tick for both arms.
+        low, high = q <= self._lower_trip, q >= self._upper_trip
+        if (low.any() and (low & (dq < 0)).any()) or (high.any() and (high & (dq > 0)).any()):
+            self._reflex(JOINT_POSITION_LIMITS_VIOLATION)
+        elif (np.abs(dq) > self.model.dq_limit).any():
+            self._reflex(JOINT_VELOCITY_VIOLATION)
+
+    def _reflex(self, error: str) -> None:
+        if error not in self._errors:
+            self._errors.append(error)
+        if self._held_q is None:
+            d = self._world.data
+            self._held_q = d.qpos[self.qpos_index].copy()
+            d.qvel[self.dof_index] = 0.0
+        self._command[:] = 0.0
+        self._applied[:] = 0.0
+
+    def base_to_world(self, p: np.ndarray) -> np.ndarray:
+        """A base-frame point [m], (3,), in world coordinates (bases are upright)."""
+        return np.asarray(p) + self._base
+
+    def world_to_base(self, p: np.ndarray) -> np.ndarray:
+        """A world point [m], (3,), in this arm's base frame."""
+        return np.asarray(p) - self._base

@@ -1,0 +1,137 @@
+"""Both arms and the task in one MuJoCo world, stepped together at 1 kHz."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from haptwin.control.limits import TorqueLimits
+from haptwin.control.model import ArmModel
+from haptwin.errors import ConfigError
+from haptwin.sim.driver import SimulatedFranka
+from haptwin.sim.neutral import neutral_q
+from haptwin.sim.scene import ARM_NAMES, PEG_TIP_SITE, SceneConfig, build_scene
+from haptwin.sim.sensor import SensorConfig, TorqueSensorModel
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Everything that defines a simulated run; the same config and seed give the same run.
+
+    Attributes:
+        scene: geometry of the world and the task.
+        sensor: torque sensor imperfections (both arms).
+        limits: the robots' torque and torque-rate limits.
+        seed: seeds every random stream in the world (sensor bias and noise).
+        reflex_margin: distance [rad] from a joint limit at which the reflex fires when
+            the joint moves toward the limit.
+    """
+
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    limits: TorqueLimits = field(default_factory=TorqueLimits)
+    seed: int = 0
+    reflex_margin: float = 0.005
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError("seed", f"must be a non-negative integer, got {self.seed!r}")
+        if not (math.isfinite(self.reflex_margin) and 0 <= self.reflex_margin < 0.1):
+            raise ConfigError(
+                "reflex_margin", f"must lie in [0, 0.1) rad, got {self.reflex_margin}"
+            )
+
+
+def arm_models(scene: SceneConfig) -> dict[str, ArmModel]:
+    """The robots' own models: same end-effector frame (peg tip) on both, peg on the slave."""
+    layout = scene.layout
+    common = dict(
+        tool_offset=layout.peg.tip_offset, finger_opening=scene.fingers, armature=scene.armature
+    )
+    return {
+        "master": ArmModel(payload=None, **common),
+        "slave": ArmModel(payload=layout.peg.payload(), **common),
+    }
+
+
+class TwinWorld:
+    """The simulated world: ``master`` and ``slave`` drivers plus the task objects.
+
+    Call ``step()`` once per 1 ms tick after writing both arms' commands.
+    """
+
+    def __init__(self, config: SimConfig | None = None) -> None:
+        self.config = config or SimConfig()
+        scene = self.config.scene
+        self.model = build_scene(scene)
+        self.data = mujoco.MjData(self.model)
+        self.timestep = float(self.model.opt.timestep)
+        models = arm_models(scene)
+        bases = {"master": np.asarray(scene.master_base, dtype=float), "slave": np.zeros(3)}
+        self.arms: dict[str, SimulatedFranka] = {}
+        for i, name in enumerate(ARM_NAMES):
+            rng = np.random.default_rng([self.config.seed, i])
+            self.arms[name] = SimulatedFranka(
+                self,
+                name,
+                models[name],
+                TorqueSensorModel(self.config.sensor, rng),
+                self.config.limits,
+                bases[name],
+                self.config.reflex_margin,
+            )
+        self.master = self.arms["master"]
+        self.slave = self.arms["slave"]
+        self.neutral_q = neutral_q(scene.layout, models["slave"])
+        self._puck_qpos = self.model.jnt_qposadr[self.body_joint("puck")]
+        self._peg_tip = mujoco.mj_name2id(
+            self.model, mujoco.mjtObj.mjOBJ_SITE, f"slave_{PEG_TIP_SITE}"
+        )
+        self.reset()
+
+    def body_joint(self, body: str) -> int:
+        """Id of the first joint of ``body``."""
+        body_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, body)
+        return int(self.model.body_jntadr[body_id])
+
+    def reset(self, q_master: np.ndarray | None = None, q_slave: np.ndarray | None = None) -> None:
+        """Time zero: arms at ``neutral_q`` (or the given angles), puck at its start, no errors."""
+        mujoco.mj_resetData(self.model, self.data)
+        for arm, q in ((self.master, q_master), (self.slave, q_slave)):
+            self.data.qpos[arm.qpos_index] = self.neutral_q if q is None else q
+            arm.recover()
+        puck = self.config.scene.layout.puck
+        self.data.qpos[self._puck_qpos : self._puck_qpos + 7] = [*puck.start_xy, 0.0, 1, 0, 0, 0]
+        for arm in self.arms.values():
+            arm._actuate()  # gravity compensation is on from the first instant
+        mujoco.mj_forward(self.model, self.data)
+        for arm in self.arms.values():
+            arm._after_step()
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return float(self.data.time)
+
+    def step(self) -> None:
+        """Advance both arms and the task by one timestep."""
+        for arm in self.arms.values():
+            arm._actuate()
+        mujoco.mj_step(self.model, self.data)
+        for arm in self.arms.values():
+            arm._after_step()
+
+    def peg_tip(self) -> np.ndarray:
+        """Peg tip position in the world (= slave base) frame [m], (3,), as of the last step."""
+        return self.data.site_xpos[self._peg_tip].copy()
+
+    def puck_position(self) -> np.ndarray:
+        """Puck reference point (centre of its base) in the world frame [m], (3,)."""
+        return self.data.qpos[self._puck_qpos : self._puck_qpos + 3].copy()
+
+    def site_position(self, name: str) -> np.ndarray:
+        """World position [m], (3,), of a named site, as of the last step."""
+        return self.data.site(name).xpos.copy()

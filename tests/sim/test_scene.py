@@ -1,0 +1,58 @@
+import mujoco
+import numpy as np
+import pytest
+
+from haptwin.sim.scene import ENV_CONTYPE, ROBOT_CONTYPE
+from haptwin.sim.world import TwinWorld
+
+
+def test_two_seven_dof_arms_with_motors_and_torque_sensors(world: TwinWorld):
+    for arm in world.arms.values():
+        assert len(arm.qpos_index) == len(arm.actuator_index) == len(arm.sensor_index) == 7
+    assert world.model.nu == 14
+    # No finger joints: hands are rigid.
+    names = [world.model.joint(i).name for i in range(world.model.njnt)]
+    assert not any("finger" in n for n in names)
+
+
+def test_equal_joint_angles_give_equal_poses_in_each_base_frame(world: TwinWorld, rng):
+    data = mujoco.MjData(world.model)
+    for _ in range(5):
+        q = rng.uniform(world.slave.model.q_lower, world.slave.model.q_upper)
+        data.qpos[world.master.qpos_index] = q
+        data.qpos[world.slave.qpos_index] = q
+        mujoco.mj_kinematics(world.model, data)
+        master = data.site("master_ee_site")
+        slave = data.site("slave_ee_site")
+        np.testing.assert_allclose(
+            world.master.world_to_base(master.xpos),
+            world.slave.world_to_base(slave.xpos),
+            atol=1e-12,
+        )
+        np.testing.assert_allclose(master.xmat, slave.xmat, atol=1e-12)
+        # ... and agree with the control model.
+        np.testing.assert_allclose(world.slave.model.ee_pose(q)[0], slave.xpos, atol=1e-12)
+
+
+def test_the_peg_carries_its_real_mass_in_the_simulation(world: TwinWorld):
+    peg = world.config.scene.layout.peg.payload()
+    assert world.model.body("slave_peg").mass[0] == pytest.approx(peg.mass)
+    assert world.model.body("puck").mass[0] == pytest.approx(world.config.scene.layout.puck.mass)
+
+
+def test_arms_collide_with_the_task_but_not_with_each_other(world: TwinWorld):
+    model = world.model
+    for i in range(model.ngeom):
+        body = model.body(model.geom_bodyid[i]).name
+        if body.startswith(("master_", "slave_")):
+            assert model.geom_contype[i] == ROBOT_CONTYPE
+        elif model.geom(i).name != "floor":
+            assert model.geom_contype[i] == ENV_CONTYPE
+    assert not (ROBOT_CONTYPE & 1)  # robot conaffinity is 1: robot-robot pairs never match
+
+
+def test_neutral_pose_puts_the_peg_tip_just_above_the_start_hole_bottom(world: TwinWorld):
+    tip = world.peg_tip()
+    bottom = world.site_position("start_hole_bottom")
+    np.testing.assert_allclose(tip[:2], bottom[:2], atol=1e-4)
+    assert 0.0 < tip[2] - bottom[2] < 0.005
