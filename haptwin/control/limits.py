@@ -45,26 +45,30 @@ class TorqueLimits:
         out.setflags(write=False)
         return out
 
+    def max_step(self, dt: float) -> float:
+        """Largest torque change [N·m] allowed in one tick of ``dt`` [s]."""
+        return self.rate_max * dt
+
 
 def clamp_and_rate_limit(
-    tau: np.ndarray, tau_last: np.ndarray, limits: TorqueLimits, dt: float
+    tau: np.ndarray, tau_last: np.ndarray, tau_max: np.ndarray, max_step: float
 ) -> np.ndarray:
-    """Clamp ``tau`` to ±``tau_max``, then move at most ``rate_max * dt`` from ``tau_last``.
+    """Clamp ``tau`` to ±``tau_max``, then move at most ``max_step`` from ``tau_last``.
 
     As libfranka's ``limitRate`` and franka_ros's ``saturateTorqueRate``: the change
     from the last command is bounded after the magnitude clamp, so a command within the
-    limits is reached in a ramp of ``rate_max * dt`` per tick. ``tau_last`` must itself
-    be within the limits; then the result always is.
+    limits is reached in a ramp of ``max_step`` per tick (``TorqueLimits.max_step(dt)``,
+    1 N·m at 1 kHz). ``tau_last`` must itself be within the limits; then the result
+    always is.
 
     Args:
         tau: desired torque [N·m], (7,), finite.
         tau_last: torque commanded on the previous tick [N·m], (7,).
-        dt: tick length [s].
+        tau_max: symmetric limit [N·m], (7,) (``TorqueLimits.tau_max_array``).
+        max_step: largest change per tick [N·m].
     """
-    tau_max = limits.tau_max_array
-    step = limits.rate_max * dt
     out = np.minimum(tau, tau_max)
     np.maximum(out, -tau_max, out=out)
-    np.minimum(out, tau_last + step, out=out)
-    np.maximum(out, tau_last - step, out=out)
+    np.minimum(out, tau_last + max_step, out=out)
+    np.maximum(out, tau_last - max_step, out=out)
     return out

@@ -113,6 +113,16 @@ class ArmModel:
             self.model, self.data, q, self.ee_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         ).copy()
 
+    def frame_jacobian(self, q: np.ndarray, frame: str) -> np.ndarray:
+        """Jacobian (6, 7) of a named URDF frame's origin, base-aligned axes (as ``jacobian``)."""
+        return pin.computeFrameJacobian(
+            self.model,
+            self.data,
+            q,
+            self.model.getFrameId(frame),
+            pin.ReferenceFrame.LOCAL_WORLD_ALIGNED,
+        ).copy()
+
     def frame_position(self, q: np.ndarray, frame: str) -> np.ndarray:
         """Position [m], (3,), of a named URDF frame in the base frame."""
         pin.framesForwardKinematics(self.model, self.data, q)

@@ -57,6 +57,8 @@ class SimulatedFranka:
         self.model = model
         self.limits = limits
         self._world = world
+        self._tau_max = limits.tau_max_array
+        self._max_step = limits.max_step(world.timestep)
         self._sensor = sensor
         self._base = np.asarray(base_position, dtype=float)
         self._lower_trip = model.q_lower + reflex_margin
@@ -130,7 +132,7 @@ class SimulatedFranka:
         q = d.qpos[self.qpos_index]
         if self._held_q is None:
             self._applied = clamp_and_rate_limit(
-                self._command, self._applied, self.limits, self._world.timestep
+                self._command, self._applied, self._tau_max, self._max_step
             )
         d.ctrl[self.actuator_index] = self._applied + self.model.gravity(q)
 
@@ -161,6 +163,18 @@ class SimulatedFranka:
             d.qvel[self.dof_index] = 0.0
         self._command[:] = 0.0
         self._applied[:] = 0.0
+
+    def apply_external(self, tau: np.ndarray) -> None:
+        """Joint torques [N·m], (7,), from outside the robot, e.g. an operator's hand
+        ``J_mᵀ f_h``; they act from the next step until changed (``reset`` clears them).
+
+        Like any external load they reach ``tau_J`` only through the motion and the
+        motor torque that resists them, as on a real arm.
+        """
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (7,) or not np.isfinite(tau).all():
+            raise CommandShapeError(f"{self.name}: external torque must be 7 finite numbers")
+        self._world.data.qfrc_applied[self.dof_index] = tau
 
     def base_to_world(self, p: np.ndarray) -> np.ndarray:
         """A base-frame point [m], (3,), in world coordinates (bases are upright)."""

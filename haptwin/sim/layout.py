@@ -1,8 +1,11 @@
 """Typed description of the slave's task (paper Fig. 5/6): table, holes, puck, obstacles, peg.
 
-All positions are in the slave arm's base frame (``panda_link0``), in metres; the table
-top is the plane z = 0 on which the arm's base stands. Defaults keep every object within
-the Panda's comfortable reach (0.35 to 0.65 m from the base axis) with the peg upright.
+All positions are in the slave arm's base frame (``panda_link0``), in metres. The arm
+stands on a riser, so the table top is the plane z = ``table_height`` (default 0.10 m
+below the base): reaching down to the task then keeps joint 2 well away from the
+shoulder singularity, where joints 1 and 3 align. Heights of objects are given above
+the table top. Defaults keep every object within the Panda's comfortable reach with the
+peg upright.
 """
 
 from __future__ import annotations
@@ -113,8 +116,8 @@ class PuckConfig:
         mass: [kg]. friction: sliding friction coefficient against the table.
     """
 
-    start_xy: tuple[float, float] = (0.56, -0.16)
-    goal_xy: tuple[float, float] = (0.56, 0.16)
+    start_xy: tuple[float, float] = (0.60, -0.16)
+    goal_xy: tuple[float, float] = (0.60, 0.16)
     goal_tolerance: float = 0.03
     half_width: float = 0.035
     height: float = 0.03
@@ -159,10 +162,13 @@ class ObstacleConfig:
 
 
 def _default_obstacles() -> tuple[ObstacleConfig, ...]:
+    # A slalom between the puck's start (y = -0.16) and goal (y = +0.16): the puck passes
+    # between obstacle_3 and obstacle_1 (x = 0.57), then beyond obstacle_2 (x = 0.67),
+    # keeping its peg 0.08 m or more from every obstacle axis on the way.
     return (
-        ObstacleConfig("obstacle_1", (0.56, 0.0)),
-        ObstacleConfig("obstacle_2", (0.68, 0.04)),
-        ObstacleConfig("obstacle_3", (0.44, -0.04)),
+        ObstacleConfig("obstacle_1", (0.68, -0.06)),
+        ObstacleConfig("obstacle_2", (0.56, 0.06)),
+        ObstacleConfig("obstacle_3", (0.46, -0.06)),
     )
 
 
@@ -175,15 +181,17 @@ class TaskLayout:
 
     Attributes:
         hole_clearance: gap [m] between the peg and each hole's wall, per side.
+        table_height: z [m] of the table top in the slave's base frame, in [-0.4, 0].
         table_half_size: half extents (x, y) [m] of the table top, centred on ``table_center``.
     """
 
-    start_hole: HoleBlockConfig = field(default_factory=lambda: HoleBlockConfig((0.42, -0.30)))
-    finish_hole: HoleBlockConfig = field(default_factory=lambda: HoleBlockConfig((0.42, 0.30)))
+    start_hole: HoleBlockConfig = field(default_factory=lambda: HoleBlockConfig((0.50, -0.30)))
+    finish_hole: HoleBlockConfig = field(default_factory=lambda: HoleBlockConfig((0.50, 0.30)))
     puck: PuckConfig = field(default_factory=PuckConfig)
     obstacles: tuple[ObstacleConfig, ...] = field(default_factory=_default_obstacles)
     peg: PegConfig = field(default_factory=PegConfig)
     hole_clearance: float = 0.002
+    table_height: float = -0.10
     table_center: tuple[float, float] = (0.35, 0.0)
     table_half_size: tuple[float, float] = (0.55, 0.6)
     table_thickness: float = 0.04
@@ -201,11 +209,23 @@ class TaskLayout:
         ):
             if self.hole_half_width >= half - 0.004:
                 raise ConfigError(f"{name}.half_width", "walls around the hole would be under 4 mm")
+        if not (math.isfinite(self.table_height) and -0.4 <= self.table_height <= 0.0):
+            raise ConfigError("table_height", f"must lie in [-0.4, 0] m, got {self.table_height}")
         names = [o.name for o in self.obstacles]
         if len(set(names)) != len(names):
             raise ConfigError("obstacles", f"names must be unique, got {names}")
         for obstacle in self.obstacles:
             self.check_obstacle(obstacle)
+
+    def at(self, xy: tuple[float, float], height: float = 0.0) -> np.ndarray:
+        """Base-frame point [m], (3,), at ``xy`` and ``height`` above the table top."""
+        return np.array([xy[0], xy[1], self.table_height + height])
+
+    def obstacle_centres(self) -> np.ndarray:
+        """Centres o_i of the obstacles [m], (N, 3), base frame: the points of eq. 1."""
+        if not self.obstacles:
+            return np.zeros((0, 3))
+        return np.array([self.at(o.xy, o.height / 2) for o in self.obstacles])
 
     @property
     def hole_half_width(self) -> float:

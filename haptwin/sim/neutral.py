@@ -24,5 +24,23 @@ def neutral_q(layout: TaskLayout, model: ArmModel) -> np.ndarray:
 
     ``model`` must have its end-effector frame at the peg tip.
     """
-    target = np.array([*layout.start_hole.xy, layout.start_hole.bottom_z + NEUTRAL_TIP_LIFT])
-    return solve_ik(model, target, downward_rotation(model), READY_Q)
+    hole = layout.start_hole
+    target = layout.at(hole.xy, hole.bottom_z + NEUTRAL_TIP_LIFT)
+    return solve_ik(
+        model,
+        target,
+        downward_rotation(model),
+        READY_Q,
+        posture=preferred_posture(target),
+        max_iters=3000,
+    )
+
+
+def preferred_posture(target: np.ndarray) -> np.ndarray:
+    """Joint angles [rad], (7,), the redundant arm should stay near when reaching ``target``.
+
+    Joint 1 faces the target, joint 3 stays centred and joint 2 leans forward, away from
+    the shoulder singularity (joints 1 and 3 aligned at q2 = 0).
+    """
+    yaw = float(np.arctan2(target[1], target[0]))
+    return np.array([yaw, 0.8, 0.0, -2.0, 0.0, 2.5, np.pi / 4 + yaw])

@@ -180,7 +180,8 @@ def _add_task(spec: mujoco.MjSpec, layout: TaskLayout) -> None:
     cx, cy = layout.table_center
     hx, hy = layout.table_half_size
     half_t = layout.table_thickness / 2
-    table = world.add_body(name="table", pos=[cx, cy, -half_t])
+    top = layout.table_height
+    table = world.add_body(name="table", pos=[cx, cy, top - half_t])
     _box(
         table,
         "table",
@@ -193,12 +194,12 @@ def _add_task(spec: mujoco.MjSpec, layout: TaskLayout) -> None:
     hole = layout.hole_half_width
     for name, block in (("start_hole", layout.start_hole), ("finish_hole", layout.finish_hole)):
         assert isinstance(block, HoleBlockConfig)
-        body = world.add_body(name=name, pos=[*block.xy, 0.0])
+        body = world.add_body(name=name, pos=[*block.xy, top])
         _add_hole_walls(body, name, block.half_width, block.height, block.depth, hole, _HOLE)
         body.add_site(name=f"{name}_bottom", pos=[0, 0, block.bottom_z], size=[0.004] * 3)
 
     puck = layout.puck
-    body = world.add_body(name="puck", pos=[*puck.start_xy, 0.0])
+    body = world.add_body(name="puck", pos=[*puck.start_xy, top])
     body.add_freejoint(name="puck")
     density = puck.mass / _hole_block_volume(puck.half_width, puck.height, puck.depth, hole)
     _add_hole_walls(
@@ -214,8 +215,11 @@ def _add_task(spec: mujoco.MjSpec, layout: TaskLayout) -> None:
     )
     body.add_site(name="puck_bottom", pos=[0, 0, puck.bottom_z], size=[0.004] * 3)
 
+    if top < 0:
+        riser = top / 2
+        _box(world, "slave_riser", (0.12, 0.12, -riser), (0.0, 0.0, riser), (0.5, 0.5, 0.55, 1.0))
     for obstacle in layout.obstacles:
-        body = world.add_body(name=obstacle.name, pos=[*obstacle.xy, 0.0])
+        body = world.add_body(name=obstacle.name, pos=[*obstacle.xy, top])
         body.add_geom(
             name=obstacle.name,
             type=mujoco.mjtGeom.mjGEOM_CYLINDER,

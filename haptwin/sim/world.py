@@ -104,7 +104,8 @@ class TwinWorld:
             self.data.qpos[arm.qpos_index] = self.neutral_q if q is None else q
             arm.recover()
         puck = self.config.scene.layout.puck
-        self.data.qpos[self._puck_qpos : self._puck_qpos + 7] = [*puck.start_xy, 0.0, 1, 0, 0, 0]
+        start = self.config.scene.layout.at(puck.start_xy)
+        self.data.qpos[self._puck_qpos : self._puck_qpos + 7] = [*start, 1, 0, 0, 0]
         for arm in self.arms.values():
             arm._actuate()  # gravity compensation is on from the first instant
         mujoco.mj_forward(self.model, self.data)

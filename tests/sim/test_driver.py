@@ -66,7 +66,7 @@ def test_tau_J_is_the_applied_torque_plus_gravity_in_static_conditions(world):
     # Hold a pose whose peg tip would be 3 mm below the start hole's bottom: once static,
     # the hole's reaction balances the command and the sensor reads command plus gravity.
     layout = world.config.scene.layout
-    target = np.array([*layout.start_hole.xy, layout.start_hole.bottom_z - 0.003])
+    target = layout.at(layout.start_hole.xy, layout.start_hole.bottom_z - 0.003)
     q_target = solve_ik(world.slave.model, target, downward_rotation(world.slave.model), state.q)
     for _ in range(1500):
         state = world.slave.read()

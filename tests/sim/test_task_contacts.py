@@ -6,8 +6,9 @@ from haptwin.sim.world import TwinWorld
 from tests.sim.scripted import move_peg_to
 
 
-def above(xy, height):
-    return np.array([xy[0], xy[1], height])
+def above(world, xy, height):
+    """Point at ``height`` above the table top."""
+    return world.config.scene.layout.at(xy, height)
 
 
 def test_puck_at_rest_stays_at_rest(world: TwinWorld):
@@ -23,27 +24,27 @@ def test_puck_at_rest_stays_at_rest(world: TwinWorld):
 def test_peg_leaves_the_start_hole_and_reaches_the_bottom_of_the_finish_hole(world: TwinWorld):
     layout = world.config.scene.layout
     start, finish = layout.start_hole, layout.finish_hole
-    move_peg_to(world, above(start.xy, start.height + 0.03))
-    assert world.peg_tip()[2] > start.height + 0.02  # clear of the block
-    move_peg_to(world, above(finish.xy, finish.height + 0.03))
-    move_peg_to(world, above(finish.xy, finish.bottom_z), speed=0.02)
+    move_peg_to(world, above(world, start.xy, start.height + 0.03))
+    assert world.peg_tip()[2] > layout.at(start.xy, start.height + 0.02)[2]  # clear of the block
+    move_peg_to(world, above(world, finish.xy, finish.height + 0.03))
+    move_peg_to(world, above(world, finish.xy, finish.bottom_z), speed=0.02)
     tip = world.peg_tip()
     np.testing.assert_allclose(tip[:2], finish.xy, atol=layout.hole_clearance)
-    assert tip[2] - finish.bottom_z < 0.0015  # at the bottom: within 1.5 mm
+    assert tip[2] - world.site_position("finish_hole_bottom")[2] < 0.0015  # at the bottom
     assert world.slave.read().ok
 
 
 def test_peg_goes_into_the_puck_and_pushing_slides_the_puck(world: TwinWorld):
     layout = world.config.scene.layout
     puck = layout.puck
-    move_peg_to(world, above(layout.start_hole.xy, layout.start_hole.height + 0.03))
-    move_peg_to(world, above(puck.start_xy, puck.height + 0.03))
-    move_peg_to(world, above(puck.start_xy, puck.bottom_z), speed=0.02)
-    assert world.peg_tip()[2] - puck.bottom_z < 0.0015
+    move_peg_to(world, above(world, layout.start_hole.xy, layout.start_hole.height + 0.03))
+    move_peg_to(world, above(world, puck.start_xy, puck.height + 0.03))
+    move_peg_to(world, above(world, puck.start_xy, puck.bottom_z), speed=0.02)
+    assert world.peg_tip()[2] - world.site_position("puck_bottom")[2] < 0.0015
     before = world.puck_position()
     move_peg_to(
         world,
-        np.array([puck.start_xy[0], puck.start_xy[1] + 0.06, puck.bottom_z + 0.001]),
+        above(world, (puck.start_xy[0], puck.start_xy[1] + 0.06), puck.bottom_z + 0.001),
         speed=0.03,
     )
     moved = world.puck_position() - before

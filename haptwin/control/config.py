@@ -1,0 +1,211 @@
+"""Typed configuration of the coupling, with the paper's values as defaults (§IV).
+
+Every value is checked on construction; a bad one raises ``ConfigError`` naming it.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from haptwin.control.limits import TorqueLimits
+from haptwin.errors import ConfigError
+
+
+class Condition(enum.StrEnum):
+    """The paper's three feedback conditions (§V)."""
+
+    #: Unilateral teleoperation: the master receives no torque (§IV-A).
+    NONE = "none"
+    #: Joint angle coupling (§IV-C, eq. 3) plus virtual forces.
+    POSITION = "position"
+    #: Joint torque coupling (§IV-D/E, eqs. 4-6) plus virtual forces.
+    TORQUE = "torque"
+
+    @classmethod
+    def parse(cls, value: str | Condition) -> Condition:
+        """The condition named ``value``; ``ConfigError`` lists the valid names otherwise."""
+        try:
+            return cls(value)
+        except ValueError:
+            valid = ", ".join(c.value for c in cls)
+            raise ConfigError("condition", f"unknown condition {value!r}; valid: {valid}") from None
+
+
+def _vector(name: str, values: tuple[float, ...], *, positive: bool = True) -> None:
+    arr = np.asarray(values, dtype=float)
+    if arr.shape != (7,) or not np.all(np.isfinite(arr)):
+        raise ConfigError(name, f"must be 7 finite numbers, got {values!r}")
+    if positive and np.any(arr < 0):
+        raise ConfigError(name, f"must be non-negative, got {values!r}")
+
+
+def _scalar(name: str, value: float, low: float, high: float, *, closed_low: bool = True) -> None:
+    ok = isinstance(value, int | float) and math.isfinite(value)
+    ok = ok and (value >= low if closed_low else value > low) and value <= high
+    if not ok:
+        bracket = "[" if closed_low else "("
+        raise ConfigError(name, f"must lie in {bracket}{low}, {high}], got {value!r}")
+
+
+@dataclass(frozen=True)
+class JointGains:
+    """Per-joint proportional [N·m/rad] and derivative [N·m·s/rad] gains, (7,) each."""
+
+    kp: tuple[float, ...]
+    kd: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        _vector("kp", self.kp)
+        _vector("kd", self.kd)
+
+
+def slave_gains() -> JointGains:
+    """The slave's PD gains toward the master (§IV-A)."""
+    return JointGains(kp=(240, 240, 240, 240, 100, 60, 20), kd=(20, 20, 20, 20, 12, 10, 6))
+
+
+def position_coupling_gains() -> JointGains:
+    """The master's joint angle coupling gains (§IV-C, eq. 3)."""
+    return JointGains(kp=(120, 120, 120, 120, 20, 20, 4), kd=(7.5, 7.5, 7.5, 7.5, 2.25, 2.25, 0.75))
+
+
+@dataclass(frozen=True)
+class KalmanNoise:
+    """Noise model of the torque filter (eqs. 4-5), per joint.
+
+    The state per joint is [τ, τ̇] with a constant-rate model; ``process`` is the
+    spectral density of the white torque acceleration [(N·m)²/s³] that spreads Q, and
+    ``measurement`` the sensor variance [(N·m)²] on the diagonal of R. Estimated from a
+    sample of sensor data by ``control.torque_filter.calibrate``. The defaults are what
+    it estimates for the simulated sensor (0.08 N·m noise) at a 20 Hz filter bandwidth.
+    """
+
+    process: tuple[float, ...] = (1600.0,) * 7
+    measurement: tuple[float, ...] = (0.0064,) * 7
+
+    def __post_init__(self) -> None:
+        _vector("kalman.process", self.process)
+        _vector("kalman.measurement", self.measurement)
+        if np.any(np.asarray(self.measurement) <= 0):
+            raise ConfigError("kalman.measurement", "variances must be positive")
+
+
+@dataclass(frozen=True)
+class TorqueCouplingConfig:
+    """Joint torque coupling (§IV-D/E).
+
+    Attributes:
+        k_tau: feedback scale per joint (§IV-D).
+        squash_threshold: |τ| [N·m] under which eq. 6 squashes cubically.
+        kalman: noise model of the filter; ``calibrated`` says whether it was estimated.
+    """
+
+    k_tau: tuple[float, ...] = (0.9, 0.9, 0.45, 0.9, 0.45, 0.9, 0.9)
+    squash_threshold: float = 1.0
+    kalman: KalmanNoise = field(default_factory=KalmanNoise)
+    calibrated: bool = False
+
+    def __post_init__(self) -> None:
+        _vector("k_tau", self.k_tau)
+        if np.any(np.asarray(self.k_tau) > 1.0):
+            raise ConfigError("k_tau", "scales above 1 amplify the slave's torques; refused")
+        _scalar("squash_threshold", self.squash_threshold, 0.0, 10.0)
+
+
+#: Default fixture gain [N]: felt clearly at the hand, yet a fraction of the 10-20 N an
+#: operator uses to slide the puck, so it warns without fighting the task.
+DEFAULT_FIXTURE_GAIN_N = 4.0
+#: Default fixture reach [m] from an obstacle's centre: obstacle radius (0.02) plus the
+#: puck's half diagonal (0.05): the field switches on just before the puck touches.
+DEFAULT_FIXTURE_DISTANCE_M = 0.07
+FIXTURE_GAIN_MAX_N = 20.0
+FIXTURE_DISTANCE_MAX_M = 0.3
+
+
+@dataclass(frozen=True)
+class FixtureConfig:
+    """Repulsive virtual fixtures around obstacles (§IV-B, eq. 1).
+
+    Attributes:
+        gain: k, magnitude of the repulsive force [N], in [0, 20].
+        distance: d, reach of each obstacle's field [m], in (0, 0.3].
+    """
+
+    gain: float = DEFAULT_FIXTURE_GAIN_N
+    distance: float = DEFAULT_FIXTURE_DISTANCE_M
+
+    def __post_init__(self) -> None:
+        _scalar("fixture.gain", self.gain, 0.0, FIXTURE_GAIN_MAX_N)
+        _scalar("fixture.distance", self.distance, 0.0, FIXTURE_DISTANCE_MAX_M, closed_low=False)
+
+
+WEIGHT_MIN, WEIGHT_MAX = 0.0, 1.0
+
+
+@dataclass(frozen=True)
+class ChannelWeights:
+    """Haptic negotiation weights of the master's two channels, each in [0, 1].
+
+    1 renders a channel at full strength, 0 switches it off. The paper uses equal
+    weights, 1 and 1: the master command is the plain sum of real and virtual torques.
+    """
+
+    real: float = 1.0
+    virtual: float = 1.0
+
+    def __post_init__(self) -> None:
+        _scalar("weights.real", self.real, WEIGHT_MIN, WEIGHT_MAX)
+        _scalar("weights.virtual", self.virtual, WEIGHT_MIN, WEIGHT_MAX)
+
+
+def _stop_damping() -> tuple[float, ...]:
+    return (10.0, 10.0, 10.0, 10.0, 3.0, 3.0, 1.0)
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """The safety stage every command leaving a side passes.
+
+    Attributes:
+        limits: torque and torque-rate limits.
+        watchdog_s: age [s] of the other side's latest packet beyond which a side stops.
+        stop_damping: joint damping [N·m·s/rad], (7,), of the safe stop.
+    """
+
+    limits: TorqueLimits = field(default_factory=TorqueLimits)
+    watchdog_s: float = 0.020
+    stop_damping: tuple[float, ...] = field(default_factory=_stop_damping)
+
+    def __post_init__(self) -> None:
+        _scalar("safety.watchdog_s", self.watchdog_s, 0.0, 1.0, closed_low=False)
+        _vector("safety.stop_damping", self.stop_damping)
+
+
+@dataclass(frozen=True)
+class CouplingConfig:
+    """Everything the master and slave sides need.
+
+    Attributes:
+        condition: the feedback condition at start.
+        weight_rate: fastest change of a channel weight [1/s] (ramp, no torque step).
+        switch_time: cross-fade [s] of the real channel when the condition changes.
+    """
+
+    condition: Condition = Condition.TORQUE
+    slave: JointGains = field(default_factory=slave_gains)
+    position: JointGains = field(default_factory=position_coupling_gains)
+    torque: TorqueCouplingConfig = field(default_factory=TorqueCouplingConfig)
+    fixture: FixtureConfig = field(default_factory=FixtureConfig)
+    weights: ChannelWeights = field(default_factory=ChannelWeights)
+    weight_rate: float = 2.0
+    switch_time: float = 0.5
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "condition", Condition.parse(self.condition))
+        _scalar("weight_rate", self.weight_rate, 0.0, 1000.0, closed_low=False)
+        _scalar("switch_time", self.switch_time, 0.0, 10.0)

@@ -1,0 +1,54 @@
+"""Repulsive virtual fixtures around obstacles (§IV-B, eq. 1)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def repulsive_force(
+    x_r: np.ndarray, obstacles: np.ndarray, gain: float, distance: float
+) -> np.ndarray:
+    """Virtual force [N], (3,), on the slave's end effector away from nearby obstacles.
+
+    .. math::
+
+        f_v = k \\frac{\\sum_{i \\in A} (x_r - o_i)}{\\| \\sum_{i \\in A} (x_r - o_i) \\|},
+        \\qquad A = \\{ i : \\|x_r - o_i\\| < d \\}
+
+    As in the paper the magnitude is the constant k whenever any obstacle is within d,
+    pointing away from the active obstacles; it is zero when none is, and also where
+    the active obstacles' pulls cancel exactly (no direction to push).
+
+    Args:
+        x_r: end-effector position [m], (3,), in the slave's base frame.
+        obstacles: obstacle centres o_i [m], (N, 3), same frame; N may be 0.
+        gain: k [N]. distance: d [m].
+    """
+    # A plain loop: a handful of obstacles costs less in Python floats than in numpy calls.
+    x, y, z = x_r.tolist()
+    reach = distance * distance
+    sx = sy = sz = 0.0
+    active = False
+    for ox, oy, oz in np.asarray(obstacles, dtype=float).reshape(-1, 3).tolist():
+        dx, dy, dz = x - ox, y - oy, z - oz
+        if dx * dx + dy * dy + dz * dz < reach:
+            sx, sy, sz = sx + dx, sy + dy, sz + dz
+            active = True
+    norm = math.sqrt(sx * sx + sy * sy + sz * sz)
+    if not active or norm < 1e-9:
+        return np.zeros(3)
+    scale = gain / norm
+    return np.array([sx * scale, sy * scale, sz * scale])
+
+
+def fixture_torque(jacobian: np.ndarray, force: np.ndarray) -> np.ndarray:
+    """Joint torques [N·m], (7,), rendering ``force`` [N], (3,), at the end effector (eq. 1).
+
+    .. math:: \\tau_v = J^T f_v
+
+    Args:
+        jacobian: end-effector Jacobian (6, 7) or its linear rows (3, 7), base-aligned.
+    """
+    return jacobian[:3].T @ force

@@ -1,0 +1,189 @@
+"""The master side: real channel by condition, virtual channel, negotiation, safety (§IV)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from haptwin.control.arm_state import ArmState
+from haptwin.control.config import ChannelWeights, Condition, CouplingConfig, FixtureConfig
+from haptwin.control.fixtures import fixture_torque, repulsive_force
+from haptwin.control.joint_pd import position_coupling_torque
+from haptwin.control.model import ArmModel
+from haptwin.control.negotiation import RampedWeights, negotiate
+from haptwin.control.packets import MasterPacket, SlavePacket
+from haptwin.control.safety import Fault, SafetyStage
+from haptwin.control.torque_coupling import torque_coupling_torque
+from haptwin.control.torque_filter import TorqueKalmanFilter
+from haptwin.errors import ConfigError
+
+_ZERO7 = np.zeros(7)
+_ZERO7.setflags(write=False)
+
+
+@dataclass(slots=True)
+class MasterOutput:
+    """One tick of the master side, every channel kept for telemetry (read-only by
+    convention: not frozen, which would cost microseconds per tick).
+
+    Attributes:
+        tau: the command sent to the master [N·m], (7,), after safety.
+        real: real channel [N·m], (7,), after the condition cross-fade, before weighting.
+        virtual: virtual channel [N·m], (7,), before weighting.
+        mixed: ``w_real · real + w_virtual · virtual`` [N·m], (7,), before safety.
+        tau_ext_filtered: the slave's external torque after the Kalman filter [N·m], (7,).
+        fixture_force: virtual force at the slave's end effector [N], (3,).
+        w_real, w_virtual: live channel weights.
+        condition: the condition in force (the new one while a switch fades in).
+        faults: latched safety faults.
+    """
+
+    tau: np.ndarray
+    real: np.ndarray
+    virtual: np.ndarray
+    mixed: np.ndarray
+    tau_ext_filtered: np.ndarray
+    fixture_force: np.ndarray
+    w_real: float
+    w_virtual: float
+    condition: Condition
+    faults: tuple[Fault, ...]
+
+
+def check_obstacles(centres: np.ndarray) -> np.ndarray:
+    """Obstacle centres as a read-only (N, 3) float array; ``ConfigError`` if malformed."""
+    arr = np.asarray(centres, dtype=float).reshape(-1, 3) if np.size(centres) else np.zeros((0, 3))
+    if arr.ndim != 2 or arr.shape[1] != 3 or not np.isfinite(arr).all():
+        raise ConfigError("obstacles", "centres must be finite (N, 3) positions in m")
+    arr = arr.copy()
+    arr.setflags(write=False)
+    return arr
+
+
+class MasterSide:
+    """Computes the master's command from its own state and the slave's latest packet.
+
+    Args:
+        model: the master's model (its Jacobian maps the virtual force).
+        config: coupling configuration.
+        dt: tick length [s].
+        obstacles: obstacle centres [m], (N, 3), in the slave's base frame.
+    """
+
+    def __init__(
+        self, model: ArmModel, config: CouplingConfig, dt: float, obstacles: np.ndarray = ()
+    ) -> None:
+        self.model = model
+        self.config = config
+        self.dt = dt
+        self._pos_kp = np.asarray(config.position.kp, dtype=float)
+        self._pos_kd = np.asarray(config.position.kd, dtype=float)
+        self._k_tau = np.asarray(config.torque.k_tau, dtype=float)
+        self._theta = config.torque.squash_threshold
+        self.filter = TorqueKalmanFilter(config.torque.kalman, dt)
+        self.fixture = config.fixture
+        self.obstacles = check_obstacles(obstacles)
+        self.weights = RampedWeights(config.weights, config.weight_rate)
+        self.safety = SafetyStage(config.safety, dt)
+        self.condition = config.condition
+        self._previous = config.condition
+        self._fade = 1.0  # 0 → 1 while a condition switch fades in
+        self._last_packet_time: float | None = None
+
+    # -- commands (between ticks) -------------------------------------------------------
+
+    def set_condition(self, condition: Condition | str) -> None:
+        """Switch condition; the real and virtual channels cross-fade over ``switch_time``."""
+        condition = Condition.parse(condition)
+        if condition is self.condition:
+            return
+        self._previous = self.condition
+        self.condition = condition
+        self._fade = 0.0 if self.config.switch_time > 0 else 1.0
+
+    def set_weights(self, weights: ChannelWeights) -> None:
+        """Ramp the channel weights to ``weights`` (validated by ``ChannelWeights``)."""
+        self.weights.set_target(weights)
+
+    def set_fixture(self, fixture: FixtureConfig) -> None:
+        """New fixture gain and distance (validated by ``FixtureConfig``)."""
+        if not isinstance(fixture, FixtureConfig):
+            raise TypeError("fixture must be a FixtureConfig")
+        self.fixture = fixture
+
+    def set_obstacles(self, centres: np.ndarray) -> None:
+        """New obstacle centres [m], (N, 3), slave base frame; refused whole if malformed."""
+        self.obstacles = check_obstacles(centres)
+
+    # -- per tick -----------------------------------------------------------------------
+
+    def packet(self, state: ArmState) -> MasterPacket:
+        """What the master tells the slave about itself this tick."""
+        return MasterPacket(time=state.time, q=state.q, dq=state.dq)
+
+    def _channels(
+        self,
+        condition: Condition,
+        state: ArmState,
+        packet: SlavePacket,
+        tau_f: np.ndarray,
+        virtual: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        if condition is Condition.NONE:
+            return _ZERO7, _ZERO7
+        if condition is Condition.POSITION:
+            real = position_coupling_torque(state.q, state.dq, packet.q, self._pos_kp, self._pos_kd)
+        else:
+            real = torque_coupling_torque(tau_f, self._k_tau, self._theta)
+        return real, virtual
+
+    def step(self, state: ArmState, packet: SlavePacket | None, now: float) -> MasterOutput:
+        """The master's command for this tick."""
+        w_real, w_virtual = self.weights.advance(self.dt)
+        if packet is None:
+            tau = self.safety.apply(_ZERO7, state.dq, None)
+            return MasterOutput(
+                tau,
+                _ZERO7,
+                _ZERO7,
+                _ZERO7,
+                _ZERO7,
+                np.zeros(3),
+                w_real,
+                w_virtual,
+                self.condition,
+                self.safety.faults,
+            )
+        if self._last_packet_time is None:
+            self.filter.reset(packet.tau_ext)
+        if packet.time != self._last_packet_time:
+            tau_f = self.filter.update(packet.tau_ext).copy()
+            self._last_packet_time = packet.time
+        else:
+            tau_f = self.filter.state[:7]
+
+        force = repulsive_force(
+            packet.ee_position, self.obstacles, self.fixture.gain, self.fixture.distance
+        )
+        virtual = fixture_torque(self.model.jacobian(state.q), force) if force.any() else _ZERO7
+        real, virt = self._channels(self.condition, state, packet, tau_f, virtual)
+        if self._fade < 1.0:
+            self._fade = min(1.0, self._fade + self.dt / self.config.switch_time)
+            old_real, old_virt = self._channels(self._previous, state, packet, tau_f, virtual)
+            real = old_real + self._fade * (real - old_real)
+            virt = old_virt + self._fade * (virt - old_virt)
+        mixed = negotiate(real, virt, w_real, w_virtual)
+        tau = self.safety.apply(mixed, state.dq, now - packet.time)
+        return MasterOutput(
+            tau,
+            real,
+            virt,
+            mixed,
+            tau_f,
+            force,
+            w_real,
+            w_virtual,
+            self.condition,
+            self.safety.faults,
+        )

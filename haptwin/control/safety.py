@@ -1,0 +1,114 @@
+"""The safety stage every command passes before it leaves a side.
+
+In order, per tick:
+
+1. **Watchdog**: the other side's latest packet older than ``watchdog_s`` latches
+   ``stale_packet``. Before the first packet a side holds (damped), without latching.
+2. **Finite check**: a non-finite command latches ``non_finite``; it is never passed on.
+3. **Stop**: with any fault latched (or the e-stop), the target becomes a damped stop,
+   ``-D ∘ q̇`` (zero when q̇ itself is not finite), until ``reset()``.
+4. **Clamp and rate limit** to Franka's 87/87/87/87/12/12/12 N·m and 1000 N·m/s from the
+   previous output (as ``saturateTorqueRate``): commands ramp, never step, also into
+   and out of a stop.
+
+The output is finite, within the limits and within the rate bound of the previous
+output for any input, including NaN and infinities; nothing here raises.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+
+import numpy as np
+
+from haptwin.control.config import SafetyConfig
+from haptwin.control.limits import clamp_and_rate_limit
+
+#: Bound [rad/s] on the velocity the damped stop acts on.
+_DQ_SANE = 10.0
+
+
+class Fault(enum.StrEnum):
+    """Latched reasons for a safe stop."""
+
+    ESTOP = "estop"
+    NON_FINITE = "non_finite"
+    STALE_PACKET = "stale_packet"
+
+
+class SafetyStage:
+    """Stateful last stage of one side's command path.
+
+    Args:
+        config: limits, watchdog age and stop damping.
+        dt: tick length [s].
+    """
+
+    def __init__(self, config: SafetyConfig, dt: float) -> None:
+        self.config = config
+        self.dt = dt
+        self._damping = np.asarray(config.stop_damping, dtype=float)
+        self._tau_max = config.limits.tau_max_array
+        self._step = config.limits.max_step(dt)
+        self._last = np.zeros(7)
+        self._faults: list[Fault] = []
+        #: True while the side has not yet received a packet from the other side.
+        self.waiting = True
+
+    @property
+    def faults(self) -> tuple[Fault, ...]:
+        """Latched faults, oldest first; empty when commands pass."""
+        return tuple(self._faults)
+
+    @property
+    def stopped(self) -> bool:
+        """True while the output is a safe stop (a latched fault, or no packet yet)."""
+        return bool(self._faults) or self.waiting
+
+    @property
+    def last(self) -> np.ndarray:
+        """The previous output [N·m], (7,)."""
+        return self._last.copy()
+
+    def latch(self, fault: Fault) -> None:
+        """Latch ``fault`` (idempotent)."""
+        if fault not in self._faults:
+            self._faults.append(fault)
+
+    def estop(self) -> None:
+        """Latch the e-stop: damped stop until ``reset()``."""
+        self.latch(Fault.ESTOP)
+
+    def reset(self) -> None:
+        """Clear every latched fault; the output ramps from where it is."""
+        self._faults.clear()
+
+    def apply(self, tau: np.ndarray, dq: np.ndarray, packet_age: float | None) -> np.ndarray:
+        """The command [N·m], (7,), that may leave the side this tick.
+
+        Args:
+            tau: desired torque [N·m], (7,), possibly non-finite.
+            dq: the side's measured joint velocities [rad/s], (7,), for the damped stop.
+            packet_age: age [s] of the other side's latest packet, ``None`` if none yet.
+        """
+        if packet_age is None:
+            self.waiting = True
+        else:
+            self.waiting = False
+            if not (math.isfinite(packet_age) and packet_age <= self.config.watchdog_s):
+                self.latch(Fault.STALE_PACKET)
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (7,) or not np.isfinite(tau).all():
+            self.latch(Fault.NON_FINITE)
+        if self._faults or self.waiting:
+            dq = np.asarray(dq, dtype=float)
+            if dq.shape == (7,) and np.isfinite(dq).all():
+                # Joints move at most ~2.6 rad/s; a larger reading is a sensor fault.
+                target = -self._damping * np.clip(dq, -_DQ_SANE, _DQ_SANE)
+            else:
+                target = np.zeros(7)
+        else:
+            target = tau
+        self._last = clamp_and_rate_limit(target, self._last, self._tau_max, self._step)
+        return self._last

@@ -1,0 +1,67 @@
+"""The slave side: joint PD toward the master (§IV-A), then the safety stage."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from haptwin.control.arm_state import ArmState
+from haptwin.control.config import CouplingConfig
+from haptwin.control.joint_pd import slave_tracking_torque
+from haptwin.control.model import ArmModel
+from haptwin.control.packets import MasterPacket, SlavePacket
+from haptwin.control.safety import Fault, SafetyStage
+
+
+@dataclass(slots=True)
+class SlaveOutput:
+    """One tick of the slave side, every stage kept for telemetry (read-only by convention).
+
+    Attributes:
+        tau: the command sent to the slave [N·m], (7,), after safety.
+        pd: the PD torque before safety [N·m], (7,).
+        faults: latched safety faults.
+    """
+
+    tau: np.ndarray
+    pd: np.ndarray
+    faults: tuple[Fault, ...]
+
+
+class SlaveSide:
+    """Computes the slave's command from its own state and the master's latest packet.
+
+    Args:
+        model: the slave's model (its gravity gives ``tau_ext`` for the master).
+        config: coupling configuration (slave gains, safety).
+        dt: tick length [s].
+    """
+
+    def __init__(self, model: ArmModel, config: CouplingConfig, dt: float) -> None:
+        self.model = model
+        self.dt = dt
+        self._kp = np.asarray(config.slave.kp, dtype=float)
+        self._kd = np.asarray(config.slave.kd, dtype=float)
+        self.safety = SafetyStage(config.safety, dt)
+
+    def packet(self, state: ArmState) -> SlavePacket:
+        """What the slave tells the master about itself this tick."""
+        return SlavePacket(
+            time=state.time,
+            q=state.q,
+            dq=state.dq,
+            tau_ext=state.tau_J - self.model.gravity(state.q),
+            ee_position=state.ee_position,
+        )
+
+    def step(self, state: ArmState, packet: MasterPacket | None, now: float) -> SlaveOutput:
+        """The slave's command for this tick."""
+        if packet is None:
+            pd = np.zeros(7)
+            age = None
+        else:
+            pd = slave_tracking_torque(state.q, state.dq, packet.q, packet.dq, self._kp, self._kd)
+            age = now - packet.time
+        tau = self.safety.apply(pd, state.dq, age)
+        return SlaveOutput(tau=tau, pd=pd, faults=self.safety.faults)

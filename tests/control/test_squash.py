@@ -1,0 +1,23 @@
+import numpy as np
+import pytest
+
+from haptwin.control.squash import squash
+
+
+def test_eq6_at_the_papers_points():
+    tau = np.array([-2.0, -0.5, 0.0, 0.5, 1.0, 2.0])
+    np.testing.assert_allclose(squash(tau), [-2.0, -0.125, 0.0, 0.125, 1.0, 2.0])
+
+
+def test_continuous_at_the_threshold_and_monotonic():
+    x = np.linspace(-3, 3, 6001)
+    for theta in (0.5, 1.0, 2.0):
+        y = squash(x, theta)
+        assert np.all(np.diff(y) >= 0)
+        assert np.max(np.abs(np.diff(y))) < 3.1 * (x[1] - x[0]) + 1e-12  # no jump anywhere
+        np.testing.assert_allclose(squash(np.array([theta, -theta]), theta), [theta, -theta])
+
+
+def test_threshold_scales_the_cubic_zone():
+    assert squash(np.array([1.0]), 2.0)[0] == pytest.approx(2.0 * 0.5**3)
+    np.testing.assert_array_equal(squash(np.array([0.3, -0.2]), 0.0), [0.3, -0.2])
