@@ -81,11 +81,12 @@ class KalmanNoise:
     spectral density of the white torque acceleration [(N·m)²/s³] that spreads Q, and
     ``measurement`` the sensor variance [(N·m)²] on the diagonal of R. Estimated from a
     sample of sensor data by ``control.torque_filter.calibrate``. The defaults are what
-    it estimates for the simulated sensor (0.08 N·m noise) at a 20 Hz filter bandwidth.
+    it estimates for the simulated sensor (0.08 N·m noise on joints 1-4, 0.04 on 5-7)
+    at a 20 Hz filter bandwidth.
     """
 
-    process: tuple[float, ...] = (1600.0,) * 7
-    measurement: tuple[float, ...] = (0.0064,) * 7
+    process: tuple[float, ...] = (1600.0,) * 4 + (400.0,) * 3
+    measurement: tuple[float, ...] = (0.0064,) * 4 + (0.0016,) * 3
 
     def __post_init__(self) -> None:
         _vector("kalman.process", self.process)

@@ -7,7 +7,6 @@ smooth, seeded function of q, bounded by ``bias_max``, and adds white noise.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,22 +20,29 @@ _BIAS_TERMS = 2
 class SensorConfig:
     """Torque sensor imperfections, per arm.
 
+    Per joint, so that the wrist's smaller sensors (12 N·m joints) carry
+    proportionally smaller absolute errors than the 87 N·m joints.
+
     Attributes:
-        noise_std: standard deviation of white noise per joint [N·m].
-        bias_max: bound on |e_i(q)| per joint [N·m].
+        noise_std: standard deviation of white noise per joint [N·m], (7,).
+        bias_max: bound on |e_i(q)| per joint [N·m], (7,).
         noise: add the noise. bias: add the bias.
     """
 
-    noise_std: float = 0.08
-    bias_max: float = 0.8
+    noise_std: tuple[float, ...] = (0.08, 0.08, 0.08, 0.08, 0.04, 0.04, 0.04)
+    bias_max: tuple[float, ...] = (0.8, 0.8, 0.8, 0.8, 0.4, 0.4, 0.4)
     noise: bool = True
     bias: bool = True
 
     def __post_init__(self) -> None:
         for name in ("noise_std", "bias_max"):
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-                raise ConfigError(f"sensor.{name}", f"must be a finite number >= 0, got {value!r}")
+            if isinstance(value, int | float):
+                value = (float(value),) * 7
+                object.__setattr__(self, name, value)
+            arr = np.asarray(value, dtype=float)
+            if arr.shape != (7,) or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+                raise ConfigError(f"sensor.{name}", f"must be 7 finite numbers >= 0, got {value!r}")
 
     @classmethod
     def ideal(cls) -> SensorConfig:
@@ -54,7 +60,9 @@ class TorqueSensorModel:
         self.config = config
         self._rng = rng
         share = rng.uniform(0.5, 1.0, (7, _BIAS_TERMS))
-        self._amplitude = config.bias_max * share / share.sum(axis=1, keepdims=True)
+        bias_max = np.asarray(config.bias_max, dtype=float)[:, None]
+        self._amplitude = bias_max * share / share.sum(axis=1, keepdims=True)
+        self._noise_std = np.asarray(config.noise_std, dtype=float)
         self._frequency = rng.normal(0.0, 0.6, (7, _BIAS_TERMS, 7))
         self._phase = rng.uniform(0.0, 2 * np.pi, (7, _BIAS_TERMS))
 
@@ -67,6 +75,6 @@ class TorqueSensorModel:
         out = np.array(tau_true, dtype=float)
         if self.config.bias:
             out += self.bias(q)
-        if self.config.noise and self.config.noise_std > 0:
-            out += self._rng.normal(0.0, self.config.noise_std, 7)
+        if self.config.noise:
+            out += self._noise_std * self._rng.standard_normal(7)
         return out

@@ -15,6 +15,7 @@ from haptwin.sim.driver import SimulatedFranka
 from haptwin.sim.neutral import neutral_q
 from haptwin.sim.scene import ARM_NAMES, PEG_TIP_SITE, SceneConfig, build_scene
 from haptwin.sim.sensor import SensorConfig, TorqueSensorModel
+from haptwin.sim.task_plan import TaskView
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,11 @@ class TwinWorld:
         self.slave = self.arms["slave"]
         self.neutral_q = neutral_q(scene.layout, models["slave"])
         self._puck_qpos = self.model.jnt_qposadr[self.body_joint("puck")]
+        self._puck_bottom = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "puck_bottom")
+        m = self.model
+        slave_bodies = {b for b in range(m.nbody) if m.body(b).name.startswith("slave_")}
+        self._slave_geom = np.array([m.geom_bodyid[g] in slave_bodies for g in range(m.ngeom)])
+        self._force = np.zeros(6)
         self._peg_tip = mujoco.mj_name2id(
             self.model, mujoco.mjtObj.mjOBJ_SITE, f"slave_{PEG_TIP_SITE}"
         )
@@ -132,6 +138,28 @@ class TwinWorld:
     def puck_position(self) -> np.ndarray:
         """Puck reference point (centre of its base) in the world frame [m], (3,)."""
         return self.data.qpos[self._puck_qpos : self._puck_qpos + 3].copy()
+
+    def task_view(self) -> TaskView:
+        """The slave's task as it is now: peg tip, puck, puck hole bottom (world frame)."""
+        d = self.data
+        return TaskView(
+            peg_tip=d.site_xpos[self._peg_tip].copy(),
+            puck=self.puck_position(),
+            puck_bottom=d.site_xpos[self._puck_bottom].copy(),
+        )
+
+    def slave_contact_force(self) -> float:
+        """Largest normal force [N] among this step's contacts that touch the slave or its peg."""
+        d = self.data
+        if d.ncon == 0:
+            return 0.0
+        geoms = d.contact.geom[: d.ncon]
+        touching = np.flatnonzero(self._slave_geom[geoms[:, 0]] | self._slave_geom[geoms[:, 1]])
+        worst = 0.0
+        for i in touching:
+            mujoco.mj_contactForce(self.model, d, int(i), self._force)
+            worst = max(worst, float(self._force[0]))
+        return worst
 
     def site_position(self, name: str) -> np.ndarray:
         """World position [m], (3,), of a named site, as of the last step."""

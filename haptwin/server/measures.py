@@ -1,0 +1,66 @@
+"""The paper's measures (§V) from a trial's per-tick columns.
+
+Definitions (``docs`` in the README repeat them):
+
+- **Torque error** [N·m]: the mean over ticks and joints of ``|τ_ext,m + τ_ext,s|``, with
+  ``τ_ext = τ_J − g(q)`` each arm's measured joint torque minus its own gravity. The
+  master renders the *reaction* of what the slave's motors push against: perfect
+  transparency is ``τ_ext,m = −τ_ext,s`` (a slave pushing +2 N·m into an obstacle
+  should push the operator back with 2 N·m), so the error is their sum. With the
+  sign convention of ``|τ_ext,m − τ_ext,s|`` a perfect rendering would score twice the
+  slave's torque. Under joint torque coupling the error that remains is the k_τ
+  scaling, the filter's lag and the squash, as the paper notes.
+- **Completion time** [s]: from the trial's start to the peg reaching the bottom of the
+  finish hole.
+- **Energy** [J], eq. 7: ``E = ∫ τ_h · q̇_m dt``, the operator's joint torque on the
+  master times the master's joint velocity, integrated over the trial (rectangle rule
+  on 1 ms ticks). Negative power (the operator braking the arm) counts negative, as
+  the equation is written.
+- **Fine / gross**: each tick belongs to the fine region when the slave's peg tip is
+  within 5 cm of a hole or of the puck's start or goal (peg-in-hole work, Fig. 6),
+  else to the gross region (transfers and the slide). Each measure is also given over
+  the ticks of each region.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+
+def stack(columns: Mapping[str, np.ndarray], name: str, width: int = 7) -> np.ndarray:
+    """Columns ``name_0 … name_{width-1}`` as one (ticks, width) array."""
+    return np.column_stack([np.asarray(columns[f"{name}_{i}"], dtype=float) for i in range(width)])
+
+
+def _masks(columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    fine = np.asarray(columns["fine"]) > 0.5
+    return {"all": np.ones_like(fine), "fine": fine, "gross": ~fine}
+
+
+def torque_error(columns: Mapping[str, np.ndarray]) -> dict[str, float | None]:
+    """Mean |τ_ext,m + τ_ext,s| [N·m] over ticks and joints: all, fine, gross."""
+    per_tick = np.abs(stack(columns, "tau_ext_m") + stack(columns, "tau_ext_s")).mean(axis=1)
+    return {k: float(per_tick[m].mean()) if m.any() else None for k, m in _masks(columns).items()}
+
+
+def energy(columns: Mapping[str, np.ndarray], dt: float) -> dict[str, float]:
+    """E = ∫ τ_h · q̇_m dt [J] (eq. 7): all, fine, gross."""
+    power = np.einsum("ij,ij->i", stack(columns, "tau_h"), stack(columns, "dq_m"))
+    return {k: float(power[m].sum() * dt) for k, m in _masks(columns).items()}
+
+
+def max_contact_force(columns: Mapping[str, np.ndarray]) -> float:
+    """Largest normal contact force [N] on the slave or its peg during the trial."""
+    force = np.asarray(columns["contact_force"], dtype=float)
+    return float(force.max()) if len(force) else 0.0
+
+
+def trial_measures(columns: Mapping[str, np.ndarray], dt: float) -> dict[str, object]:
+    """Torque error, energy and peak contact force of one trial."""
+    return {
+        "torque_error_nm": torque_error(columns),
+        "energy_j": energy(columns, dt),
+        "max_contact_force_n": max_contact_force(columns),
+    }

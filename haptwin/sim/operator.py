@@ -1,0 +1,314 @@
+"""The simulated operator: two hands on the master, eyes on the slave (paper §V).
+
+One hand holds the master's end effector through a Cartesian impedance
+
+    f_h = K (x_ref − x_m) − D ẋ_m + f_tremor,    m_h = K_r log(R_ref R_mᵀ) − D_r ω_m,
+
+pulling it along a reference made of minimum-jerk moves; the other holds the elbow,
+pulling it along with the hand toward where the arm's preferred posture puts it (the
+paper's task needs both hands on the master; without the second one, small torques
+drift the redundant arm's self-motion into a joint limit). The applied joint torque
+is known exactly:
+
+    τ_h = J_mᵀ [f_h; m_h] + J_elbowᵀ f_elbow.
+
+The reference follows the task plan (``task_plan.Segment``) closed-loop: a segment
+ends only when the slave has reached its sub-goal (judged on the simulation's state),
+the next starts after the participant's reaction delay, a slow integral correction
+pushes further when the slave lags, the puck is grabbed again if the peg slips out
+of it and the slide is re-planned if the puck has not reached its goal. A segment
+that takes longer than ``segment_timeout`` ends the attempt with a reason.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from haptwin.control.arm_state import ArmState
+from haptwin.control.ik import IKDidNotConverge, solve_ik
+from haptwin.control.model import ArmModel
+from haptwin.sim.min_jerk import min_jerk, min_jerk_duration
+from haptwin.sim.neutral import preferred_posture
+from haptwin.sim.participant import Participant
+from haptwin.sim.path_planner import plan_puck_path
+from haptwin.sim.task_plan import Segment, TaskGeometry, TaskView
+
+#: Nominal peak speeds [m/s] (scaled by the participant's ``speed``).
+VERTICAL_SPEED = 0.04
+TRANSFER_SPEED = 0.12
+SLIDE_SPEED = 0.08
+#: Integral correction: gain [1/s], leak time constant [s], bound [m].
+CORRECTION_GAIN = 1.5
+CORRECTION_LEAK_S = 3.0
+CORRECTION_MAX = 0.04
+#: How far below a hole's bottom the hand aims, so that it presses gently [m].
+PRESS_DEPTH = 0.002
+#: Height of the peg tip above the puck's floor while sliding [m].
+SLIDE_LIFT = 0.003
+ELBOW_FRAME = "panda_link4"
+
+
+@dataclass(frozen=True, slots=True)
+class Leg:
+    """One minimum-jerk move of the hand [m] and, alongside, of the elbow [m]."""
+
+    start: np.ndarray
+    end: np.ndarray
+    elbow_start: np.ndarray
+    elbow_end: np.ndarray
+    duration: float
+
+
+class Status(enum.StrEnum):
+    """Where the operator stands with the task."""
+
+    RUNNING = "running"
+    COMPLETED = "completed"
+    FAILED = "failed"
+
+
+class Tremor:
+    """Band-limited hand tremor force [N], (3,): an AR(2) resonator per axis driven by
+    white noise, scaled to standard deviation ``std`` around ``hz``."""
+
+    def __init__(self, std: float, hz: float, dt: float, rng: np.random.Generator) -> None:
+        r, theta = 0.99, 2 * math.pi * hz * dt
+        self._a1, self._a2 = 2 * r * math.cos(theta), -r * r
+        variance = (1 + r * r) / (
+            (1 - r * r) * ((1 + r * r) ** 2 - 4 * r * r * math.cos(theta) ** 2)
+        )
+        self._gain = std / math.sqrt(variance) if std > 0 else 0.0
+        self._y1 = np.zeros(3)
+        self._y2 = np.zeros(3)
+        self._rng = rng
+
+    def sample(self) -> np.ndarray:
+        if self._gain == 0.0:
+            return self._y1
+        y = self._a1 * self._y1 + self._a2 * self._y2 + self._gain * self._rng.standard_normal(3)
+        self._y2, self._y1 = self._y1, y
+        return y
+
+
+class SimulatedOperator:
+    """Drives the master through the whole task, watching the slave.
+
+    Args:
+        participant: hand impedance, speed, tremor and reaction of this person.
+        geometry: the task's fixed points.
+        model: the master's model (Jacobians for τ_h).
+        dt: tick length [s].
+        rng: randomness of this person's tremor.
+        segment_timeout: longest time [s] a segment may take.
+    """
+
+    def __init__(
+        self,
+        participant: Participant,
+        geometry: TaskGeometry,
+        model: ArmModel,
+        dt: float,
+        rng: np.random.Generator,
+        segment_timeout: float = 25.0,
+    ) -> None:
+        self.participant = participant
+        self.geometry = geometry
+        self.model = model
+        self.dt = dt
+        self.segment_timeout = segment_timeout
+        self._tremor = Tremor(participant.tremor, participant.tremor_hz, dt, rng)
+        self.segment = Segment.LIFT_START
+        self.status = Status.RUNNING
+        self.reason = ""
+        self.regrabs = 0
+        self.replans = 0
+        self.correction = np.zeros(3)
+        self.reference = np.zeros(3)
+        self.force = np.zeros(3)
+        self._legs: list[Leg] = []
+        self._leg_start = 0.0
+        self._segment_start = 0.0
+        self._reached_at: float | None = None
+        self._rotation = np.eye(3)
+        self.elbow_reference = np.zeros(3)
+        self._q_plan = np.zeros(7)
+
+    # -- plan ------------------------------------------------------------------------
+
+    def start(self, master: ArmState, view: TaskView) -> None:
+        """Grip the master where it is and begin the first segment."""
+        self.reference = master.ee_position.copy()
+        self._rotation = master.ee_rotation.copy()
+        self.elbow_reference = self.model.frame_position(master.q, ELBOW_FRAME)
+        self._q_plan = master.q.copy()
+        self._begin(Segment.LIFT_START, master.time, view)
+
+    def _speed(self, nominal: float) -> float:
+        return nominal * self.participant.speed
+
+    def _moves(self, points: list[np.ndarray], speed: float) -> list[Leg]:
+        legs, here, elbow = [], self.reference.copy(), self.elbow_reference.copy()
+        for target in points:
+            target = np.asarray(target, dtype=float)
+            duration = min_jerk_duration(float(np.linalg.norm(target - here)), self._speed(speed))
+            elbow_end = self._elbow_for(target)
+            legs.append(Leg(here, target, elbow, elbow_end, duration))
+            here, elbow = target, elbow_end
+        return legs
+
+    def _elbow_for(self, target: np.ndarray) -> np.ndarray:
+        """Where a person keeps the elbow with the end effector at ``target``: the elbow of
+        the arm's preferred posture there (``neutral.preferred_posture``)."""
+        try:
+            self._q_plan = solve_ik(
+                self.model,
+                target,
+                self._rotation,
+                self._q_plan,
+                posture=preferred_posture(target),
+                max_iters=400,
+                tol=1e-8,
+            )
+        except IKDidNotConverge as exc:
+            self._q_plan = exc.q  # out of reach: the best effort is still a sensible elbow
+        return self.model.frame_position(self._q_plan, ELBOW_FRAME)
+
+    def _begin(self, segment: Segment, t: float, view: TaskView) -> None:
+        g, here = self.geometry, self.reference
+        puck_xy = view.puck[:2]
+        puck_travel_z = view.puck[2] + g.puck_travel_height
+        if segment is Segment.LIFT_START:
+            legs = self._moves([np.array([*g.start_bottom[:2], g.start_travel_z])], VERTICAL_SPEED)
+        elif segment is Segment.TO_PUCK:
+            z = max(here[2], puck_travel_z)
+            legs = self._moves([np.array([*here[:2], z]), np.array([*puck_xy, z])], TRANSFER_SPEED)
+        elif segment is Segment.INSERT_PUCK:
+            legs = self._moves(
+                [np.array([*puck_xy, view.puck_bottom[2] - PRESS_DEPTH])], VERTICAL_SPEED
+            )
+        elif segment is Segment.SLIDE:
+            z = view.puck_bottom[2] + SLIDE_LIFT
+            path = plan_puck_path(g.layout, puck_xy, g.goal_xy)
+            legs = self._moves([np.array([*p, z]) for p in path[1:]], SLIDE_SPEED)
+        elif segment is Segment.LIFT_PUCK:
+            legs = self._moves([np.array([*puck_xy, puck_travel_z])], VERTICAL_SPEED)
+        elif segment is Segment.TO_FINISH:
+            z = max(here[2], g.finish_travel_z)
+            legs = self._moves([np.array([*g.finish_bottom[:2], z])], TRANSFER_SPEED)
+        elif segment is Segment.INSERT_FINISH:
+            legs = self._moves([g.finish_bottom - [0.0, 0.0, PRESS_DEPTH]], VERTICAL_SPEED)
+        else:
+            legs = []
+        self.segment = segment
+        self._legs = legs
+        self._leg_start = t
+        self._segment_start = t
+        self._reached_at = None
+
+    def _reached(self, view: TaskView) -> bool:
+        g, s = self.geometry, self.segment
+        if s is Segment.LIFT_START:
+            return g.peg_above(view, g.start_travel_z - 0.015)
+        if s is Segment.TO_PUCK:
+            return g.peg_over(view, view.puck[:2], 0.003)
+        if s is Segment.INSERT_PUCK:
+            return g.peg_in_puck(view) and view.peg_tip[2] - view.puck_bottom[2] < 0.002
+        if s is Segment.SLIDE:
+            return g.puck_at_goal(view, fraction=0.5)
+        if s is Segment.LIFT_PUCK:
+            return g.peg_above(view, view.puck[2] + g.puck_travel_height - 0.015)
+        if s is Segment.TO_FINISH:
+            return g.peg_over(view, g.finish_bottom[:2], 0.003)
+        if s is Segment.INSERT_FINISH:
+            return g.peg_at_finish_bottom(view)
+        return False
+
+    def _update_plan(self, t: float, view: TaskView) -> None:
+        if self._reached(view):
+            if self._reached_at is None:
+                self._reached_at = t
+            if t - self._reached_at >= self.participant.reaction:
+                if self.segment is Segment.INSERT_FINISH:
+                    self.segment, self.status, self.reason = (
+                        Segment.DONE,
+                        Status.COMPLETED,
+                        "completed",
+                    )
+                else:
+                    self._begin(Segment(self.segment + 1), t, view)
+            return
+        self._reached_at = None
+        if self.segment is Segment.SLIDE and not self.geometry.peg_in_puck(view):
+            self.regrabs += 1
+            self._begin(Segment.TO_PUCK, t, view)
+        elif self.segment is Segment.SLIDE and self._legs_done(t):
+            self.replans += 1
+            self._begin(Segment.SLIDE, t, view)
+        elif t - self._segment_start > self.segment_timeout:
+            self.status = Status.FAILED
+            self.reason = (
+                f"timeout in {self.segment.label} after {self.segment_timeout:.0f} s "
+                f"(peg tip at {np.round(view.peg_tip, 3).tolist()}, "
+                f"puck at {np.round(view.puck[:2], 3).tolist()})"
+            )
+
+    def _legs_done(self, t: float) -> bool:
+        return t - self._leg_start >= sum(leg.duration for leg in self._legs) + 0.5
+
+    def _planned(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Hand and elbow references [m], (3,) each, at time ``t``."""
+        elapsed = t - self._leg_start
+        for leg in self._legs:
+            if elapsed < leg.duration:
+                return (
+                    min_jerk(leg.start, leg.end, leg.duration, elapsed),
+                    min_jerk(leg.elbow_start, leg.elbow_end, leg.duration, elapsed),
+                )
+            elapsed -= leg.duration
+        if self._legs:
+            return self._legs[-1].end, self._legs[-1].elbow_end
+        return self.reference, self.elbow_reference
+
+    # -- per tick ----------------------------------------------------------------------
+
+    def step(self, master: ArmState, view: TaskView) -> np.ndarray:
+        """The operator's joint torque τ_h [N·m], (7,), on the master this tick."""
+        t = master.time
+        if self.status is Status.RUNNING:
+            self._update_plan(t, view)
+        if self.status is Status.RUNNING:
+            self.reference, self.elbow_reference = self._planned(t)
+        planned = self.reference
+        error = planned - view.peg_tip
+        self.correction += self.dt * (CORRECTION_GAIN * error - self.correction / CORRECTION_LEAK_S)
+        np.clip(self.correction, -CORRECTION_MAX, CORRECTION_MAX, out=self.correction)
+
+        p = self.participant
+        jac = self.model.jacobian(master.q)
+        twist = jac @ master.dq
+        self.force = (
+            p.stiffness * (planned + self.correction - master.ee_position)
+            - p.damping * twist[:3]
+            + self._tremor.sample()
+        )
+        moment = (
+            p.rot_stiffness * pin.log3(self._rotation @ master.ee_rotation.T)
+            - p.rot_damping * twist[3:]
+        )
+        return jac[:3].T @ self.force + jac[3:].T @ moment + self._elbow_torque(master)
+
+    def _elbow_torque(self, master: ArmState) -> np.ndarray:
+        """The second hand: a spring-damper pulling the master's elbow along its planned
+        path (``elbow_reference``), so that the arm's self-motion stays where a person
+        would keep it."""
+        p = self.participant
+        jac_elbow = self.model.frame_jacobian(master.q, ELBOW_FRAME)[:3]
+        elbow = self.model.frame_position(master.q, ELBOW_FRAME)
+        force = p.elbow_stiffness * (self.elbow_reference - elbow)
+        force -= p.elbow_damping * (jac_elbow @ master.dq)
+        return jac_elbow.T @ force
