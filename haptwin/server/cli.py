@@ -7,6 +7,8 @@ import json
 import sys
 from collections.abc import Sequence
 
+from haptwin.errors import HaptwinError
+
 
 def _doctor(args: argparse.Namespace) -> int:
     from haptwin.server.doctor import format_report, run_doctor
@@ -25,13 +27,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     doctor.add_argument("--json", action="store_true", help="print one JSON object")
     doctor.set_defaults(func=_doctor)
+    from haptwin.server import trial_cmd
+
+    trial_cmd.add_parser(sub)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``haptwin`` console script."""
     args = build_parser().parse_args(argv)
-    return int(args.func(args))
+    try:
+        return int(args.func(args))
+    except HaptwinError as exc:
+        print(f"haptwin {args.command}: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -230,17 +230,13 @@ class SimulatedOperator:
 
     def _update_plan(self, t: float, view: TaskView) -> None:
         if self._reached(view):
+            if self.segment is Segment.INSERT_FINISH:  # the task ends the moment it is done
+                self.segment, self.status, self.reason = Segment.DONE, Status.COMPLETED, "completed"
+                return
             if self._reached_at is None:
                 self._reached_at = t
             if t - self._reached_at >= self.participant.reaction:
-                if self.segment is Segment.INSERT_FINISH:
-                    self.segment, self.status, self.reason = (
-                        Segment.DONE,
-                        Status.COMPLETED,
-                        "completed",
-                    )
-                else:
-                    self._begin(Segment(self.segment + 1), t, view)
+                self._begin(Segment(self.segment + 1), t, view)
             return
         self._reached_at = None
         if self.segment is Segment.SLIDE and not self.geometry.peg_in_puck(view):

@@ -4,9 +4,8 @@ The puck's centre moves in the reachable band of the table plane, from which eve
 obstacle is removed inflated by its radius plus the puck's half diagonal plus a margin
 (by default 0.085 m from the obstacle's axis, beyond the fixtures' 0.07 m reach).
 A* on a grid finds the shortest 8-connected path, then line-of-sight shortcutting
-reduces it to a few
-straight legs, which the simulated operator follows like a person steering around
-posts.
+reduces it to a few straight legs, which the simulated operator follows like a person
+steering around posts.
 """
 
 from __future__ import annotations

@@ -137,6 +137,7 @@ def run_trial(spec: TrialSpec) -> tuple[TrialOutcome, TrialRecord]:
     slave_gravity = world.slave.model.gravity
     start_top = layout.at(layout.start_hole.xy, layout.start_hole.height)[2]
     operator.start(world.master.read(), world.task_view())
+    limit_ticks = round(spec.max_time / world.timestep)
     reason, wall_start = "", time.perf_counter()
     try:
         while True:
@@ -187,8 +188,8 @@ def run_trial(spec: TrialSpec) -> tuple[TrialOutcome, TrialRecord]:
                 arm, state = ("master", m) if not m.ok else ("slave", s)
                 reason = f"{arm} reflex: {', '.join(state.errors)}"
                 break
-            if t >= spec.max_time:
-                reason = f"time limit of {spec.max_time:.0f} s in {operator.segment.label}"
+            if record.rows > limit_ticks:  # counted in ticks: summed floats drift
+                reason = f"time limit of {spec.max_time:g} s in {operator.segment.label}"
                 break
             world.step()
     except KeyboardInterrupt:

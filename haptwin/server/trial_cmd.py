@@ -1,0 +1,113 @@
+"""``haptwin trial``: one headless trial of the paper's task, its log and its measures."""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from haptwin.control.config import Condition
+from haptwin.server.measures import trial_measures
+from haptwin.server.serialize import to_jsonable
+from haptwin.server.trial_log import write_log
+from haptwin.sim.trial import TrialOutcome, TrialSpec, run_trial
+
+DEFAULT_OUT = Path("data") / "trials"
+
+
+def summary(spec: TrialSpec, outcome: TrialOutcome, measures: dict[str, Any], log: Path) -> dict:
+    """The one JSON object ``haptwin trial --json`` prints."""
+    return to_jsonable(
+        {
+            "condition": spec.condition,
+            "seed": spec.seed,
+            "participant_seed": spec.participant_seed,
+            "completed": outcome.completed,
+            "reason": outcome.reason,
+            "completion_time_s": outcome.completion_time_s,
+            **measures,
+            "ticks": outcome.ticks,
+            "wall_s": round(outcome.wall_s, 3),
+            "realtime_factor": round(outcome.realtime_factor, 2),
+            "log": str(log),
+            "milestones": outcome.milestones,
+            "regrabs": outcome.regrabs,
+            "replans": outcome.replans,
+        }
+    )
+
+
+def run(spec: TrialSpec, out_dir: Path) -> tuple[dict, TrialOutcome]:
+    """Run ``spec``, write its log and config under ``out_dir``; return the summary."""
+    outcome, record = run_trial(spec)
+    columns = record.columns()
+    measures = trial_measures(columns, spec.sim.scene.timestep)
+    stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
+    folder = out_dir / f"{stamp}-{spec.condition.value}-s{spec.seed}-p{spec.participant_seed}"
+    log = folder / "log.parquet"
+    config = to_jsonable(
+        {"spec": spec, "coupling_run": outcome.coupling, "participant": outcome.participant}
+    )
+    result = summary(spec, outcome, measures, log)
+    write_log(record, log, {"config": config, "outcome": result})
+    (folder / "trial.json").write_text(json.dumps({"summary": result, "config": config}, indent=2))
+    return result, outcome
+
+
+def format_summary(result: dict) -> str:
+    """The summary for a person."""
+    state = "completed" if result["completed"] else f"NOT completed: {result['reason']}"
+    t = result["completion_time_s"]
+    lines = [
+        f"trial {result['condition']} seed {result['seed']} "
+        f"participant {result['participant_seed']}: {state}",
+        f"  completion time   {t:.2f} s" if t is not None else "  completion time   -",
+    ]
+    for key, unit in (("torque_error_nm", "N·m"), ("energy_j", "J")):
+        parts = "  ".join(
+            f"{k} {v:.3f}" if v is not None else f"{k} -" for k, v in result[key].items()
+        )
+        lines.append(f"  {key:<17} {parts} [{unit}]")
+    lines.append(f"  max contact force {result['max_contact_force_n']:.1f} N")
+    lines.append(
+        f"  {result['ticks']} ticks in {result['wall_s']:.1f} s wall "
+        f"(realtime x{result['realtime_factor']})"
+    )
+    lines.append(f"  log: {result['log']}")
+    return "\n".join(lines)
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``haptwin trial``."""
+    p = sub.add_parser("trial", help="run one headless trial of the task with a simulated operator")
+    p.add_argument("--condition", required=True, choices=[c.value for c in Condition])
+    p.add_argument("--seed", type=int, default=0, help="world seed (sensor noise and bias)")
+    p.add_argument(
+        "--participant-seed",
+        type=int,
+        default=None,
+        help="simulated participant (default: the world seed)",
+    )
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="folder for trial folders")
+    p.add_argument("--max-time", type=float, default=90.0, help="simulated time limit [s]")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    """Exit 0 when the trial completed, 1 when it did not, 130 when interrupted."""
+    spec = TrialSpec(
+        condition=args.condition,
+        seed=args.seed,
+        participant_seed=args.seed if args.participant_seed is None else args.participant_seed,
+        max_time=args.max_time,
+    )
+    result, outcome = run(spec, args.out)
+    print(json.dumps(result) if args.json else format_summary(result))
+    sys.stdout.flush()
+    if outcome.reason.startswith("interrupted"):
+        return 130
+    return 0 if outcome.completed else 1

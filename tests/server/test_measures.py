@@ -1,0 +1,55 @@
+import numpy as np
+import pytest
+
+from haptwin.server.measures import energy, max_contact_force, torque_error, trial_measures
+
+
+def synthetic(n=1000):
+    """A log with known answers: constant torques, a fine first half, a gross second half."""
+    cols = {
+        "fine": np.r_[np.ones(n // 2), np.zeros(n - n // 2)],
+        "contact_force": np.linspace(0, 7, n),
+    }
+    for j in range(7):
+        cols[f"tau_ext_s_{j}"] = np.full(n, 2.0)
+        # Master renders -1.5 N·m in the fine half (error 0.5), -2.0 in the gross (error 0).
+        cols[f"tau_ext_m_{j}"] = np.r_[np.full(n // 2, -1.5), np.full(n - n // 2, -2.0)]
+        cols[f"tau_h_{j}"] = np.full(n, 1.0 if j == 0 else 0.0)
+        cols[f"dq_m_{j}"] = (
+            np.r_[np.full(n // 2, 0.5), np.full(n - n // 2, -0.2)] if j == 0 else np.zeros(n)
+        )
+    return cols
+
+
+def test_torque_error_is_the_mean_of_master_plus_slave_external_torques():
+    err = torque_error(synthetic())
+    assert err == pytest.approx({"all": 0.25, "fine": 0.5, "gross": 0.0})
+
+
+def test_perfect_rendering_scores_zero_and_no_feedback_scores_the_slave_torque():
+    cols = synthetic()
+    for j in range(7):
+        cols[f"tau_ext_m_{j}"] = -cols[f"tau_ext_s_{j}"]
+    assert torque_error(cols)["all"] == 0.0
+    for j in range(7):
+        cols[f"tau_ext_m_{j}"] = np.zeros(1000)
+    assert torque_error(cols)["all"] == pytest.approx(2.0)
+
+
+def test_energy_integrates_operator_power_eq7():
+    e = energy(synthetic(), dt=0.001)
+    # 500 ticks of 1 N·m x 0.5 rad/s, then 500 of 1 N·m x -0.2 rad/s, at 1 ms.
+    assert e == pytest.approx({"all": 0.25 - 0.1, "fine": 0.25, "gross": -0.1})
+
+
+def test_max_contact_force_and_the_bundle():
+    cols = synthetic()
+    assert max_contact_force(cols) == pytest.approx(7.0)
+    bundle = trial_measures(cols, 0.001)
+    assert set(bundle) == {"torque_error_nm", "energy_j", "max_contact_force_n"}
+
+
+def test_a_region_with_no_ticks_has_no_torque_error():
+    cols = synthetic()
+    cols["fine"] = np.zeros(1000)
+    assert torque_error(cols)["fine"] is None
