@@ -65,10 +65,14 @@ class TorqueSensorModel:
         self._noise_std = np.asarray(config.noise_std, dtype=float)
         self._frequency = rng.normal(0.0, 0.6, (7, _BIAS_TERMS, 7))
         self._phase = rng.uniform(0.0, 2 * np.pi, (7, _BIAS_TERMS))
+        # The same sums as flat matrices: one product per tick instead of a 3-D one.
+        self._w = self._frequency.reshape(7 * _BIAS_TERMS, 7)
+        self._phi = self._phase.reshape(-1)
+        self._sum = np.kron(np.eye(7), np.ones(_BIAS_TERMS)) * self._amplitude.reshape(-1)
 
     def bias(self, q: np.ndarray) -> np.ndarray:
         """Configuration-dependent bias e(q) [N·m], (7,)."""
-        return np.sum(self._amplitude * np.sin(self._frequency @ q + self._phase), axis=1)
+        return self._sum @ np.sin(self._w @ q + self._phi)
 
     def measure(self, tau_true: np.ndarray, q: np.ndarray) -> np.ndarray:
         """What the sensor reports [N·m], (7,), for the true link-side torque."""

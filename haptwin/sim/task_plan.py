@@ -68,13 +68,16 @@ class TaskGeometry:
         self.puck_travel_height = puck.height + TRAVEL_CLEARANCE
         self.goal_xy = np.array(puck.goal_xy)
         self.hole_half_width = layout.hole_half_width
-        self._fine_centres = np.array([start.xy, finish.xy, puck.start_xy, puck.goal_xy])
+        self._fine_xy = [
+            tuple(map(float, xy)) for xy in (start.xy, finish.xy, puck.start_xy, puck.goal_xy)
+        ]
 
     def is_fine(self, peg_tip: np.ndarray) -> bool:
         """True in a fine-manipulation region: within ``FINE_RADIUS`` of a hole or of the
         puck's start or goal, where the peg goes in or out (the paper's Fig. 6)."""
-        d = self._fine_centres - peg_tip[:2]
-        return bool(np.min(np.einsum("ij,ij->i", d, d)) < FINE_RADIUS * FINE_RADIUS)
+        x, y = float(peg_tip[0]), float(peg_tip[1])
+        r2 = FINE_RADIUS * FINE_RADIUS
+        return any((x - cx) ** 2 + (y - cy) ** 2 < r2 for cx, cy in self._fine_xy)
 
     def peg_above(self, view: TaskView, z: float) -> bool:
         """The peg tip is above height ``z``."""

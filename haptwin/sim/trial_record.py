@@ -49,6 +49,10 @@ def column_names() -> list[str]:
 
 
 WIDTH = sum(width for _, width in FIELDS)
+_SLICES = [
+    (stop - width, stop)
+    for (_, width), stop in zip(FIELDS, np.cumsum([w for _, w in FIELDS]).tolist(), strict=True)
+]
 
 
 class TrialRecord:
@@ -65,7 +69,9 @@ class TrialRecord:
         if self._row == self._block_rows:
             self._blocks.append(np.empty((self._block_rows, WIDTH)))
             self._row = 0
-        self._blocks[-1][self._row] = np.hstack(parts)
+        row = self._blocks[-1][self._row]
+        for (start, stop), value in zip(_SLICES, parts, strict=True):
+            row[start:stop] = value
         self._row += 1
         self.rows += 1
 
