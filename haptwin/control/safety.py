@@ -35,6 +35,10 @@ class Fault(enum.StrEnum):
     ESTOP = "estop"
     NON_FINITE = "non_finite"
     STALE_PACKET = "stale_packet"
+    #: The loop missed its deadlines repeatedly (set by the loop, not by this stage).
+    OVERRUN = "overrun"
+    #: The console stopped answering (set by the control process).
+    SERVER_LOST = "server_lost"
 
 
 class SafetyStage:

@@ -43,12 +43,13 @@ def _task_objects(world: TwinWorld) -> list[str]:
         "finish_hole": "finish_hole",
         "peg": "slave_peg",
     }
-    bodies.update({o.name: o.name for o in layout.obstacles})
-    return [
+    found = [
         name
         for name, body in bodies.items()
         if mujoco.mj_name2id(world.model, mujoco.mjtObj.mjOBJ_BODY, body) >= 0
     ]
+    placed = {name for name, _ in world.obstacle_slots()}
+    return found + [o.name for o in layout.obstacles if o.name in placed]
 
 
 def run_doctor(config: SimConfig | None = None) -> dict[str, Any]:

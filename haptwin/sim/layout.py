@@ -18,6 +18,8 @@ import numpy as np
 from haptwin.control.payload import Payload
 from haptwin.errors import ConfigError
 
+#: Obstacles the simulated scene can hold at once.
+MAX_OBSTACLES = 8
 #: Horizontal distance band from the arm's base axis [m] in which task objects may stand.
 REACH_MIN_M = 0.30
 REACH_MAX_M = 0.70
@@ -211,6 +213,10 @@ class TaskLayout:
                 raise ConfigError(f"{name}.half_width", "walls around the hole would be under 4 mm")
         if not (math.isfinite(self.table_height) and -0.4 <= self.table_height <= 0.0):
             raise ConfigError("table_height", f"must lie in [-0.4, 0] m, got {self.table_height}")
+        if len(self.obstacles) > MAX_OBSTACLES:
+            raise ConfigError(
+                "obstacles", f"at most {MAX_OBSTACLES} obstacles, got {len(self.obstacles)}"
+            )
         names = [o.name for o in self.obstacles]
         if len(set(names)) != len(names):
             raise ConfigError("obstacles", f"names must be unique, got {names}")

@@ -23,15 +23,14 @@ that takes longer than ``segment_timeout`` ends the attempt with a reason.
 from __future__ import annotations
 
 import enum
-import math
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from haptwin.control.arm_state import ArmState
 from haptwin.control.ik import IKDidNotConverge, solve_ik
 from haptwin.control.model import ArmModel
+from haptwin.sim.hand import ELBOW_FRAME, Hand
 from haptwin.sim.min_jerk import min_jerk, min_jerk_duration
 from haptwin.sim.neutral import preferred_posture
 from haptwin.sim.participant import Participant
@@ -50,7 +49,6 @@ CORRECTION_MAX = 0.04
 PRESS_DEPTH = 0.002
 #: Height of the peg tip above the puck's floor while sliding [m].
 SLIDE_LIFT = 0.003
-ELBOW_FRAME = "panda_link4"
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,29 +68,6 @@ class Status(enum.StrEnum):
     RUNNING = "running"
     COMPLETED = "completed"
     FAILED = "failed"
-
-
-class Tremor:
-    """Band-limited hand tremor force [N], (3,): an AR(2) resonator per axis driven by
-    white noise, scaled to standard deviation ``std`` around ``hz``."""
-
-    def __init__(self, std: float, hz: float, dt: float, rng: np.random.Generator) -> None:
-        r, theta = 0.99, 2 * math.pi * hz * dt
-        self._a1, self._a2 = 2 * r * math.cos(theta), -r * r
-        variance = (1 + r * r) / (
-            (1 - r * r) * ((1 + r * r) ** 2 - 4 * r * r * math.cos(theta) ** 2)
-        )
-        self._gain = std / math.sqrt(variance) if std > 0 else 0.0
-        self._y1 = np.zeros(3)
-        self._y2 = np.zeros(3)
-        self._rng = rng
-
-    def sample(self) -> np.ndarray:
-        if self._gain == 0.0:
-            return self._y1
-        y = self._a1 * self._y1 + self._a2 * self._y2 + self._gain * self._rng.standard_normal(3)
-        self._y2, self._y1 = self._y1, y
-        return y
 
 
 class SimulatedOperator:
@@ -121,7 +96,7 @@ class SimulatedOperator:
         self.model = model
         self.dt = dt
         self.segment_timeout = segment_timeout
-        self._tremor = Tremor(participant.tremor, participant.tremor_hz, dt, rng)
+        self.hand = Hand(participant, model, dt, rng)
         self.segment = Segment.LIFT_START
         self.status = Status.RUNNING
         self.reason = ""
@@ -129,7 +104,6 @@ class SimulatedOperator:
         self.replans = 0
         self.correction = np.zeros(3)
         self.reference = np.zeros(3)
-        self.force = np.zeros(3)
         self._legs: list[Leg] = []
         self._leg_start = 0.0
         self._segment_start = 0.0
@@ -284,27 +258,11 @@ class SimulatedOperator:
         self.correction += self.dt * (CORRECTION_GAIN * error - self.correction / CORRECTION_LEAK_S)
         np.clip(self.correction, -CORRECTION_MAX, CORRECTION_MAX, out=self.correction)
 
-        p = self.participant
-        jac = self.model.jacobian(master.q)
-        twist = jac @ master.dq
-        self.force = (
-            p.stiffness * (planned + self.correction - master.ee_position)
-            - p.damping * twist[:3]
-            + self._tremor.sample()
+        return self.hand.torque(
+            master, planned + self.correction, self._rotation, self.elbow_reference
         )
-        moment = (
-            p.rot_stiffness * pin.log3(self._rotation @ master.ee_rotation.T)
-            - p.rot_damping * twist[3:]
-        )
-        return jac[:3].T @ self.force + jac[3:].T @ moment + self._elbow_torque(master)
 
-    def _elbow_torque(self, master: ArmState) -> np.ndarray:
-        """The second hand: a spring-damper pulling the master's elbow along its planned
-        path (``elbow_reference``), so that the arm's self-motion stays where a person
-        would keep it."""
-        p = self.participant
-        jac_elbow = self.model.frame_jacobian(master.q, ELBOW_FRAME)[:3]
-        elbow = self.model.frame_position(master.q, ELBOW_FRAME)
-        force = p.elbow_stiffness * (self.elbow_reference - elbow)
-        force -= p.elbow_damping * (jac_elbow @ master.dq)
-        return jac_elbow.T @ force
+    @property
+    def force(self) -> np.ndarray:
+        """Last hand force at the master's end effector [N], (3,)."""
+        return self.hand.force

@@ -21,9 +21,10 @@ import numpy as np
 
 from haptwin.control.urdf import ARM_JOINTS, FINGER_JOINTS, TCP_FRAME, panda_urdf_text
 from haptwin.errors import ConfigError
-from haptwin.sim.layout import HoleBlockConfig, TaskLayout
+from haptwin.sim.layout import MAX_OBSTACLES, HoleBlockConfig, TaskLayout
 
 ARM_NAMES = ("master", "slave")
+
 ROBOT_CONTYPE, ROBOT_CONAFFINITY = 2, 1
 ENV_CONTYPE, ENV_CONAFFINITY = 1, 1
 EE_SITE = "ee_site"
@@ -218,17 +219,25 @@ def _add_task(spec: mujoco.MjSpec, layout: TaskLayout) -> None:
     if top < 0:
         riser = top / 2
         _box(world, "slave_riser", (0.12, 0.12, -riser), (0.0, 0.0, riser), (0.5, 0.5, 0.55, 1.0))
-    for obstacle in layout.obstacles:
-        body = world.add_body(name=obstacle.name, pos=[*obstacle.xy, top])
+    # Obstacles live in a fixed number of slots so that the experimenter can add, move
+    # and remove them while the simulation runs (``TwinWorld.set_obstacles``): a slot
+    # without an obstacle is parked under the table, invisible and without contacts.
+    for i in range(MAX_OBSTACLES):
+        body = world.add_body(name=obstacle_slot(i), pos=[0.0, 0.0, top - 0.5])
         body.add_geom(
-            name=obstacle.name,
+            name=obstacle_slot(i),
             type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-            size=[obstacle.radius, obstacle.height / 2, 0],
-            pos=[0, 0, obstacle.height / 2],
-            rgba=_OBSTACLE,
-            contype=ENV_CONTYPE,
-            conaffinity=ENV_CONAFFINITY,
+            size=[0.02, 0.03, 0],
+            pos=[0, 0, 0.03],
+            rgba=_OBSTACLE[:3] + (0.0,),
+            contype=0,
+            conaffinity=0,
         )
+
+
+def obstacle_slot(i: int) -> str:
+    """Body and geom name of obstacle slot ``i``."""
+    return f"obstacle_slot_{i}"
 
 
 def build_scene_spec(config: SceneConfig) -> mujoco.MjSpec:

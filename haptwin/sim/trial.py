@@ -13,17 +13,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from haptwin.control.config import Condition, CouplingConfig
-from haptwin.control.teleop import Teleoperation
-from haptwin.control.torque_filter import calibrate
 from haptwin.errors import ConfigError
-from haptwin.sim.operator import SimulatedOperator, Status
-from haptwin.sim.participant import Participant
-from haptwin.sim.task_plan import BOTTOM_TOLERANCE, TaskGeometry
+from haptwin.sim.operator import Status
+from haptwin.sim.session import SimSession
+from haptwin.sim.task_plan import BOTTOM_TOLERANCE
 from haptwin.sim.trial_record import TrialRecord
-from haptwin.sim.world import SimConfig, TwinWorld
-
-#: Length [s] of the sensor sample at rest from which the Kalman filter is calibrated.
-CALIBRATION_S = 0.5
+from haptwin.sim.world import SimConfig
 
 
 @dataclass(frozen=True)
@@ -89,42 +84,20 @@ class TrialOutcome:
         return self.sim_s / self.wall_s if self.wall_s > 0 else float("inf")
 
 
-def calibrated_coupling(world: TwinWorld, coupling: CouplingConfig) -> CouplingConfig:
-    """Estimate the torque filter's Q and R from the slave's sensor at rest, as the paper
-    did, and return ``coupling`` carrying them. Leaves the world reset."""
-    zero = np.zeros(7)
-    samples = np.empty((int(CALIBRATION_S / world.timestep), 7))
-    for i in range(len(samples)):
-        state = world.slave.read()
-        samples[i] = state.tau_J - world.slave.model.gravity(state.q)
-        world.master.write(zero)
-        world.slave.write(zero)
-        world.step()
-    world.reset()
-    noise = calibrate(samples, world.timestep)
-    torque = dataclasses.replace(coupling.torque, kalman=noise, calibrated=True)
-    return dataclasses.replace(coupling, torque=torque)
-
-
 def run_trial(spec: TrialSpec) -> tuple[TrialOutcome, TrialRecord]:
     """Run the whole task once; an interruption (Ctrl-C) keeps what was recorded."""
-    world = TwinWorld(dataclasses.replace(spec.sim, seed=spec.seed))
-    layout = world.config.scene.layout
-    geometry = TaskGeometry(layout)
-    coupling = calibrated_coupling(
-        world, dataclasses.replace(spec.coupling, condition=spec.condition)
+    session = SimSession(
+        dataclasses.replace(spec.sim, seed=spec.seed),
+        dataclasses.replace(spec.coupling, condition=spec.condition),
+        participant_seed=spec.participant_seed,
+        autopilot=True,
+        segment_timeout=spec.segment_timeout,
     )
-    teleop = Teleoperation(
-        world.master.model, world.slave.model, coupling, world.timestep, layout.obstacle_centres()
-    )
-    participant = Participant.draw(spec.participant_seed)
-    operator = SimulatedOperator(
-        participant,
-        geometry,
-        world.master.model,
-        world.timestep,
-        np.random.default_rng([spec.seed, spec.participant_seed, 7]),
-        spec.segment_timeout,
+    world, operator, geometry, layout = (
+        session.world,
+        session.operator,
+        session.geometry,
+        session.layout,
     )
     record = TrialRecord()
     milestones: dict[str, float | None] = {
@@ -133,54 +106,14 @@ def run_trial(spec: TrialSpec) -> tuple[TrialOutcome, TrialRecord]:
         "puck_at_goal": None,
         "peg_at_finish_bottom": None,
     }
-    master_gravity = world.master.model.gravity
-    slave_gravity = world.slave.model.gravity
     start_top = layout.at(layout.start_hole.xy, layout.start_hole.height)[2]
-    operator.start(world.master.read(), world.task_view())
     limit_ticks = round(spec.max_time / world.timestep)
     reason, wall_start = "", time.perf_counter()
     try:
         while True:
-            m, s = world.master.read(), world.slave.read()
-            t = m.time
-            view = world.task_view()
-            tau_h = operator.step(m, view)
-            out = teleop.tick(m, s, t)
-            world.master.write(out.master.tau)
-            world.slave.write(out.slave.tau)
-            world.master.apply_external(tau_h)
-            o = out.master
-            record.append(
-                [
-                    t,
-                    float(operator.segment),
-                    float(geometry.is_fine(view.peg_tip)),
-                    m.q,
-                    m.dq,
-                    m.tau_J,
-                    m.tau_J - master_gravity(m.q),
-                    m.ee_position,
-                    s.q,
-                    s.dq,
-                    s.tau_J,
-                    s.tau_J - slave_gravity(s.q),
-                    s.ee_position,
-                    o.tau,
-                    out.slave.tau,
-                    o.real,
-                    o.virtual,
-                    o.mixed,
-                    tau_h,
-                    operator.force,
-                    operator.reference,
-                    o.fixture_force,
-                    o.w_real,
-                    o.w_virtual,
-                    view.puck,
-                    world.slave_contact_force(),
-                ]
-            )
-            _note_milestones(milestones, t, view, geometry, start_top)
+            record.append(session.tick())
+            m, s = session.last_states
+            _note_milestones(milestones, m.time, session.last_view, geometry, start_top)
             if operator.status is not Status.RUNNING:
                 reason = operator.reason
                 break
@@ -191,12 +124,11 @@ def run_trial(spec: TrialSpec) -> tuple[TrialOutcome, TrialRecord]:
             if record.rows > limit_ticks:  # counted in ticks: summed floats drift
                 reason = f"time limit of {spec.max_time:g} s in {operator.segment.label}"
                 break
-            world.step()
     except KeyboardInterrupt:
         reason = f"interrupted in {operator.segment.label}"
     wall = time.perf_counter() - wall_start
 
-    view = world.task_view()
+    view = session.last_view
     finished = operator.status is Status.COMPLETED
     at_goal = geometry.puck_at_goal(view)
     if finished and not at_goal:
@@ -213,8 +145,8 @@ def run_trial(spec: TrialSpec) -> tuple[TrialOutcome, TrialRecord]:
         regrabs=operator.regrabs,
         replans=operator.replans,
         puck_final=[float(v) for v in view.puck],
-        participant=participant.as_dict(),
-        coupling=coupling,
+        participant=operator.participant.as_dict(),
+        coupling=session.coupling,
     )
     return outcome, record
 

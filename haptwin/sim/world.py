@@ -12,8 +12,17 @@ from haptwin.control.limits import TorqueLimits
 from haptwin.control.model import ArmModel
 from haptwin.errors import ConfigError
 from haptwin.sim.driver import SimulatedFranka
+from haptwin.sim.layout import MAX_OBSTACLES, TaskLayout
 from haptwin.sim.neutral import neutral_q
-from haptwin.sim.scene import ARM_NAMES, PEG_TIP_SITE, SceneConfig, build_scene
+from haptwin.sim.scene import (
+    ARM_NAMES,
+    ENV_CONAFFINITY,
+    ENV_CONTYPE,
+    PEG_TIP_SITE,
+    SceneConfig,
+    build_scene,
+    obstacle_slot,
+)
 from haptwin.sim.sensor import SensorConfig, TorqueSensorModel
 from haptwin.sim.task_plan import TaskView
 
@@ -96,7 +105,37 @@ class TwinWorld:
         self._peg_tip = mujoco.mj_name2id(
             self.model, mujoco.mjtObj.mjOBJ_SITE, f"slave_{PEG_TIP_SITE}"
         )
+        self._slot_body = [self.model.body(obstacle_slot(i)).id for i in range(MAX_OBSTACLES)]
+        self._slot_geom = [self.model.geom(obstacle_slot(i)).id for i in range(MAX_OBSTACLES)]
+        self.layout = scene.layout
+        self.set_obstacles(scene.layout)
         self.reset()
+
+    def set_obstacles(self, layout: TaskLayout) -> None:
+        """Place ``layout``'s obstacles in the scene (the rest of the layout must be the
+        world's own); takes effect at the next step. ``layout`` was validated when made."""
+        m = self.model
+        obstacles = layout.obstacles
+        for i, (body, geom) in enumerate(zip(self._slot_body, self._slot_geom, strict=True)):
+            if i < len(obstacles):
+                o = obstacles[i]
+                m.body_pos[body] = layout.at(o.xy)
+                m.geom_size[geom] = [o.radius, o.height / 2, 0.0]
+                m.geom_pos[geom] = [0.0, 0.0, o.height / 2]
+                m.geom_rbound[geom] = float(np.hypot(o.radius, o.height / 2))
+                m.geom_aabb[geom] = [0.0, 0.0, 0.0, o.radius, o.radius, o.height / 2]
+                m.geom_contype[geom], m.geom_conaffinity[geom] = ENV_CONTYPE, ENV_CONAFFINITY
+                m.geom_rgba[geom, 3] = 1.0
+            else:
+                m.body_pos[body] = layout.at((0.0, 0.0), -0.5)
+                m.geom_contype[geom] = m.geom_conaffinity[geom] = 0
+                m.geom_rgba[geom, 3] = 0.0
+        self.layout = layout
+        mujoco.mj_kinematics(m, self.data)
+
+    def obstacle_slots(self) -> list[tuple[str, int]]:
+        """(obstacle name, scene body id) of each placed obstacle."""
+        return [(o.name, self._slot_body[i]) for i, o in enumerate(self.layout.obstacles)]
 
     def body_joint(self, body: str) -> int:
         """Id of the first joint of ``body``."""

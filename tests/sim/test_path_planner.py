@@ -40,7 +40,7 @@ def test_a_wall_of_obstacles_has_no_path():
     layout = TaskLayout()
     wall = tuple(
         ObstacleConfig(f"w{i}", (x, 0.0), radius=0.03)
-        for i, x in enumerate(np.arange(0.31, 0.70, 0.04))
+        for i, x in enumerate(np.arange(0.31, 0.70, 0.05))
     )
     blocked = dataclasses.replace(layout, obstacles=wall)
     with pytest.raises(NoPath):

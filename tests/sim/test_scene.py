@@ -46,7 +46,7 @@ def test_arms_collide_with_the_task_but_not_with_each_other(world: TwinWorld):
         body = model.body(model.geom_bodyid[i]).name
         if body.startswith(("master_", "slave_")):
             assert model.geom_contype[i] == ROBOT_CONTYPE
-        elif model.geom(i).name != "floor":
+        elif model.geom(i).name != "floor" and not model.geom(i).name.startswith("obstacle_slot"):
             assert model.geom_contype[i] == ENV_CONTYPE
     assert not (ROBOT_CONTYPE & 1)  # robot conaffinity is 1: robot-robot pairs never match
 
@@ -56,3 +56,26 @@ def test_neutral_pose_puts_the_peg_tip_just_above_the_start_hole_bottom(world: T
     bottom = world.site_position("start_hole_bottom")
     np.testing.assert_allclose(tip[:2], bottom[:2], atol=1e-4)
     assert 0.0 < tip[2] - bottom[2] < 0.005
+
+
+def test_obstacle_slots_follow_the_layout(world: TwinWorld):
+    import dataclasses
+
+    from haptwin.sim.layout import ObstacleConfig
+
+    model = world.model
+    placed = dict(world.obstacle_slots())
+    assert sorted(placed) == sorted(o.name for o in world.config.scene.layout.obstacles)
+    layout = dataclasses.replace(
+        world.layout, obstacles=(ObstacleConfig("only", (0.62, 0.0), 0.03, 0.05),)
+    )
+    try:
+        world.set_obstacles(layout)
+        body = dict(world.obstacle_slots())["only"]
+        np.testing.assert_allclose(model.body_pos[body], layout.at((0.62, 0.0)))
+        geom = model.body_geomadr[body]
+        assert model.geom_contype[geom] == ENV_CONTYPE and model.geom_size[geom][0] == 0.03
+        unused = model.body_geomadr[model.body("obstacle_slot_1").id]
+        assert model.geom_contype[unused] == 0 and model.geom_rgba[unused][3] == 0.0
+    finally:
+        world.set_obstacles(world.config.scene.layout)

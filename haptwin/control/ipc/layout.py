@@ -1,0 +1,117 @@
+"""The one row layout of per-tick state: telemetry, trial records and Parquet logs.
+
+A row is flat float64; a vector quantity of width n spreads over columns
+``name_0 … name_{n-1}`` (``q_m_0`` … ``q_m_6``). Integers (codes, counters, bit masks)
+are stored exactly as float64 (below 2^53). ``_m`` is the master, ``_s`` the slave.
+"""
+
+from __future__ import annotations
+
+import enum
+
+import numpy as np
+
+
+class TrialState(enum.IntEnum):
+    """Where the current trial stands (``trial_state`` column)."""
+
+    IDLE = 0  # no trial
+    ARMED = 1  # at the neutral pose, waiting for the peg to leave the start hole
+    RUNNING = 2  # the clock runs
+    COMPLETED = 3  # peg at the bottom of the finish hole
+    ABORTED = 4  # stopped, e-stop, fault or timeout
+
+    @property
+    def label(self) -> str:
+        return self.name.lower()
+
+
+#: (name, width) of every quantity, in row order.
+FIELDS: tuple[tuple[str, int], ...] = (
+    ("t", 1),  # simulated (or robot) time [s]
+    ("segment", 1),  # task_plan.Segment of the simulated operator, -1 when none
+    ("fine", 1),  # 1 in a fine-manipulation region, 0 in the gross one
+    ("q_m", 7),
+    ("dq_m", 7),
+    ("tau_J_m", 7),
+    ("tau_ext_m", 7),
+    ("x_m", 3),
+    ("q_s", 7),
+    ("dq_s", 7),
+    ("tau_J_s", 7),
+    ("tau_ext_s", 7),
+    ("x_s", 3),
+    ("tau_cmd_m", 7),  # command sent to the master, after safety [N·m]
+    ("tau_cmd_s", 7),  # command sent to the slave, after safety [N·m]
+    ("tau_real", 7),  # master real channel [N·m]
+    ("tau_virtual", 7),  # master virtual channel [N·m]
+    ("tau_mixed", 7),  # weighted sum before safety [N·m]
+    ("tau_h", 7),  # operator's joint torque on the master, J_mᵀ f_h [N·m]
+    ("f_h", 3),  # operator's hand force at the master's end effector [N]
+    ("x_ref", 3),  # operator's hand reference [m]
+    ("f_fixture", 3),  # virtual force of eq. 1 at the slave's end effector [N]
+    ("w_real", 1),
+    ("w_virtual", 1),  # live channel weights
+    ("puck", 3),  # puck base centre [m]
+    ("contact_force", 1),  # largest normal force on the slave or its peg [N]
+    # -- loop and console state ------------------------------------------------------
+    ("tick", 1),  # tick counter since the process started
+    ("condition", 1),  # 0 none, 1 position, 2 torque (CONDITION_CODES)
+    ("trial_state", 1),  # TrialState code
+    ("autopilot", 1),  # 1 when the simulated operator drives the master
+    ("faults_m", 1),
+    ("faults_s", 1),  # bit masks of latched safety faults (FAULT_BITS)
+    ("errors_m", 1),
+    ("errors_s", 1),  # bit masks of arm errors (ERROR_BITS)
+    ("fixture_gain", 1),
+    ("fixture_distance", 1),  # [N], [m]
+    ("layout_version", 1),  # bumped at each obstacle change
+    ("compute_us", 1),  # this tick's compute time [µs]
+    ("lateness_us", 1),  # how late this tick started against its deadline [µs]
+    ("late_ticks", 1),  # ticks more than 500 µs late, since start
+    ("missed_ticks", 1),  # deadlines skipped entirely, since start
+)
+
+CONDITION_CODES = ("none", "position", "torque")
+FAULT_BITS = ("estop", "non_finite", "stale_packet", "overrun", "server_lost")
+ERROR_BITS = (
+    "joint_position_limits_violation",
+    "joint_velocity_violation",
+    "command_not_finite",
+)
+
+
+def column_names() -> list[str]:
+    """Flat column names in row order."""
+    names: list[str] = []
+    for name, width in FIELDS:
+        names += [name] if width == 1 else [f"{name}_{i}" for i in range(width)]
+    return names
+
+
+WIDTH = sum(width for _, width in FIELDS)
+#: (start, stop) of each field in a row, in ``FIELDS`` order.
+SLICES: tuple[tuple[int, int], ...] = tuple(
+    (stop - width, stop)
+    for (_, width), stop in zip(FIELDS, np.cumsum([w for _, w in FIELDS]).tolist(), strict=True)
+)
+#: Column index of each field's first column.
+INDEX: dict[str, int] = {name: start for (name, _), (start, _) in zip(FIELDS, SLICES, strict=True)}
+
+
+def bits(names: tuple[str, ...] | list[str], table: tuple[str, ...]) -> int:
+    """Bit mask of ``names`` in ``table`` (unknown names ignored)."""
+    return sum(1 << table.index(n) for n in names if n in table)
+
+
+def unbits(mask: float, table: tuple[str, ...]) -> list[str]:
+    """Names whose bits are set in ``mask``."""
+    m = int(mask)
+    return [name for i, name in enumerate(table) if m >> i & 1]
+
+
+def field(rows: np.ndarray, name: str) -> np.ndarray:
+    """One field of one row (width,) or of many rows (n, width); scalars squeezed."""
+    start, stop = SLICES[[f for f, _ in FIELDS].index(name)]
+    out = rows[..., start:stop]
+    return out[..., 0] if stop - start == 1 else out

@@ -1,0 +1,132 @@
+"""The operator's hands on the master: impedance at the end effector, a hold on the elbow.
+
+    f_h = K (x_ref − x_m) − D ẋ_m + f_tremor,    m_h = K_r log(R_ref R_mᵀ) − D_r ω_m,
+    f_elbow = K_e (e_ref − e_m) − D_e ė_m,
+    τ_h = J_mᵀ [f_h; m_h] + J_elbowᵀ f_elbow.
+
+``Hand`` computes τ_h for given references; ``SimulatedOperator`` (the autopilot) plans
+the references from the task, ``InteractiveHand`` from a target the experimenter drags
+in the console.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from haptwin.control.arm_state import ArmState
+from haptwin.control.model import ArmModel
+from haptwin.sim.min_jerk import min_jerk, min_jerk_duration
+from haptwin.sim.participant import Participant
+
+ELBOW_FRAME = "panda_link4"
+#: Peak speed [m/s] of the hand toward a dragged target.
+INTERACTIVE_SPEED = 0.15
+
+
+class Tremor:
+    """Band-limited hand tremor force [N], (3,): an AR(2) resonator per axis driven by
+    white noise, scaled to standard deviation ``std`` around ``hz``."""
+
+    def __init__(self, std: float, hz: float, dt: float, rng: np.random.Generator) -> None:
+        r, theta = 0.99, 2 * math.pi * hz * dt
+        self._a1, self._a2 = 2 * r * math.cos(theta), -r * r
+        c2 = math.cos(theta) ** 2
+        variance = (1 + r * r) / ((1 - r * r) * ((1 + r * r) ** 2 - 4 * r * r * c2))
+        self._gain = std / math.sqrt(variance) if std > 0 else 0.0
+        self._y1 = np.zeros(3)
+        self._y2 = np.zeros(3)
+        self._rng = rng
+
+    def sample(self) -> np.ndarray:
+        """The next tick's tremor force [N], (3,)."""
+        if self._gain == 0.0:
+            return self._y1
+        y = self._a1 * self._y1 + self._a2 * self._y2 + self._gain * self._rng.standard_normal(3)
+        self._y2, self._y1 = self._y1, y
+        return y
+
+
+class Hand:
+    """One participant's two hands on the master arm."""
+
+    def __init__(
+        self, participant: Participant, model: ArmModel, dt: float, rng: np.random.Generator
+    ) -> None:
+        self.participant = participant
+        self.model = model
+        self._tremor = Tremor(participant.tremor, participant.tremor_hz, dt, rng)
+        #: Last hand force at the end effector [N], (3,).
+        self.force = np.zeros(3)
+
+    def torque(
+        self,
+        master: ArmState,
+        reference: np.ndarray,
+        rotation: np.ndarray,
+        elbow_reference: np.ndarray | None,
+    ) -> np.ndarray:
+        """τ_h [N·m], (7,), pulling the end effector to ``reference`` [m] with orientation
+        ``rotation``; the elbow is pulled to ``elbow_reference`` [m] or, if ``None``, only
+        steadied (damping)."""
+        p = self.participant
+        jac = self.model.jacobian(master.q)
+        twist = jac @ master.dq
+        self.force = (
+            p.stiffness * (reference - master.ee_position)
+            - p.damping * twist[:3]
+            + self._tremor.sample()
+        )
+        moment = (
+            p.rot_stiffness * pin.log3(rotation @ master.ee_rotation.T) - p.rot_damping * twist[3:]
+        )
+        jac_elbow = self.model.frame_jacobian(master.q, ELBOW_FRAME)[:3]
+        elbow_force = -p.elbow_damping * (jac_elbow @ master.dq)
+        if elbow_reference is not None:
+            elbow = self.model.frame_position(master.q, ELBOW_FRAME)
+            elbow_force += p.elbow_stiffness * (elbow_reference - elbow)
+        return jac[:3].T @ self.force + jac[3:].T @ moment + jac_elbow.T @ elbow_force
+
+
+class InteractiveHand:
+    """The hand following a target the experimenter sets (the console's hand gizmo).
+
+    A new target starts a minimum-jerk move from where the hand reference is; the
+    orientation is held as gripped; the elbow is steadied, not steered.
+    """
+
+    def __init__(self, hand: Hand) -> None:
+        self.hand = hand
+        self.reference = np.zeros(3)
+        self.target = np.zeros(3)
+        self._rotation = np.eye(3)
+        self._move = (np.zeros(3), np.zeros(3), 0.0, 0.0)  # start, end, duration, t0
+
+    def grip(self, master: ArmState) -> None:
+        """Hold the master where it is."""
+        self.reference = master.ee_position.copy()
+        self.target = self.reference.copy()
+        self._rotation = master.ee_rotation.copy()
+        self._move = (self.reference, self.reference, 0.0, master.time)
+
+    def set_target(self, target: np.ndarray, t: float) -> None:
+        """Move the hand to ``target`` [m], (3,), master base frame, from time ``t`` [s]."""
+        target = np.asarray(target, dtype=float)
+        duration = min_jerk_duration(
+            float(np.linalg.norm(target - self.reference)), INTERACTIVE_SPEED
+        )
+        self._move = (self.reference.copy(), target, duration, t)
+        self.target = target
+
+    def step(self, master: ArmState) -> np.ndarray:
+        """τ_h [N·m], (7,), this tick."""
+        start, end, duration, t0 = self._move
+        self.reference = min_jerk(start, end, duration, master.time - t0)
+        return self.hand.torque(master, self.reference, self._rotation, None)
+
+    @property
+    def force(self) -> np.ndarray:
+        """Last hand force [N], (3,)."""
+        return self.hand.force

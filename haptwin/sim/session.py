@@ -1,0 +1,307 @@
+"""A teleoperation session on the simulated twin: world, both sides, the operator's hands,
+the commands that change them, and one telemetry row per tick.
+
+The control process (``control.process``) runs it paced at 1 kHz or as fast as it can;
+``sim.trial`` runs it for one headless trial. Nothing here touches the disk or the web.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from haptwin.control.config import ChannelWeights, Condition, CouplingConfig, FixtureConfig
+from haptwin.control.ipc import commands as cmd
+from haptwin.control.ipc.layout import (
+    CONDITION_CODES,
+    ERROR_BITS,
+    FAULT_BITS,
+    FIELDS,
+    SLICES,
+    WIDTH,
+    TrialState,
+    bits,
+)
+from haptwin.control.teleop import Teleoperation
+from haptwin.control.torque_filter import calibrate
+from haptwin.errors import ConfigError, HaptwinError
+from haptwin.sim.hand import Hand, InteractiveHand
+from haptwin.sim.layout import ObstacleConfig, TaskLayout
+from haptwin.sim.operator import SimulatedOperator, Status
+from haptwin.sim.participant import Participant
+from haptwin.sim.task_plan import TaskGeometry
+from haptwin.sim.world import SimConfig, TwinWorld
+
+#: Length [s] of the sensor sample at rest from which the Kalman filter is calibrated.
+CALIBRATION_S = 0.5
+#: Farthest hand target [m] from the master's base axis.
+HAND_REACH_M = 0.85
+
+
+class CommandRefused(HaptwinError):
+    """A command that the session's state does not allow (nothing was changed)."""
+
+
+def calibrated_coupling(world: TwinWorld, coupling: CouplingConfig) -> CouplingConfig:
+    """Estimate the torque filter's Q and R from the slave's sensor at rest, as the paper
+    did, and return ``coupling`` carrying them. Leaves the world reset."""
+    zero = np.zeros(7)
+    samples = np.empty((int(CALIBRATION_S / world.timestep), 7))
+    for i in range(len(samples)):
+        state = world.slave.read()
+        samples[i] = state.tau_J - world.slave.model.gravity(state.q)
+        world.master.write(zero)
+        world.slave.write(zero)
+        world.step()
+    world.reset()
+    noise = calibrate(samples, world.timestep)
+    torque = dataclasses.replace(coupling.torque, kalman=noise, calibrated=True)
+    return dataclasses.replace(coupling, torque=torque)
+
+
+class SimSession:
+    """Everything one tick of simulated teleoperation needs.
+
+    Args:
+        sim: the world.
+        coupling: the coupling at start (calibrated here when ``calibrate``).
+        participant_seed: the simulated participant whose hands hold the master.
+        autopilot: start with the simulated operator driving (else the interactive hand).
+        segment_timeout: the autopilot's patience per task segment [s].
+    """
+
+    def __init__(
+        self,
+        sim: SimConfig | None = None,
+        coupling: CouplingConfig | None = None,
+        participant_seed: int = 0,
+        autopilot: bool = False,
+        calibrate: bool = True,
+        segment_timeout: float = 25.0,
+    ) -> None:
+        self.world = TwinWorld(sim)
+        coupling = coupling or CouplingConfig()
+        self.coupling = calibrated_coupling(self.world, coupling) if calibrate else coupling
+        self.segment_timeout = segment_timeout
+        self.layout: TaskLayout = self.world.layout
+        self.layout_version = 0
+        self.row = np.zeros(WIDTH)
+        self._slices = {name: slice(a, b) for (name, _), (a, b) in zip(FIELDS, SLICES, strict=True)}
+        self.tick_count = 0
+        self.trial_state = TrialState.IDLE
+        self.trial_reason = ""
+        self.trial_id = 0
+        self.trial_started_at: float | None = None
+        self._build(participant_seed, autopilot, self.coupling)
+        self.last_states = (self.world.master.read(), self.world.slave.read())
+        self.last_view = self.world.task_view()
+
+    # -- set-up ----------------------------------------------------------------------
+
+    def _build(self, participant_seed: int, autopilot: bool, coupling: CouplingConfig) -> None:
+        w = self.world
+        self.geometry = TaskGeometry(self.layout)
+        self.teleop = Teleoperation(
+            w.master.model, w.slave.model, coupling, w.timestep, self.layout.obstacle_centres()
+        )
+        self.participant_seed = participant_seed
+        participant = Participant.draw(participant_seed)
+        rng = np.random.default_rng([w.config.seed, participant_seed, 7])
+        self.operator = SimulatedOperator(
+            participant, self.geometry, w.master.model, w.timestep, rng, self.segment_timeout
+        )
+        self.interactive = InteractiveHand(Hand(participant, w.master.model, w.timestep, rng))
+        self.autopilot = autopilot
+        master = w.master.read()
+        self.operator.start(master, w.task_view())
+        self.interactive.grip(master)
+
+    def _current_coupling(self) -> CouplingConfig:
+        m = self.teleop.master
+        return dataclasses.replace(
+            self.coupling, condition=m.condition, weights=m.weights.target, fixture=m.fixture
+        )
+
+    def reset(self) -> None:
+        """Both arms to the neutral pose, faults cleared, filters restarted, trial idle;
+        condition, weights, fixtures and obstacles stay as set."""
+        self.world.reset()
+        self._build(self.participant_seed, self.autopilot, self._current_coupling())
+        self.trial_state = TrialState.IDLE
+        self.trial_reason = ""
+        self.trial_started_at = None
+
+    # -- commands (between ticks) --------------------------------------------------------
+
+    def apply(self, command: object) -> dict:
+        """Apply one command; ``HaptwinError`` (and no change) if it is refused."""
+        master = self.teleop.master
+        match command:
+            case cmd.SetCondition(condition=c):
+                master.set_condition(Condition.parse(c))
+            case cmd.SetWeights(real=r, virtual=v):
+                master.set_weights(ChannelWeights(r, v))
+            case cmd.SetFixture(gain=g, distance=d):
+                master.set_fixture(FixtureConfig(g, d))
+            case cmd.AddObstacle() | cmd.MoveObstacle() | cmd.RemoveObstacle():
+                self._set_layout(self._edited_layout(command))
+                return {"layout_version": self.layout_version}
+            case cmd.SetHandTarget(x=x, y=y, z=z):
+                self._set_hand_target(np.array([x, y, z]))
+            case cmd.SetAutopilot(on=on):
+                self._set_autopilot(bool(on))
+            case cmd.StartTrial(participant_seed=seed, autopilot=on):
+                self.participant_seed = seed
+                self.autopilot = bool(on)
+                self.reset()
+                self.trial_id += 1
+                self.trial_state = TrialState.ARMED
+                return {"trial_id": self.trial_id}
+            case cmd.StopTrial(reason=reason):
+                if self.trial_state not in (TrialState.ARMED, TrialState.RUNNING):
+                    raise CommandRefused("no trial is running")
+                self._abort(reason)
+            case cmd.Reset():
+                self.reset()
+            case cmd.EStop():
+                self.teleop.estop()
+                if self.trial_state in (TrialState.ARMED, TrialState.RUNNING):
+                    self._abort("e-stop")
+            case _:
+                raise CommandRefused(f"unknown command {type(command).__name__}")
+        return {}
+
+    def _edited_layout(self, command: object) -> TaskLayout:
+        obstacles = list(self.layout.obstacles)
+        names = [o.name for o in obstacles]
+        if isinstance(command, cmd.AddObstacle):
+            if command.name in names:
+                raise CommandRefused(f"an obstacle named {command.name!r} exists already")
+            obstacles.append(
+                ObstacleConfig(command.name, (command.x, command.y), command.radius, command.height)
+            )
+        else:
+            if command.name not in names:
+                raise CommandRefused(f"no obstacle named {command.name!r}; there are {names}")
+            i = names.index(command.name)
+            if isinstance(command, cmd.RemoveObstacle):
+                obstacles.pop(i)
+            else:
+                old = obstacles[i]
+                obstacles[i] = ObstacleConfig(
+                    old.name,
+                    (command.x, command.y),
+                    old.radius if command.radius is None else command.radius,
+                    old.height if command.height is None else command.height,
+                )
+        return dataclasses.replace(self.layout, obstacles=tuple(obstacles))
+
+    def _set_layout(self, layout: TaskLayout) -> None:
+        self.world.set_obstacles(layout)
+        self.teleop.master.set_obstacles(layout.obstacle_centres())
+        self.layout = layout
+        self.geometry = TaskGeometry(layout)
+        self.operator.geometry = self.geometry
+        self.layout_version += 1
+
+    def _set_hand_target(self, target: np.ndarray) -> None:
+        if self.autopilot:
+            raise CommandRefused("the autopilot is driving the master; switch it off first")
+        reach = float(np.hypot(target[0], target[1]))
+        if reach > HAND_REACH_M or not -0.3 <= target[2] <= 0.9:
+            raise ConfigError(
+                "hand_target", f"{target.round(3).tolist()} is outside the master's workspace"
+            )
+        self.interactive.set_target(target, self.world.time)
+
+    def _set_autopilot(self, on: bool) -> None:
+        if on == self.autopilot:
+            return
+        master = self.world.master.read()
+        if on:
+            self.operator.start(master, self.world.task_view())
+        else:
+            self.interactive.grip(master)
+        self.autopilot = on
+
+    def _abort(self, reason: str) -> None:
+        self.trial_state = TrialState.ABORTED
+        self.trial_reason = reason
+
+    # -- per tick ------------------------------------------------------------------------
+
+    def tick(self) -> np.ndarray:
+        """One tick: read, compute both sides and the hands, command, record, step.
+
+        Returns the telemetry row of this tick (a view, rewritten next tick); the loop
+        fills its health fields.
+        """
+        w, sl, row = self.world, self._slices, self.row
+        m, s = w.master.read(), w.slave.read()
+        t = m.time
+        view = w.task_view()
+        hand = self.operator if self.autopilot else self.interactive
+        tau_h = hand.step(m, view) if self.autopilot else hand.step(m)
+        out = self.teleop.tick(m, s, t)
+        w.master.write(out.master.tau)
+        w.slave.write(out.slave.tau)
+        w.master.apply_external(tau_h)
+        o = out.master
+        self._update_trial(t, view)
+
+        row[0] = t
+        row[1] = float(self.operator.segment) if self.autopilot else -1.0
+        row[2] = 1.0 if self.geometry.is_fine(view.peg_tip) else 0.0
+        row[sl["q_m"]] = m.q
+        row[sl["dq_m"]] = m.dq
+        row[sl["tau_J_m"]] = m.tau_J
+        row[sl["tau_ext_m"]] = m.tau_J - w.master.model.gravity(m.q)
+        row[sl["x_m"]] = m.ee_position
+        row[sl["q_s"]] = s.q
+        row[sl["dq_s"]] = s.dq
+        row[sl["tau_J_s"]] = s.tau_J
+        row[sl["tau_ext_s"]] = s.tau_J - w.slave.model.gravity(s.q)
+        row[sl["x_s"]] = s.ee_position
+        row[sl["tau_cmd_m"]] = o.tau
+        row[sl["tau_cmd_s"]] = out.slave.tau
+        row[sl["tau_real"]] = o.real
+        row[sl["tau_virtual"]] = o.virtual
+        row[sl["tau_mixed"]] = o.mixed
+        row[sl["tau_h"]] = tau_h
+        row[sl["f_h"]] = hand.force
+        row[sl["x_ref"]] = hand.reference
+        row[sl["f_fixture"]] = o.fixture_force
+        row[sl["w_real"]] = o.w_real
+        row[sl["w_virtual"]] = o.w_virtual
+        row[sl["puck"]] = view.puck
+        row[sl["contact_force"]] = w.slave_contact_force()
+        row[sl["tick"]] = self.tick_count
+        row[sl["condition"]] = CONDITION_CODES.index(o.condition.value)
+        row[sl["trial_state"]] = int(self.trial_state)
+        row[sl["autopilot"]] = 1.0 if self.autopilot else 0.0
+        row[sl["faults_m"]] = bits(o.faults, FAULT_BITS)
+        row[sl["faults_s"]] = bits(out.slave.faults, FAULT_BITS)
+        row[sl["errors_m"]] = bits(m.errors, ERROR_BITS)
+        row[sl["errors_s"]] = bits(s.errors, ERROR_BITS)
+        row[sl["fixture_gain"]] = self.teleop.master.fixture.gain
+        row[sl["fixture_distance"]] = self.teleop.master.fixture.distance
+        row[sl["layout_version"]] = self.layout_version
+        self.last_states = (m, s)
+        self.last_view = view
+        w.step()
+        self.tick_count += 1
+        return row
+
+    def _update_trial(self, t: float, view) -> None:
+        state = self.trial_state
+        if state is TrialState.ARMED:
+            start = self.layout.start_hole
+            if view.peg_tip[2] > self.layout.at(start.xy, start.height)[2]:
+                self.trial_state, self.trial_started_at = TrialState.RUNNING, t
+        elif state is TrialState.RUNNING:
+            if self.geometry.peg_at_finish_bottom(view):
+                self.trial_state = TrialState.COMPLETED
+                self.trial_reason = "completed"
+            elif self.autopilot and self.operator.status is Status.FAILED:
+                self._abort(self.operator.reason)
