@@ -1,0 +1,206 @@
+"""The telemetry ring: one writer (the control loop), any number of polling readers.
+
+Shared memory holds a small header and ``capacity`` rows of ``WIDTH`` float64. The
+writer copies a row into slot ``seq % capacity`` and then publishes it by storing
+``seq + 1``: no system call, no allocation. A reader copies every row from its cursor
+up to the published count and re-reads the count afterwards; rows the writer may have
+overwritten meanwhile, or that were overwritten before the reader came, are reported
+as lost (the reader was lapped) instead of being returned.
+
+The header also carries the console's heartbeat (so that the loop notices a dead
+console), the control process's pid and state, and the loop's lateness histogram.
+"""
+
+from __future__ import annotations
+
+import time
+from multiprocessing import shared_memory
+
+import numpy as np
+
+from haptwin.control.ipc.layout import WIDTH
+from haptwin.errors import HaptwinError
+
+MAGIC = 0x48415054  # "HAPT"
+VERSION = 1
+_INT_HEADER = 16
+_FLOAT_HEADER = 32
+_HEADER_BYTES = 8 * (_INT_HEADER + _FLOAT_HEADER)
+# int header slots
+_MAGIC, _VERSION, _WIDTH, _CAPACITY, _SEQ, _PID, _STATE = range(7)
+# float header slots
+_HEARTBEAT = 0
+_HISTOGRAM = 1  # .. 1 + len(LATENESS_BINS_US)
+
+#: Upper edges [µs] of the lateness histogram bins; the last bin holds the rest.
+LATENESS_BINS_US = (10, 20, 50, 100, 200, 500, 1000, 2000, 5000)
+
+
+class RingError(HaptwinError):
+    """The shared-memory ring is missing or does not match this version."""
+
+
+class ProcessState:
+    """Values of the ring's control-process state slot."""
+
+    STARTING, RUNNING, STOPPING, EXITED = 0, 1, 2, 3
+    NAMES = ("starting", "running", "stopping", "exited")
+
+
+class TelemetryRing:
+    """A mapped ring; ``create`` it (console side) or ``attach`` to it (control side)."""
+
+    def __init__(self, shm: shared_memory.SharedMemory, owner: bool) -> None:
+        self.shm = shm
+        self.owner = owner
+        buf = shm.buf
+        self._int = np.ndarray((_INT_HEADER,), dtype=np.int64, buffer=buf, offset=0)
+        self._float = np.ndarray(
+            (_FLOAT_HEADER,), dtype=np.float64, buffer=buf, offset=8 * _INT_HEADER
+        )
+        if self._int[_MAGIC] != MAGIC or self._int[_VERSION] != VERSION:
+            raise RingError(f"shared memory {shm.name} is not a haptwin telemetry ring v{VERSION}")
+        if self._int[_WIDTH] != WIDTH:
+            raise RingError(f"ring rows have {self._int[_WIDTH]} columns, this haptwin {WIDTH}")
+        self.capacity = int(self._int[_CAPACITY])
+        self.rows = np.ndarray(
+            (self.capacity, WIDTH), dtype=np.float64, buffer=buf, offset=_HEADER_BYTES
+        )
+        self._histogram = self._float[_HISTOGRAM : _HISTOGRAM + len(LATENESS_BINS_US) + 1]
+
+    @classmethod
+    def create(cls, capacity: int = 8192, name: str | None = None) -> TelemetryRing:
+        """A new ring with room for ``capacity`` rows (8192: about 8 s at 1 kHz)."""
+        size = _HEADER_BYTES + 8 * capacity * WIDTH
+        shm = shared_memory.SharedMemory(name=name, create=True, size=size)
+        header = np.ndarray((_INT_HEADER,), dtype=np.int64, buffer=shm.buf)
+        header[:] = 0
+        np.ndarray((_FLOAT_HEADER,), dtype=np.float64, buffer=shm.buf, offset=8 * _INT_HEADER)[
+            :
+        ] = 0
+        header[_MAGIC], header[_VERSION], header[_WIDTH], header[_CAPACITY] = (
+            MAGIC,
+            VERSION,
+            WIDTH,
+            capacity,
+        )
+        return cls(shm, owner=True)
+
+    @classmethod
+    def attach(cls, name: str) -> TelemetryRing:
+        """Map an existing ring without taking ownership (it is not unlinked on exit)."""
+        try:
+            shm = shared_memory.SharedMemory(name=name)
+        except FileNotFoundError as exc:
+            raise RingError(f"no telemetry ring named {name}") from exc
+        # Processes spawned from the console share its resource tracker, where the
+        # segment is registered once; only the creator unlinks it (``close``).
+        return cls(shm, owner=False)
+
+    @property
+    def name(self) -> str:
+        return self.shm.name
+
+    # -- writer ----------------------------------------------------------------------
+
+    def write(self, row: np.ndarray) -> None:
+        """Publish one row (WIDTH,)."""
+        seq = int(self._int[_SEQ])
+        self.rows[seq % self.capacity] = row
+        self._int[_SEQ] = seq + 1
+
+    def count_lateness(self, lateness_us: float) -> None:
+        """Add one tick to the lateness histogram."""
+        for i, edge in enumerate(LATENESS_BINS_US):
+            if lateness_us < edge:
+                self._histogram[i] += 1
+                return
+        self._histogram[-1] += 1
+
+    # -- shared state ----------------------------------------------------------------
+
+    @property
+    def published(self) -> int:
+        """Rows written since the ring was created."""
+        return int(self._int[_SEQ])
+
+    @property
+    def pid(self) -> int:
+        return int(self._int[_PID])
+
+    @pid.setter
+    def pid(self, value: int) -> None:
+        self._int[_PID] = value
+
+    @property
+    def state(self) -> int:
+        return int(self._int[_STATE])
+
+    @state.setter
+    def state(self, value: int) -> None:
+        self._int[_STATE] = value
+
+    def beat(self) -> None:
+        """The console is alive (called by the console)."""
+        self._float[_HEARTBEAT] = time.monotonic()
+
+    def heartbeat_age(self) -> float:
+        """Seconds since the console's last heartbeat (inf before the first)."""
+        beat = float(self._float[_HEARTBEAT])
+        return time.monotonic() - beat if beat > 0 else float("inf")
+
+    def histogram(self) -> dict[str, int]:
+        """Lateness histogram: bin label → ticks."""
+        labels = [f"<{e}us" for e in LATENESS_BINS_US] + [f">={LATENESS_BINS_US[-1]}us"]
+        return {label: int(v) for label, v in zip(labels, self._histogram, strict=True)}
+
+    def close(self) -> None:
+        """Unmap; the owner also removes the segment."""
+        self.rows = self._int = self._float = self._histogram = None  # release buffer views
+        self.shm.close()
+        if self.owner:
+            try:
+                self.shm.unlink()
+            except FileNotFoundError:
+                pass
+
+
+class TelemetryReader:
+    """Polls a ring from its own cursor; starts at the newest row."""
+
+    def __init__(self, ring: TelemetryRing) -> None:
+        self.ring = ring
+        self.cursor = ring.published
+        #: Rows that were overwritten before this reader copied them.
+        self.lost = 0
+
+    def poll(self, max_rows: int | None = None) -> np.ndarray:
+        """Every row published since the last poll, oldest first, as a copy (n, WIDTH)."""
+        ring = self.ring
+        end = ring.published
+        start = self.cursor
+        oldest = end - ring.capacity
+        if start < oldest:
+            self.lost += oldest - start
+            start = oldest
+        if max_rows is not None and end - start > max_rows:
+            start = end - max_rows
+        idx = np.arange(start, end) % ring.capacity
+        rows = ring.rows[idx]  # fancy indexing copies
+        after = ring.published
+        overwritten = after - ring.capacity - start  # slots reused while we copied
+        if overwritten > 0:
+            self.lost += overwritten
+            rows = rows[overwritten:]
+        self.cursor = end
+        return rows
+
+    def latest(self) -> np.ndarray | None:
+        """The newest row (a copy), or ``None`` before the first."""
+        n = self.ring.published
+        if n == 0:
+            return None
+        row = self.ring.rows[(n - 1) % self.ring.capacity].copy()
+        if self.ring.published - n >= self.ring.capacity:
+            return None  # overwritten while copying; the caller polls again
+        return row

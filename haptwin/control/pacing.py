@@ -1,0 +1,80 @@
+"""Tick pacing and loop health.
+
+``live``: wall-clock ticks. Sleep until ``spin`` before the deadline, then spin on
+the clock to it. The default spins the whole wait: measured here, a tick that follows
+a sleep computes about twice as slowly (≈ 300-400 µs instead of ≈ 180 µs: the idle
+core loses its caches and clock), which leaves too little of the 1 ms period on a
+shared 2-core machine; spinning costs one core. ``spin=0.0002`` is the frugal
+alternative (sleep, then spin the last 200 µs; PLATFORM-NOTES). Each deadline
+advances by one period, so a late tick is counted, not caught up in a burst;
+deadlines already past when a tick starts count as missed and are skipped.
+``batch``: no waiting; ticks follow each other as fast as the computation allows.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+
+#: A tick that starts more than this late [s] counts as late.
+LATE_S = 0.0005
+#: This many late ticks within ``OVERRUN_WINDOW`` ticks is an overrun.
+OVERRUN_LATE_TICKS = 10
+OVERRUN_WINDOW = 1000
+
+
+class Pacer:
+    """Waits for each tick's deadline and keeps the loop's health counters.
+
+    Args:
+        period: tick length [s].
+        live: wall-clock pacing (else batch).
+        spin: how long before the deadline [s] sleeping gives way to spinning; ``None``
+            spins the whole wait.
+    """
+
+    def __init__(self, period: float = 0.001, live: bool = True, spin: float | None = None) -> None:
+        self.period = period
+        self.live = live
+        self.spin = spin
+        self.ticks = 0
+        self.late_ticks = 0
+        self.missed_ticks = 0
+        self.lateness = 0.0
+        self._next: float | None = None
+        self._recent_late: deque[int] = deque()
+
+    def wait(self) -> float:
+        """Block until this tick's deadline; returns its lateness [s] (0 in batch)."""
+        self.ticks += 1
+        if not self.live:
+            self.lateness = 0.0
+            return 0.0
+        clock = time.perf_counter
+        if self._next is None:
+            self._next = clock()
+        deadline = self._next
+        if self.spin is not None:
+            remaining = deadline - clock() - self.spin
+            if remaining > 0:
+                time.sleep(remaining)
+        while clock() < deadline:
+            pass
+        lateness = clock() - deadline
+        if lateness > self.period:
+            skipped = int(lateness // self.period)
+            self.missed_ticks += skipped
+            deadline += skipped * self.period
+        self._next = deadline + self.period
+        if lateness > LATE_S:
+            self.late_ticks += 1
+            self._recent_late.append(self.ticks)
+        while self._recent_late and self._recent_late[0] <= self.ticks - OVERRUN_WINDOW:
+            self._recent_late.popleft()
+        self.lateness = lateness
+        return lateness
+
+    @property
+    def overrun(self) -> bool:
+        """True when the loop has been late too often lately."""
+        return len(self._recent_late) >= OVERRUN_LATE_TICKS

@@ -1,0 +1,141 @@
+"""The control process: the 1 kHz loop that owns the arms.
+
+Per tick: wait for the deadline (live) or not (batch), drain the command pipe, run
+the session's tick (read, both sides, safety, command, step), fill the loop-health
+columns and publish the row to the telemetry ring. Nothing here writes to disk or
+logs text per tick; the console reads the ring.
+
+Safety around the loop: repeated overruns latch ``overrun`` on both sides (damped
+stop); a console whose heartbeat stops for ``server_timeout_s`` latches
+``server_lost`` and the process exits ``exit_after_s`` later with the arms stopped;
+a ``Shutdown`` command stops the arms the same way before exiting.
+"""
+
+from __future__ import annotations
+
+import gc
+import os
+import time
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
+
+from haptwin.control.config import CouplingConfig
+from haptwin.control.ipc import commands as cmd
+from haptwin.control.ipc.layout import INDEX
+from haptwin.control.ipc.ring import ProcessState, TelemetryRing
+from haptwin.control.pacing import Pacer
+from haptwin.control.safety import Fault
+from haptwin.errors import ConfigError, HaptwinError
+from haptwin.sim.world import SimConfig
+
+#: Ticks the arms get to ramp down to a stop before the process exits [ticks].
+STOP_TICKS = 200
+
+
+@dataclass(frozen=True)
+class ProcessConfig:
+    """How the control process runs.
+
+    Attributes:
+        live: wall-clock 1 kHz (else batch: as fast as possible).
+        realtime_priority: ask for SCHED_FIFO (needs privileges; refused quietly).
+        server_timeout_s: console heartbeat age [s] that counts as a dead console, or
+            ``None`` to run without a console.
+        exit_after_s: how long [s] after losing the console the process stays, arms
+            stopped, before it exits.
+        max_ticks: stop after this many ticks (benchmarks), or ``None``.
+        spin_s: live pacing's spin window before each deadline [s]; ``None`` spins the
+            whole wait (``control.pacing``).
+    """
+
+    sim: SimConfig = field(default_factory=SimConfig)
+    coupling: CouplingConfig = field(default_factory=CouplingConfig)
+    participant_seed: int = 0
+    autopilot: bool = False
+    live: bool = True
+    realtime_priority: bool = False
+    server_timeout_s: float | None = 3.0
+    exit_after_s: float = 2.0
+    max_ticks: int | None = None
+    spin_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.server_timeout_s is not None and not self.server_timeout_s > 0:
+            raise ConfigError("server_timeout_s", "must be positive or None")
+
+
+def _try_realtime() -> bool:
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
+        return True
+    except (AttributeError, PermissionError, OSError):
+        return False
+
+
+def control_main(
+    config: ProcessConfig, ring_name: str, commands: Connection, replies: Connection
+) -> None:
+    """Entry point of the control process (run with the 'spawn' start method)."""
+    from haptwin.sim.session import SimSession  # heavy imports after the fork point
+
+    ring = TelemetryRing.attach(ring_name)
+    ring.pid = os.getpid()
+    session = SimSession(
+        config.sim, config.coupling, config.participant_seed, autopilot=config.autopilot
+    )
+    realtime = _try_realtime() if config.realtime_priority else False
+    pacer = Pacer(session.world.timestep, live=config.live, spin=config.spin_s)
+    row_health = (
+        INDEX["compute_us"],
+        INDEX["lateness_us"],
+        INDEX["late_ticks"],
+        INDEX["missed_ticks"],
+    )
+    stop_at: int | None = None
+    lost_at: float | None = None
+    ring.state = ProcessState.RUNNING
+    replies.send(cmd.Reply(0, True, data={"pid": os.getpid(), "realtime_priority": realtime}))
+    gc.collect()
+    gc.disable()  # no collector pauses inside the loop; per-tick objects form no cycles
+    clock = time.perf_counter
+    try:
+        while True:
+            lateness = pacer.wait()
+            start = clock()
+            while commands.poll():
+                envelope = commands.recv()
+                if isinstance(envelope.command, cmd.Shutdown):
+                    replies.send(cmd.Reply(envelope.id, True))
+                    stop_at = stop_at or session.tick_count + STOP_TICKS
+                    session.teleop.estop()
+                    continue
+                try:
+                    data = session.apply(envelope.command)
+                    replies.send(cmd.Reply(envelope.id, True, data=data))
+                except HaptwinError as exc:
+                    replies.send(cmd.Reply(envelope.id, False, error=str(exc)))
+            if pacer.overrun:
+                for side in (session.teleop.master, session.teleop.slave):
+                    side.safety.latch(Fault.OVERRUN)
+            row = session.tick()
+            row[row_health[1]] = lateness * 1e6
+            row[row_health[2]] = pacer.late_ticks
+            row[row_health[3]] = pacer.missed_ticks
+            ring.count_lateness(lateness * 1e6)
+            if session.tick_count % 100 == 0 and config.server_timeout_s is not None:
+                if ring.heartbeat_age() > config.server_timeout_s and lost_at is None:
+                    lost_at = time.monotonic()
+                    for side in (session.teleop.master, session.teleop.slave):
+                        side.safety.latch(Fault.SERVER_LOST)
+                if lost_at is not None and time.monotonic() - lost_at > config.exit_after_s:
+                    break
+            row[row_health[0]] = (clock() - start) * 1e6
+            ring.write(row)
+            if stop_at is not None and session.tick_count >= stop_at:
+                break
+            if config.max_ticks is not None and session.tick_count >= config.max_ticks:
+                break
+    finally:
+        gc.enable()
+        ring.state = ProcessState.EXITED
+        ring.close()

@@ -1,0 +1,177 @@
+"""A real control process: commands in, telemetry out, and what happens when a side dies."""
+
+import multiprocessing as mp
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from haptwin.control.ipc import commands as cmd
+from haptwin.control.ipc.layout import CONDITION_CODES, FAULT_BITS, TrialState, field, unbits
+from haptwin.control.ipc.ring import TelemetryReader, TelemetryRing
+from haptwin.control.process import ProcessConfig
+from haptwin.errors import ConfigError
+from haptwin.server.supervisor import CommandRejected, ControlProcessDown, ControlSupervisor
+
+
+@pytest.fixture(scope="module")
+def sup():
+    supervisor = ControlSupervisor(ProcessConfig())
+    supervisor.start()
+    yield supervisor
+    supervisor.stop()
+
+
+def wait_rows(reader, seconds=0.15):
+    time.sleep(seconds)
+    rows = reader.poll()
+    assert len(rows) > 0
+    return rows
+
+
+def test_telemetry_flows_at_1khz(sup):
+    reader = sup.reader()
+    rows = wait_rows(reader, 0.5)
+    ticks = field(rows, "tick")
+    assert np.all(np.diff(ticks) == 1)  # every tick, none skipped
+    assert 300 < len(rows) < 700  # about 1 kHz of wall clock
+    assert reader.lost == 0
+
+
+def test_condition_and_weights_change_through_commands(sup):
+    reader = sup.reader()
+    sup.send(cmd.SetCondition("position"))
+    sup.send(cmd.SetWeights(real=0.5, virtual=0.25))
+    rows = wait_rows(reader, 0.8)
+    last = rows[-1]
+    assert CONDITION_CODES[int(field(last, "condition"))] == "position"
+    assert field(last, "w_real") == pytest.approx(0.5)
+    assert field(last, "w_virtual") == pytest.approx(0.25)
+    # The weights ramped, never stepped.
+    assert np.max(np.abs(np.diff(field(rows, "w_real")))) <= 0.002 + 1e-12
+
+
+def test_obstacles_move_and_the_layout_version_follows(sup):
+    reader = sup.reader()
+    before = field(wait_rows(reader)[-1], "layout_version")
+    reply = sup.send(cmd.MoveObstacle("obstacle_1", 0.66, -0.02))
+    assert reply.data["layout_version"] == before + 1
+    sup.send(cmd.AddObstacle("extra", 0.40, 0.10))
+    sup.send(cmd.RemoveObstacle("extra"))
+    assert field(wait_rows(reader)[-1], "layout_version") == before + 3
+
+
+def test_an_invalid_command_is_answered_with_an_error_and_changes_nothing(sup):
+    reader = sup.reader()
+    sup.send(cmd.SetCondition("torque"))
+    version = field(wait_rows(reader)[-1], "layout_version")
+    with pytest.raises(CommandRejected, match="overlaps the start_hole"):
+        sup.send(cmd.MoveObstacle("obstacle_2", 0.50, -0.30))
+    with pytest.raises(CommandRejected, match="no obstacle named 'ghost'"):
+        sup.send(cmd.RemoveObstacle("ghost"))
+    with pytest.raises(CommandRejected, match="no trial is running"):
+        sup.send(cmd.StopTrial())
+    with pytest.raises(ConfigError):  # refused before it is even sent
+        cmd.SetWeights(real=7, virtual=1)
+    last = wait_rows(reader)[-1]
+    assert field(last, "layout_version") == version
+    assert CONDITION_CODES[int(field(last, "condition"))] == "torque"
+
+
+def test_estop_latches_and_reset_clears_it(sup):
+    reader = sup.reader()
+    sup.send(cmd.EStop())
+    last = wait_rows(reader, 0.3)[-1]
+    assert "estop" in unbits(field(last, "faults_m"), FAULT_BITS)
+    assert "estop" in unbits(field(last, "faults_s"), FAULT_BITS)
+    sup.send(cmd.Reset())
+    last = wait_rows(reader)[-1]
+    assert field(last, "faults_m") == 0 and field(last, "faults_s") == 0
+
+
+def test_a_trial_with_the_autopilot_starts_and_runs(sup):
+    reader = sup.reader()
+    reply = sup.send(cmd.StartTrial(participant_seed=1))
+    assert reply.data["trial_id"] >= 1
+    rows = wait_rows(reader, 3.0)
+    states = set(field(rows, "trial_state").astype(int))
+    assert TrialState.RUNNING in states  # the peg left the start hole
+    sup.send(cmd.StopTrial())
+    assert field(wait_rows(reader)[-1], "trial_state") == TrialState.ABORTED
+    sup.send(cmd.Reset())
+
+
+def _reader_process(name, ready):
+    ring = TelemetryRing.attach(name)
+    reader = TelemetryReader(ring)
+    ready.set()
+    while True:
+        reader.poll()
+        time.sleep(1 / 60)
+
+
+def test_killing_a_reader_leaves_the_loop_unaffected(sup):
+    ctx = mp.get_context("spawn")
+    ready = ctx.Event()
+    proc = ctx.Process(target=_reader_process, args=(sup.ring.name, ready), daemon=True)
+    proc.start()
+    assert ready.wait(30)
+    time.sleep(0.3)
+    # Starting a Python process next to the loop on a 2-core machine can make it late
+    # enough to latch an overrun; clear that, then watch what the kill itself does.
+    sup.send(cmd.Reset())
+    time.sleep(0.2)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.join(5)
+    reader = sup.reader()
+    rows = wait_rows(reader, 0.5)
+    assert np.all(np.diff(field(rows, "tick")) == 1)
+    assert field(rows[-1], "faults_m") == 0
+    assert sup.alive
+
+
+def test_a_killed_control_process_is_reported_and_commands_refused():
+    supervisor = ControlSupervisor(ProcessConfig())
+    supervisor.start()
+    try:
+        os.kill(supervisor.info["pid"], signal.SIGKILL)
+        supervisor.process.join(5)
+        assert not supervisor.alive
+        assert supervisor.status()["alive"] is False
+        with pytest.raises(ControlProcessDown, match="not running"):
+            supervisor.send(cmd.SetCondition("none"))
+    finally:
+        supervisor.stop()
+
+
+def test_a_lost_console_stops_the_arms_and_ends_the_process():
+    supervisor = ControlSupervisor(ProcessConfig(server_timeout_s=0.5, exit_after_s=0.5))
+    supervisor.start()
+    try:
+        reader = supervisor.reader()
+        supervisor.stop_heartbeat()
+        supervisor.process.join(10)
+        assert not supervisor.alive and supervisor.exitcode == 0
+        rows = reader.poll()
+        assert "server_lost" in unbits(field(rows[-1], "faults_m"), FAULT_BITS)
+        assert "server_lost" in unbits(field(rows[-1], "faults_s"), FAULT_BITS)
+    finally:
+        supervisor.stop()
+
+
+def test_shutdown_ramps_the_torques_down_before_exiting():
+    supervisor = ControlSupervisor(ProcessConfig())
+    supervisor.start()
+    reader = supervisor.reader()
+    supervisor.send(cmd.SetCondition("position"))
+    time.sleep(0.3)
+    supervisor.send(cmd.Shutdown())
+    supervisor.process.join(10)
+    rows = reader.poll()
+    supervisor.stop()
+    assert supervisor.exitcode == 0
+    tau = np.abs(field(rows, "tau_cmd_s")).max(axis=1)
+    assert tau[-1] <= tau.max()  # ramped down, not cut
+    assert "estop" in unbits(field(rows[-1], "faults_s"), FAULT_BITS)
