@@ -113,6 +113,20 @@ class ArmModel:
             self.model, self.data, q, self.ee_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         ).copy()
 
+    def ee_and_frame(self, q: np.ndarray, frame: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """End-effector Jacobian (6, 7), a frame's Jacobian (6, 7) and its position [m],
+        (3,), from one kinematics pass (cheaper than three separate calls)."""
+        m, d = self.model, self.data
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacements(m, d)
+        frame_id = self.model.getFrameId(frame)
+        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        return (
+            pin.getFrameJacobian(m, d, self.ee_frame_id, world),
+            pin.getFrameJacobian(m, d, frame_id, world),
+            d.oMf[frame_id].translation.copy(),
+        )
+
     def frame_jacobian(self, q: np.ndarray, frame: str) -> np.ndarray:
         """Jacobian (6, 7) of a named URDF frame's origin, base-aligned axes (as ``jacobian``)."""
         return pin.computeFrameJacobian(

@@ -38,7 +38,9 @@ class ProcessConfig:
 
     Attributes:
         live: wall-clock 1 kHz (else batch: as fast as possible).
-        realtime_priority: ask for SCHED_FIFO (needs privileges; refused quietly).
+        realtime_priority: ask for SCHED_FIFO so that other processes cannot preempt the
+            loop (needs privileges; without them the loop runs at normal priority and
+            the supervisor's status says so).
         server_timeout_s: console heartbeat age [s] that counts as a dead console, or
             ``None`` to run without a console.
         exit_after_s: how long [s] after losing the console the process stays, arms
@@ -53,7 +55,7 @@ class ProcessConfig:
     participant_seed: int = 0
     autopilot: bool = False
     live: bool = True
-    realtime_priority: bool = False
+    realtime_priority: bool = True
     server_timeout_s: float | None = 3.0
     exit_after_s: float = 2.0
     max_ticks: int | None = None

@@ -27,9 +27,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     doctor.add_argument("--json", action="store_true", help="print one JSON object")
     doctor.set_defaults(func=_doctor)
-    from haptwin.server import trial_cmd
+    from haptwin.server import bench, trial_cmd
 
     trial_cmd.add_parser(sub)
+    bench.add_parser(sub)
     return parser
 
 

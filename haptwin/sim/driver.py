@@ -33,6 +33,14 @@ JOINT_VELOCITY_VIOLATION = "joint_velocity_violation"
 COMMAND_NOT_FINITE = "command_not_finite"
 
 
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """``index`` as a slice when it is an arithmetic progression, else unchanged."""
+    steps = np.diff(index)
+    if len(index) > 1 and steps[0] > 0 and np.all(steps == steps[0]):
+        return slice(int(index[0]), int(index[-1]) + 1, int(steps[0]))
+    return index
+
+
 class CommandShapeError(HaptwinError, ValueError):
     """A torque command was not seven numbers."""
 
@@ -81,6 +89,11 @@ class SimulatedFranka:
         ]
         # Torque sensors report (x, y, z) in the site frame; the joint axis is z.
         self.sensor_index = np.array([m.sensor_adr[s] + 2 for s in sensor_ids])
+        # Contiguous (or evenly strided) index sets as slices: views, not copies.
+        self.qpos_index = _as_slice(self.qpos_index)
+        self.dof_index = _as_slice(self.dof_index)
+        self.actuator_index = _as_slice(self.actuator_index)
+        self.sensor_index = _as_slice(self.sensor_index)
         self._command = np.zeros(7)
         self._applied = np.zeros(7)
         self._tau_J = np.zeros(7)

@@ -72,7 +72,8 @@ class Hand:
         ``rotation``; the elbow is pulled to ``elbow_reference`` [m] or, if ``None``, only
         steadied (damping)."""
         p = self.participant
-        jac = self.model.jacobian(master.q)
+        jac, jac_elbow, elbow = self.model.ee_and_frame(master.q, ELBOW_FRAME)
+        jac_elbow = jac_elbow[:3]
         twist = jac @ master.dq
         self.force = (
             p.stiffness * (reference - master.ee_position)
@@ -82,10 +83,8 @@ class Hand:
         moment = (
             p.rot_stiffness * pin.log3(rotation @ master.ee_rotation.T) - p.rot_damping * twist[3:]
         )
-        jac_elbow = self.model.frame_jacobian(master.q, ELBOW_FRAME)[:3]
         elbow_force = -p.elbow_damping * (jac_elbow @ master.dq)
         if elbow_reference is not None:
-            elbow = self.model.frame_position(master.q, ELBOW_FRAME)
             elbow_force += p.elbow_stiffness * (elbow_reference - elbow)
         return jac[:3].T @ self.force + jac[3:].T @ moment + jac_elbow.T @ elbow_force
 

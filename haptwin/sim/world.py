@@ -192,8 +192,10 @@ class TwinWorld:
         d = self.data
         if d.ncon == 0:
             return 0.0
-        geoms = d.contact.geom[: d.ncon]
-        touching = np.flatnonzero(self._slave_geom[geoms[:, 0]] | self._slave_geom[geoms[:, 1]])
+        mine = self._slave_geom[d.contact.geom[: d.ncon]]
+        if not mine.any():  # the usual case: only the puck rests on the table
+            return 0.0
+        touching = np.flatnonzero(mine.any(axis=1))
         worst = 0.0
         for i in touching:
             mujoco.mj_contactForce(self.model, d, int(i), self._force)

@@ -1,4 +1,9 @@
-"""A real control process: commands in, telemetry out, and what happens when a side dies."""
+"""A real control process: commands in, telemetry out, a reader that dies.
+
+One control process serves this module; ``test_control_lifecycle`` starts its own, one
+at a time (each loop spins on a core at real-time priority: two at once would starve a
+2-core machine).
+"""
 
 import multiprocessing as mp
 import os
@@ -13,7 +18,7 @@ from haptwin.control.ipc.layout import CONDITION_CODES, FAULT_BITS, TrialState, 
 from haptwin.control.ipc.ring import TelemetryReader, TelemetryRing
 from haptwin.control.process import ProcessConfig
 from haptwin.errors import ConfigError
-from haptwin.server.supervisor import CommandRejected, ControlProcessDown, ControlSupervisor
+from haptwin.server.supervisor import CommandRejected, ControlSupervisor
 
 
 @pytest.fixture(scope="module")
@@ -130,48 +135,3 @@ def test_killing_a_reader_leaves_the_loop_unaffected(sup):
     assert np.all(np.diff(field(rows, "tick")) == 1)
     assert field(rows[-1], "faults_m") == 0
     assert sup.alive
-
-
-def test_a_killed_control_process_is_reported_and_commands_refused():
-    supervisor = ControlSupervisor(ProcessConfig())
-    supervisor.start()
-    try:
-        os.kill(supervisor.info["pid"], signal.SIGKILL)
-        supervisor.process.join(5)
-        assert not supervisor.alive
-        assert supervisor.status()["alive"] is False
-        with pytest.raises(ControlProcessDown, match="not running"):
-            supervisor.send(cmd.SetCondition("none"))
-    finally:
-        supervisor.stop()
-
-
-def test_a_lost_console_stops_the_arms_and_ends_the_process():
-    supervisor = ControlSupervisor(ProcessConfig(server_timeout_s=0.5, exit_after_s=0.5))
-    supervisor.start()
-    try:
-        reader = supervisor.reader()
-        supervisor.stop_heartbeat()
-        supervisor.process.join(10)
-        assert not supervisor.alive and supervisor.exitcode == 0
-        rows = reader.poll()
-        assert "server_lost" in unbits(field(rows[-1], "faults_m"), FAULT_BITS)
-        assert "server_lost" in unbits(field(rows[-1], "faults_s"), FAULT_BITS)
-    finally:
-        supervisor.stop()
-
-
-def test_shutdown_ramps_the_torques_down_before_exiting():
-    supervisor = ControlSupervisor(ProcessConfig())
-    supervisor.start()
-    reader = supervisor.reader()
-    supervisor.send(cmd.SetCondition("position"))
-    time.sleep(0.3)
-    supervisor.send(cmd.Shutdown())
-    supervisor.process.join(10)
-    rows = reader.poll()
-    supervisor.stop()
-    assert supervisor.exitcode == 0
-    tau = np.abs(field(rows, "tau_cmd_s")).max(axis=1)
-    assert tau[-1] <= tau.max()  # ramped down, not cut
-    assert "estop" in unbits(field(rows[-1], "faults_s"), FAULT_BITS)

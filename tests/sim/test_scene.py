@@ -8,7 +8,10 @@ from haptwin.sim.world import TwinWorld
 
 def test_two_seven_dof_arms_with_motors_and_torque_sensors(world: TwinWorld):
     for arm in world.arms.values():
-        assert len(arm.qpos_index) == len(arm.actuator_index) == len(arm.sensor_index) == 7
+        m = world.model
+        assert len(np.arange(m.nq)[arm.qpos_index]) == 7
+        assert len(np.arange(m.nu)[arm.actuator_index]) == 7
+        assert len(np.arange(m.nsensordata)[arm.sensor_index]) == 7
     assert world.model.nu == 14
     # No finger joints: hands are rigid.
     names = [world.model.joint(i).name for i in range(world.model.njnt)]

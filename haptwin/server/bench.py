@@ -1,0 +1,203 @@
+"""``haptwin bench``: what the loop costs and how well it keeps time, as one JSON object.
+
+Measured in one run: per-condition compute of both sides' tick, the simulated
+world's step, a whole batch trial, a live control process for ``seconds`` with a
+reader process polling its telemetry at 60 Hz, and the telemetry ring's write.
+Numbers are wall-clock on whatever machine runs it; tests never assert them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import multiprocessing as mp
+import time
+from typing import Any
+
+import numpy as np
+
+from haptwin.control.config import Condition, CouplingConfig, FixtureConfig
+from haptwin.control.ipc import commands as cmd
+from haptwin.control.ipc.layout import WIDTH, field
+from haptwin.control.ipc.ring import TelemetryReader, TelemetryRing
+from haptwin.control.process import ProcessConfig
+from haptwin.control.teleop import Teleoperation
+from haptwin.server.supervisor import ControlSupervisor
+from haptwin.sim.operator import Status
+from haptwin.sim.session import SimSession
+from haptwin.sim.world import TwinWorld
+
+
+def percentiles(samples_us: np.ndarray, keys: tuple[str, ...] = ("p50", "p99", "p999")) -> dict:
+    """Named percentiles [µs] of ``samples_us``."""
+    q = {"p50": 50, "p99": 99, "p999": 99.9, "max": 100}
+    return {k: round(float(np.percentile(samples_us, q[k])), 2) for k in keys}
+
+
+def tick_compute(condition: Condition, ticks: int) -> dict:
+    """Both sides' ``Teleoperation.tick`` [µs] with the virtual channel active."""
+    world = TwinWorld()
+    config = CouplingConfig(condition=condition, fixture=FixtureConfig(distance=0.3))
+    teleop = Teleoperation(
+        world.master.model,
+        world.slave.model,
+        config,
+        world.timestep,
+        world.config.scene.layout.obstacle_centres(),
+    )
+    durations = np.empty(ticks)
+    wobble = np.array([0.3, -0.2, 0.2, 0.1, 0.1, -0.1, 0.05])
+    clock = time.perf_counter
+    gc.collect()
+    gc.disable()  # as in the control process
+    try:
+        for k in range(ticks):
+            master, slave = world.master.read(), world.slave.read()
+            start = clock()
+            out = teleop.tick(master, slave, world.time)
+            durations[k] = clock() - start
+            world.master.write(out.master.tau + wobble * np.sin(k / 300))
+            world.slave.write(out.slave.tau)
+            world.step()
+    finally:
+        gc.enable()
+    return percentiles(durations[ticks // 10 :] * 1e6)
+
+
+def world_step(steps: int) -> dict:
+    """One world step with both drivers [µs]."""
+    world = TwinWorld()
+    zero = np.zeros(7)
+    durations = np.empty(steps)
+    clock = time.perf_counter
+    for i in range(steps):
+        world.master.write(zero)
+        world.slave.write(zero)
+        start = clock()
+        world.step()
+        durations[i] = clock() - start
+    return percentiles(durations * 1e6, ("p50", "p99"))
+
+
+def batch_trial(max_seconds: float | None) -> dict:
+    """A whole autopilot trial (torque, seed 0) in batch mode: per-tick cost and speed."""
+    session = SimSession(coupling=CouplingConfig(condition=Condition.TORQUE), autopilot=True)
+    limit = None if max_seconds is None else round(max_seconds / session.world.timestep)
+    durations = []
+    clock = time.perf_counter
+    gc.collect()
+    gc.disable()
+    wall = clock()
+    try:
+        while session.operator.status is Status.RUNNING and (
+            limit is None or len(durations) < limit
+        ):
+            start = clock()
+            session.tick()
+            durations.append(clock() - start)
+    finally:
+        gc.enable()
+    wall = clock() - wall
+    sim = len(durations) * session.world.timestep
+    return {
+        "tick_us": percentiles(np.array(durations) * 1e6, ("p50", "p99")),
+        "realtime_factor": round(sim / wall, 2),
+        "sim_s": round(sim, 3),
+        "completed": session.operator.status is Status.COMPLETED,
+    }
+
+
+def telemetry_write(writes: int) -> dict:
+    """One row into the ring [µs]."""
+    ring = TelemetryRing.create(capacity=8192)
+    row = np.arange(WIDTH, dtype=float)
+    durations = np.empty(writes)
+    clock = time.perf_counter
+    try:
+        for i in range(writes):
+            start = clock()
+            ring.write(row)
+            durations[i] = clock() - start
+    finally:
+        ring.close()
+    return percentiles(durations * 1e6, ("p50", "p99"))
+
+
+def _poll_at_60hz(ring_name: str, seconds: float, out) -> None:
+    ring = TelemetryRing.attach(ring_name)
+    reader = TelemetryReader(ring)
+    lateness, ticks = [], []
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        rows = reader.poll()
+        if len(rows):
+            lateness.append(field(rows, "lateness_us"))
+            ticks.append(field(rows, "tick"))
+        time.sleep(1 / 60)
+    rows = reader.poll()
+    if len(rows):
+        lateness.append(field(rows, "lateness_us"))
+        ticks.append(field(rows, "tick"))
+    out.send((np.concatenate(lateness), np.concatenate(ticks), reader.lost))
+    ring.close()
+
+
+def live(seconds: float) -> dict:
+    """A live control process with the autopilot running trials, read at 60 Hz."""
+    ctx = mp.get_context("spawn")
+    with ControlSupervisor(ProcessConfig(live=True)) as sup:
+        sup.send(cmd.StartTrial(participant_seed=0))
+        recv, send = ctx.Pipe(duplex=False)
+        reader = ctx.Process(target=_poll_at_60hz, args=(sup.ring.name, seconds, send), daemon=True)
+        reader.start()
+        lateness, ticks, lost = recv.recv()
+        reader.join(5)
+        status = sup.status()
+    late = int(np.sum(lateness > 500.0))
+    missed = int(np.sum(np.clip(np.diff(ticks) - 1, 0, None))) if len(ticks) > 1 else 0
+    return {
+        "seconds": seconds,
+        "ticks": int(len(lateness)),
+        "lateness_us": percentiles(lateness, ("p50", "p99", "max")),
+        "late_ticks_per_100k": round(late / max(len(lateness), 1) * 1e5, 2),
+        "missed_ticks": int(missed),
+        "reader_lost_rows": int(lost),
+        "lateness_histogram": status["lateness_histogram"],
+        "realtime_priority": status["realtime_priority"],
+    }
+
+
+def run_bench(quick: bool) -> dict[str, Any]:
+    """Every figure of ``haptwin bench``."""
+    ticks = 5_000 if quick else 30_000
+    result: dict[str, Any] = {"quick": quick}
+    result["tick_compute_us"] = {c.value: tick_compute(c, ticks) for c in Condition}
+    result["world_step_us"] = world_step(ticks)
+    batch = batch_trial(5.0 if quick else None)
+    result["batch_tick_us"] = batch["tick_us"]
+    result["batch_realtime_factor"] = batch["realtime_factor"]
+    result["batch_trial"] = {k: batch[k] for k in ("sim_s", "completed")}
+    result["live"] = live(10.0 if quick else 60.0)
+    result["telemetry_write_us"] = telemetry_write(20_000 if quick else 100_000)
+    result["targets"] = {
+        "tick_compute_us.torque.p99": 100.0,
+        "batch_realtime_factor": 5.0,
+        "live.lateness_us.p99": 100.0,
+        "live.late_ticks_per_100k": 10.0,
+    }
+    return result
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``haptwin bench``."""
+    p = sub.add_parser("bench", help="measure the loop's cost and timing (prints JSON with --json)")
+    p.add_argument("--quick", action="store_true", help="short runs, under a minute")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    result = run_bench(args.quick)
+    print(json.dumps(result) if args.json else json.dumps(result, indent=2))
+    return 0
