@@ -18,6 +18,37 @@ class IKDidNotConverge(HaptwinError):
         super().__init__(f"inverse kinematics stopped at error {error:.2e}")
 
 
+def ik_step(
+    model: ArmModel,
+    q: np.ndarray,
+    target: pin.SE3,
+    damping: float = 1e-6,
+    posture: np.ndarray | None = None,
+    posture_gain: float = 0.1,
+) -> tuple[np.ndarray, float, float]:
+    """One damped least-squares step toward ``target``.
+
+    ``dq = −J⁺ e`` with ``e = log(T_ee⁻¹ T_target)`` and ``J⁺ = Jᵀ (J Jᵀ + λ I)⁻¹``;
+    with ``posture`` [rad], (7,), plus ``posture_gain · (posture − q)`` projected into
+    the Jacobian's null space. Returns (new q clipped to the joint limits, squared
+    error before the step, largest null-space step).
+    """
+    m, d = model.model, model.data
+    pin.framesForwardKinematics(m, d, q)
+    offset = d.oMf[model.ee_frame_id].actInv(target)
+    error = pin.log6(offset).vector
+    jac = pin.computeFrameJacobian(m, d, q, model.ee_frame_id, pin.ReferenceFrame.LOCAL)
+    jac = -pin.Jlog6(offset) @ jac
+    pinv = jac.T @ np.linalg.inv(jac @ jac.T + damping * np.eye(6))
+    step = -pinv @ error
+    null_step = 0.0
+    if posture is not None:
+        null = (np.eye(model.dof) - pinv @ jac) @ (posture_gain * (posture - q))
+        null_step = float(np.abs(null).max())
+        step += null
+    return np.clip(q + step, model.q_lower, model.q_upper), float(error @ error), null_step
+
+
 def solve_ik(
     model: ArmModel,
     position: np.ndarray,
@@ -31,33 +62,19 @@ def solve_ik(
 ) -> np.ndarray:
     """Joint angles [rad], (7,), placing the end effector at ``position`` [m], ``rotation``.
 
-    Iterates ``dq = Jᵀ (J Jᵀ + λ I)⁻¹ e`` with the 6D error ``e = log(T_ee⁻¹ T_target)``
-    expressed in the end-effector frame, clipping to the joint limits. With ``posture``
-    [rad], (7,), each step also moves by ``posture_gain · (posture − q)`` projected into
-    the Jacobian's null space, so the redundant degree of freedom settles near that
-    posture (e.g. away from the shoulder singularity). Raises ``IKDidNotConverge`` if
-    the squared error stays above ``tol``.
+    Repeats ``ik_step`` until the squared 6D error is below ``tol`` (and, with a
+    ``posture``, the redundant degree of freedom has settled near it, e.g. away from
+    the shoulder singularity). Raises ``IKDidNotConverge`` if the error stays above
+    ``tol``.
     """
     target = pin.SE3(np.asarray(rotation, dtype=float), np.asarray(position, dtype=float))
     q = np.array(q0, dtype=float)
-    m, d = model.model, model.data
     err = np.inf
-    settled = posture is None
     for _ in range(max_iters):
-        pin.framesForwardKinematics(m, d, q)
-        error = pin.log6(d.oMf[model.ee_frame_id].actInv(target)).vector
-        err = float(error @ error)
-        if err < tol and (posture is None or settled):
+        q_next, err, null_step = ik_step(model, q, target, damping, posture, posture_gain)
+        if err < tol and (posture is None or null_step < 1e-6):
             return q
-        jac = pin.computeFrameJacobian(m, d, q, model.ee_frame_id, pin.ReferenceFrame.LOCAL)
-        jac = -pin.Jlog6(d.oMf[model.ee_frame_id].actInv(target)) @ jac
-        pinv = jac.T @ np.linalg.inv(jac @ jac.T + damping * np.eye(6))
-        step = -pinv @ error
-        if posture is not None:
-            null = (np.eye(model.dof) - pinv @ jac) @ (posture_gain * (posture - q))
-            settled = float(np.abs(null).max()) < 1e-6
-            step += null
-        q = np.clip(q + step, model.q_lower, model.q_upper)
+        q = q_next
     if err < tol:  # on target; the posture only approached
         return q
     raise IKDidNotConverge(q, err)

@@ -4,8 +4,9 @@
 the clock to it. The default spins the whole wait: measured here, a tick that follows
 a sleep computes about twice as slowly (≈ 300-400 µs instead of ≈ 180 µs: the idle
 core loses its caches and clock), which leaves too little of the 1 ms period on a
-shared 2-core machine; spinning costs one core. ``spin=0.0002`` is the frugal
-alternative (sleep, then spin the last 200 µs; PLATFORM-NOTES). Each deadline
+shared 2-core machine; spinning costs one core. ``spin=0.0003`` sleeps, then spins
+the last 300 µs (PLATFORM-NOTES): the control process uses it, because at SCHED_FIFO
+priority a task that never sleeps is throttled by the kernel for 50 ms a second. Each deadline
 advances by one period, so a late tick is counted, not caught up in a burst;
 deadlines already past when a tick starts count as missed and are skipped.
 ``batch``: no waiting; ticks follow each other as fast as the computation allows.

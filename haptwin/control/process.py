@@ -47,7 +47,9 @@ class ProcessConfig:
             stopped, before it exits.
         max_ticks: stop after this many ticks (benchmarks), or ``None``.
         spin_s: live pacing's spin window before each deadline [s]; ``None`` spins the
-            whole wait (``control.pacing``).
+            whole wait (``control.pacing``). A SCHED_FIFO task that never sleeps is
+            throttled by the kernel for 50 ms of every second (sched_rt_runtime_us):
+            sleeping until 300 µs before each deadline keeps it under that budget.
     """
 
     sim: SimConfig = field(default_factory=SimConfig)
@@ -59,7 +61,7 @@ class ProcessConfig:
     server_timeout_s: float | None = 3.0
     exit_after_s: float = 2.0
     max_ticks: int | None = None
-    spin_s: float | None = None
+    spin_s: float | None = 0.0003
 
     def __post_init__(self) -> None:
         if self.server_timeout_s is not None and not self.server_timeout_s > 0:

@@ -26,17 +26,20 @@ import enum
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from haptwin.control.arm_state import ArmState
-from haptwin.control.ik import IKDidNotConverge, solve_ik
+from haptwin.control.ik import ik_step
 from haptwin.control.model import ArmModel
 from haptwin.sim.hand import ELBOW_FRAME, Hand
 from haptwin.sim.min_jerk import min_jerk, min_jerk_duration
 from haptwin.sim.neutral import preferred_posture
 from haptwin.sim.participant import Participant
-from haptwin.sim.path_planner import plan_puck_path
+from haptwin.sim.path_planner import NoPath, plan_puck_path
 from haptwin.sim.task_plan import Segment, TaskGeometry, TaskView
 
+#: Ticks between the elbow reference's IK steps.
+ELBOW_IK_TICKS = 10
 #: Nominal peak speeds [m/s] (scaled by the participant's ``speed``).
 VERTICAL_SPEED = 0.04
 TRANSFER_SPEED = 0.12
@@ -53,12 +56,10 @@ SLIDE_LIFT = 0.003
 
 @dataclass(frozen=True, slots=True)
 class Leg:
-    """One minimum-jerk move of the hand [m] and, alongside, of the elbow [m]."""
+    """One minimum-jerk move of the hand [m]."""
 
     start: np.ndarray
     end: np.ndarray
-    elbow_start: np.ndarray
-    elbow_end: np.ndarray
     duration: float
 
 
@@ -111,6 +112,8 @@ class SimulatedOperator:
         self._rotation = np.eye(3)
         self.elbow_reference = np.zeros(3)
         self._q_plan = np.zeros(7)
+        self._ticks = 0
+        self._planned_slide: list[np.ndarray] | None = None
 
     # -- plan ------------------------------------------------------------------------
 
@@ -120,37 +123,38 @@ class SimulatedOperator:
         self._rotation = master.ee_rotation.copy()
         self.elbow_reference = self.model.frame_position(master.q, ELBOW_FRAME)
         self._q_plan = master.q.copy()
+        self._ticks = 0
+        try:
+            self._planned_slide = plan_puck_path(
+                self.geometry.layout, view.puck[:2], self.geometry.goal_xy
+            )
+        except NoPath:
+            self._planned_slide = None  # the slide segment will say so
         self._begin(Segment.LIFT_START, master.time, view)
 
     def _speed(self, nominal: float) -> float:
         return nominal * self.participant.speed
 
     def _moves(self, points: list[np.ndarray], speed: float) -> list[Leg]:
-        legs, here, elbow = [], self.reference.copy(), self.elbow_reference.copy()
+        legs, here = [], self.reference.copy()
         for target in points:
             target = np.asarray(target, dtype=float)
             duration = min_jerk_duration(float(np.linalg.norm(target - here)), self._speed(speed))
-            elbow_end = self._elbow_for(target)
-            legs.append(Leg(here, target, elbow, elbow_end, duration))
-            here, elbow = target, elbow_end
+            legs.append(Leg(here, target, duration))
+            here = target
         return legs
 
-    def _elbow_for(self, target: np.ndarray) -> np.ndarray:
-        """Where a person keeps the elbow with the end effector at ``target``: the elbow of
-        the arm's preferred posture there (``neutral.preferred_posture``)."""
-        try:
-            self._q_plan = solve_ik(
-                self.model,
-                target,
-                self._rotation,
-                self._q_plan,
-                posture=preferred_posture(target),
-                max_iters=400,
-                tol=1e-8,
-            )
-        except IKDidNotConverge as exc:
-            self._q_plan = exc.q  # out of reach: the best effort is still a sensible elbow
-        return self.model.frame_position(self._q_plan, ELBOW_FRAME)
+    def _track_elbow(self, tick: int) -> None:
+        """Where a person keeps the elbow: that of the arm's preferred posture for the
+        hand reference (``neutral.preferred_posture``), followed by one IK step every
+        ``ELBOW_IK_TICKS`` ticks so that no tick pays for a whole solve."""
+        if tick % ELBOW_IK_TICKS:
+            return
+        target = pin.SE3(self._rotation, self.reference)
+        self._q_plan, _, _ = ik_step(
+            self.model, self._q_plan, target, posture=preferred_posture(self.reference)
+        )
+        self.elbow_reference = self.model.frame_position(self._q_plan, ELBOW_FRAME)
 
     def _begin(self, segment: Segment, t: float, view: TaskView) -> None:
         g, here = self.geometry, self.reference
@@ -167,7 +171,11 @@ class SimulatedOperator:
             )
         elif segment is Segment.SLIDE:
             z = view.puck_bottom[2] + SLIDE_LIFT
-            path = plan_puck_path(g.layout, puck_xy, g.goal_xy)
+            try:
+                path = self._slide_path(puck_xy)
+            except NoPath as exc:
+                self.status, self.reason = Status.FAILED, f"cannot slide the puck: {exc}"
+                path = [puck_xy]
             legs = self._moves([np.array([*p, z]) for p in path[1:]], SLIDE_SPEED)
         elif segment is Segment.LIFT_PUCK:
             legs = self._moves([np.array([*puck_xy, puck_travel_z])], VERTICAL_SPEED)
@@ -230,19 +238,22 @@ class SimulatedOperator:
     def _legs_done(self, t: float) -> bool:
         return t - self._leg_start >= sum(leg.duration for leg in self._legs) + 0.5
 
-    def _planned(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Hand and elbow references [m], (3,) each, at time ``t``."""
+    def _planned(self, t: float) -> np.ndarray:
+        """Hand reference [m], (3,), at time ``t``."""
         elapsed = t - self._leg_start
         for leg in self._legs:
             if elapsed < leg.duration:
-                return (
-                    min_jerk(leg.start, leg.end, leg.duration, elapsed),
-                    min_jerk(leg.elbow_start, leg.elbow_end, leg.duration, elapsed),
-                )
+                return min_jerk(leg.start, leg.end, leg.duration, elapsed)
             elapsed -= leg.duration
-        if self._legs:
-            return self._legs[-1].end, self._legs[-1].elbow_end
-        return self.reference, self.elbow_reference
+        return self._legs[-1].end if self._legs else self.reference
+
+    def _slide_path(self, puck_xy: np.ndarray) -> list[np.ndarray]:
+        """The slide's waypoints: planned when the operator starts (so that no tick pays
+        for the search) and again only if the puck is no longer where it started."""
+        planned = self._planned_slide
+        if planned is not None and np.hypot(*(planned[0] - puck_xy)) < 0.005:
+            return planned
+        return plan_puck_path(self.geometry.layout, puck_xy, self.geometry.goal_xy)
 
     # -- per tick ----------------------------------------------------------------------
 
@@ -252,7 +263,9 @@ class SimulatedOperator:
         if self.status is Status.RUNNING:
             self._update_plan(t, view)
         if self.status is Status.RUNNING:
-            self.reference, self.elbow_reference = self._planned(t)
+            self.reference = self._planned(t)
+            self._track_elbow(self._ticks)
+        self._ticks += 1
         planned = self.reference
         error = planned - view.peg_tip
         self.correction += self.dt * (CORRECTION_GAIN * error - self.correction / CORRECTION_LEAK_S)

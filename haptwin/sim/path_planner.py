@@ -44,7 +44,7 @@ def plan_puck_path(
     start_xy: np.ndarray,
     goal_xy: np.ndarray,
     margin: float = 0.015,
-    resolution: float = 0.005,
+    resolution: float = 0.01,
 ) -> list[np.ndarray]:
     """Waypoints (x, y) [m] from ``start_xy`` to ``goal_xy`` for the puck's centre.
 

@@ -25,7 +25,7 @@ def test_the_default_slalom_keeps_the_puck_clear_of_every_obstacle():
     np.testing.assert_allclose(path[0], layout.puck.start_xy)
     np.testing.assert_allclose(path[-1], layout.puck.goal_xy)
     puck_reach = math.sqrt(2) * layout.puck.half_width
-    assert clearance(path, layout) >= 0.02 + puck_reach + 0.015 - 0.005  # grid resolution
+    assert clearance(path, layout) >= 0.02 + puck_reach + 0.015 - 0.01  # grid resolution
     assert len(path) <= 10  # a few straight legs, not a staircase
     assert all(0.3 <= np.hypot(*p) <= 0.7 for p in path)  # reachable
 
