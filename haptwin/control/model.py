@@ -70,6 +70,8 @@ class ArmModel:
             model.appendBodyToJoint(flange, inertia, tcp.placement)
 
         model.armature[:] = armature
+        self._gravity_key = b""
+        self._gravity = np.zeros(self.dof)
         self.model = model
         self.data = model.createData()
         self.tool_offset = float(tool_offset)
@@ -88,8 +90,16 @@ class ArmModel:
         return float(sum(inertia.mass for inertia in self.model.inertias))
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
-        """Joint torques g(q) [N·m], (7,), that hold the arm against gravity (eq. 2)."""
-        return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+        """Joint torques g(q) [N·m], (7,), that hold the arm against gravity (eq. 2).
+
+        The last result is kept: a tick asks for the same q's gravity several times
+        (driver, sides, recorder).
+        """
+        key = np.asarray(q, dtype=float).tobytes()
+        if key != self._gravity_key:
+            self._gravity = pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+            self._gravity_key = key
+        return self._gravity.copy()
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia M(q) [kg·m²], (7, 7), symmetric (eq. 2)."""

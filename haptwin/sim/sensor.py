@@ -63,6 +63,8 @@ class TorqueSensorModel:
         bias_max = np.asarray(config.bias_max, dtype=float)[:, None]
         self._amplitude = bias_max * share / share.sum(axis=1, keepdims=True)
         self._noise_std = np.asarray(config.noise_std, dtype=float)
+        self._noise = np.zeros((0, 7))
+        self._next_noise = 0
         self._frequency = rng.normal(0.0, 0.6, (7, _BIAS_TERMS, 7))
         self._phase = rng.uniform(0.0, 2 * np.pi, (7, _BIAS_TERMS))
         # The same sums as flat matrices: one product per tick instead of a 3-D one.
@@ -80,5 +82,9 @@ class TorqueSensorModel:
         if self.config.bias:
             out += self.bias(q)
         if self.config.noise:
-            out += self._noise_std * self._rng.standard_normal(7)
+            if self._next_noise == len(self._noise):  # draw 1000 ticks of noise at once
+                self._noise = self._noise_std * self._rng.standard_normal((1000, 7))
+                self._next_noise = 0
+            out += self._noise[self._next_noise]
+            self._next_noise += 1
         return out

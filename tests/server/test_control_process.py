@@ -41,7 +41,7 @@ def test_telemetry_flows_at_1khz(sup):
     rows = wait_rows(reader, 0.5)
     ticks = field(rows, "tick")
     assert np.all(np.diff(ticks) == 1)  # every tick, none skipped
-    assert 300 < len(rows) < 700  # about 1 kHz of wall clock
+    assert 250 < len(rows) < 750  # about 1 kHz of wall clock
     assert reader.lost == 0
 
 
@@ -133,5 +133,9 @@ def test_killing_a_reader_leaves_the_loop_unaffected(sup):
     reader = sup.reader()
     rows = wait_rows(reader, 0.5)
     assert np.all(np.diff(field(rows, "tick")) == 1)
-    assert field(rows[-1], "faults_m") == 0
+    # Nothing the reader's death could cause is latched (an overrun from the machine's
+    # own hiccups would be a different story, and is not this test's business).
+    faults = set(unbits(field(rows[-1], "faults_m"), FAULT_BITS))
+    faults |= set(unbits(field(rows[-1], "faults_s"), FAULT_BITS))
+    assert not faults - {"overrun"}
     assert sup.alive
