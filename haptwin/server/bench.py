@@ -127,19 +127,18 @@ def telemetry_write(writes: int) -> dict:
 def _poll_at_60hz(ring_name: str, seconds: float, out) -> None:
     ring = TelemetryRing.attach(ring_name)
     reader = TelemetryReader(ring)
-    lateness, ticks = [], []
+    lateness, missed = [], []
     end = time.monotonic() + seconds
-    while time.monotonic() < end:
+    while True:
         rows = reader.poll()
         if len(rows):
             lateness.append(field(rows, "lateness_us"))
-            ticks.append(field(rows, "tick"))
+            missed.append(field(rows, "missed_ticks"))
+        if time.monotonic() >= end:
+            break
         time.sleep(1 / 60)
-    rows = reader.poll()
-    if len(rows):
-        lateness.append(field(rows, "lateness_us"))
-        ticks.append(field(rows, "tick"))
-    out.send((np.concatenate(lateness), np.concatenate(ticks), reader.lost))
+    missed_all = np.concatenate(missed)
+    out.send((np.concatenate(lateness), float(missed_all[-1] - missed_all[0]), reader.lost))
     ring.close()
 
 
@@ -151,17 +150,16 @@ def live(seconds: float) -> dict:
         recv, send = ctx.Pipe(duplex=False)
         reader = ctx.Process(target=_poll_at_60hz, args=(sup.ring.name, seconds, send), daemon=True)
         reader.start()
-        lateness, ticks, lost = recv.recv()
+        lateness, missed, lost = recv.recv()
         reader.join(5)
         status = sup.status()
     late = int(np.sum(lateness > 500.0))
-    missed = int(np.sum(np.clip(np.diff(ticks) - 1, 0, None))) if len(ticks) > 1 else 0
     return {
         "seconds": seconds,
         "ticks": int(len(lateness)),
         "lateness_us": percentiles(lateness, ("p50", "p99", "max")),
         "late_ticks_per_100k": round(late / max(len(lateness), 1) * 1e5, 2),
-        "missed_ticks": int(missed),
+        "missed_ticks": int(missed),  # deadlines skipped while the reader watched
         "reader_lost_rows": int(lost),
         "lateness_histogram": status["lateness_histogram"],
         "realtime_priority": status["realtime_priority"],
