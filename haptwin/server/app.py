@@ -1,0 +1,261 @@
+"""The console's web server: the REST API, the telemetry stream and the page.
+
+Every ``/api`` route and the stream need the access token: ``Authorization: Bearer
+<token>``, or the cookie the page sets when opened as ``/?token=<token>``. Without it
+they answer 401. Invalid input is a 422 with a message, and a command the control
+process refuses is a 422 too; in both cases nothing changed. When the control process
+is down, commands are a 503.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import hmac
+import time
+from pathlib import Path
+from typing import Annotated
+
+from fastapi import (
+    APIRouter,
+    Depends,
+    FastAPI,
+    HTTPException,
+    Request,
+    WebSocket,
+    WebSocketDisconnect,
+)
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, RedirectResponse
+
+from haptwin.control.ipc import commands as cmd
+from haptwin.errors import ConfigError, HaptwinError
+from haptwin.server import schemas as s
+from haptwin.server.state_view import row_state
+from haptwin.server.supervisor import CommandRejected, ControlProcessDown, ControlSupervisor
+
+COOKIE = "haptwin_token"
+WEB_DIR = Path(__file__).resolve().parent.parent / "web"
+STREAM_HZ = 30.0
+
+
+class Console:
+    """What the routes share: the supervisor, a telemetry reader, the obstacle list."""
+
+    def __init__(self, supervisor: ControlSupervisor, token: str) -> None:
+        self.supervisor = supervisor
+        self.token = token
+        self.reader = supervisor.reader()
+        layout = supervisor.config.sim.scene.layout
+        self.obstacles = {
+            o.name: s.ObstacleOut(
+                name=o.name, x=o.xy[0], y=o.xy[1], radius=o.radius, height=o.height
+            )
+            for o in layout.obstacles
+        }
+        self.trials: dict[int, dict] = {}
+
+    def check(self, presented: str | None) -> bool:
+        return presented is not None and hmac.compare_digest(presented, self.token)
+
+    def send(self, command: object) -> dict:
+        try:
+            return self.supervisor.send(command).data
+        except CommandRejected as exc:
+            raise HTTPException(422, detail=str(exc)) from None
+        except ControlProcessDown as exc:
+            raise HTTPException(503, detail=str(exc)) from None
+
+    def latest(self) -> dict:
+        row = self.reader.latest()
+        if row is None:
+            raise HTTPException(503, detail="no telemetry yet")
+        return row_state(row)
+
+
+def _token_from(request: Request) -> str | None:
+    header = request.headers.get("authorization", "")
+    if header.lower().startswith("bearer "):
+        return header[7:].strip()
+    return request.cookies.get(COOKIE)
+
+
+def authorised(request: Request) -> Console:
+    """The console, if the request carries its token; 401 otherwise."""
+    console: Console = request.app.state.console
+    if not console.check(_token_from(request)):
+        raise HTTPException(401, detail="missing or wrong access token")
+    return console
+
+
+Auth = Annotated[Console, Depends(authorised)]
+
+
+def create_app(supervisor: ControlSupervisor, token: str) -> FastAPI:
+    """The console app around a started ``supervisor``."""
+    console = Console(supervisor, token)
+    app = FastAPI(title="haptwin console", version="0.1.0", description=__doc__)
+    app.state.console = console
+
+    api = APIRouter(prefix="/api")
+
+    @app.exception_handler(RequestValidationError)
+    async def invalid_request(_: Request, exc: RequestValidationError) -> JSONResponse:
+        # Without the offending input: it may be NaN, which JSON cannot carry.
+        errors = [
+            {"loc": list(e.get("loc", ())), "msg": e.get("msg", ""), "type": e.get("type", "")}
+            for e in exc.errors()
+        ]
+        return JSONResponse(status_code=422, content={"detail": errors})
+
+    @app.exception_handler(ConfigError)
+    async def config_error(_: Request, exc: ConfigError) -> JSONResponse:
+        return JSONResponse(status_code=422, content={"detail": str(exc)})
+
+    @api.get("/health")
+    def health(c: Auth) -> dict:
+        status = c.supervisor.status()
+        return {"ok": status["alive"], "control": status}
+
+    @api.get("/state")
+    def state(c: Auth) -> dict:
+        out = c.latest()
+        out["obstacles"] = [o.model_dump() for o in c.obstacles.values()]
+        out["control_alive"] = c.supervisor.alive
+        return out
+
+    @api.put("/condition")
+    def set_condition(body: s.ConditionIn, c: Auth) -> s.Ack:
+        return s.Ack(data=c.send(cmd.SetCondition(body.condition)))
+
+    @api.put("/weights")
+    def set_weights(body: s.WeightsIn, c: Auth) -> s.Ack:
+        return s.Ack(data=c.send(cmd.SetWeights(body.real, body.virtual)))
+
+    @api.put("/fixture")
+    def set_fixture(body: s.FixtureIn, c: Auth) -> s.Ack:
+        return s.Ack(data=c.send(cmd.SetFixture(body.gain, body.distance)))
+
+    @api.get("/obstacles")
+    def obstacles(c: Auth) -> list[s.ObstacleOut]:
+        return list(c.obstacles.values())
+
+    @api.post("/obstacles", status_code=201)
+    def add_obstacle(body: s.ObstacleIn, c: Auth) -> s.ObstacleOut:
+        c.send(cmd.AddObstacle(body.name, body.x, body.y, body.radius, body.height))
+        c.obstacles[body.name] = s.ObstacleOut(**body.model_dump())
+        return c.obstacles[body.name]
+
+    @api.put("/obstacles/{name}")
+    def move_obstacle(name: str, body: s.ObstacleMove, c: Auth) -> s.ObstacleOut:
+        if name not in c.obstacles:
+            raise HTTPException(404, detail=f"no obstacle named {name!r}")
+        c.send(cmd.MoveObstacle(name, body.x, body.y, body.radius, body.height))
+        old = c.obstacles[name]
+        c.obstacles[name] = s.ObstacleOut(
+            name=name,
+            x=body.x,
+            y=body.y,
+            radius=old.radius if body.radius is None else body.radius,
+            height=old.height if body.height is None else body.height,
+        )
+        return c.obstacles[name]
+
+    @api.delete("/obstacles/{name}")
+    def remove_obstacle(name: str, c: Auth) -> s.Ack:
+        if name not in c.obstacles:
+            raise HTTPException(404, detail=f"no obstacle named {name!r}")
+        data = c.send(cmd.RemoveObstacle(name))
+        del c.obstacles[name]
+        return s.Ack(data=data)
+
+    @api.put("/autopilot")
+    def set_autopilot(body: s.AutopilotIn, c: Auth) -> s.Ack:
+        return s.Ack(data=c.send(cmd.SetAutopilot(body.on)))
+
+    @api.put("/hand")
+    def set_hand(body: s.HandTargetIn, c: Auth) -> s.Ack:
+        return s.Ack(data=c.send(cmd.SetHandTarget(body.x, body.y, body.z)))
+
+    @api.post("/trials", status_code=201)
+    def start_trial(body: s.TrialIn, c: Auth) -> dict:
+        data = c.send(cmd.StartTrial(body.participant_seed, body.autopilot))
+        trial = {
+            "id": data["trial_id"],
+            "participant_seed": body.participant_seed,
+            "autopilot": body.autopilot,
+            "started_at": time.time(),
+        }
+        c.trials[trial["id"]] = trial
+        return trial
+
+    @api.post("/trials/current/stop")
+    def stop_trial(c: Auth, body: s.StopIn | None = None) -> s.Ack:
+        return s.Ack(data=c.send(cmd.StopTrial((body or s.StopIn()).reason)))
+
+    @api.get("/trials")
+    def trials(c: Auth) -> list[dict]:
+        return list(c.trials.values())
+
+    @api.get("/trials/{trial_id}")
+    def trial(trial_id: int, c: Auth) -> dict:
+        if trial_id not in c.trials:
+            raise HTTPException(404, detail=f"no trial {trial_id}")
+        out = dict(c.trials[trial_id])
+        if trial_id == max(c.trials):
+            out["state"] = c.latest()["trial_state"]
+        return out
+
+    @api.post("/estop")
+    def estop(c: Auth) -> s.Ack:
+        return s.Ack(data=c.send(cmd.EStop()))
+
+    @api.post("/reset")
+    def reset(c: Auth) -> s.Ack:
+        return s.Ack(data=c.send(cmd.Reset()))
+
+    app.include_router(api)
+
+    @app.websocket("/api/stream")
+    async def stream(ws: WebSocket) -> None:
+        presented = ws.cookies.get(COOKIE) or ws.query_params.get("token")
+        if not console.check(presented):
+            await ws.close(code=4401)
+            return
+        await ws.accept()
+        try:
+            while True:
+                row = console.reader.latest()
+                message = row_state(row) if row is not None else {}
+                message["control_alive"] = console.supervisor.alive
+                await ws.send_json(message)
+                await asyncio.sleep(1.0 / STREAM_HZ)
+        except (WebSocketDisconnect, RuntimeError):
+            return
+
+    @app.get("/", response_model=None)
+    def page(request: Request, token: str | None = None) -> object:
+        if token is not None:
+            if not console.check(token):
+                return HTMLResponse("<h1>Wrong access token</h1>", status_code=401)
+            response = RedirectResponse("/", status_code=303)  # the token leaves the URL
+            response.set_cookie(COOKIE, token, httponly=True, samesite="strict")
+            return response
+        if not console.check(request.cookies.get(COOKIE)):
+            return HTMLResponse(
+                "<h1>haptwin</h1><p>Open the address <code>haptwin up</code> printed "
+                "(it carries the access token).</p>",
+                status_code=401,
+            )
+        return FileResponse(WEB_DIR / "index.html")
+
+    @app.get("/web/{name}", response_model=None)
+    def asset(name: str) -> object:
+        path = (WEB_DIR / name).resolve()
+        if path.parent != WEB_DIR or not path.is_file():
+            raise HTTPException(404)
+        return FileResponse(path)
+
+    return app
+
+
+__all__ = ["HaptwinError", "create_app"]

@@ -1,0 +1,70 @@
+"""Telemetry rows as the JSON the console and the API show."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from haptwin.control.ipc.layout import (
+    CONDITION_CODES,
+    ERROR_BITS,
+    FAULT_BITS,
+    TrialState,
+    field,
+    unbits,
+)
+
+
+def _vec(row: np.ndarray, name: str) -> list[float]:
+    return [round(float(v), 6) for v in field(row, name)]
+
+
+def row_state(row: np.ndarray) -> dict:
+    """The console's view of one telemetry row."""
+    tau_err = np.abs(field(row, "tau_ext_m") + field(row, "tau_ext_s"))
+    return {
+        "t": float(field(row, "t")),
+        "tick": int(field(row, "tick")),
+        "condition": CONDITION_CODES[int(field(row, "condition"))],
+        "weights": {"real": float(field(row, "w_real")), "virtual": float(field(row, "w_virtual"))},
+        "fixture": {
+            "gain": float(field(row, "fixture_gain")),
+            "distance": float(field(row, "fixture_distance")),
+        },
+        "trial_state": TrialState(int(field(row, "trial_state"))).label,
+        "autopilot": bool(field(row, "autopilot")),
+        "faults": {
+            "master": unbits(field(row, "faults_m"), FAULT_BITS),
+            "slave": unbits(field(row, "faults_s"), FAULT_BITS),
+        },
+        "errors": {
+            "master": unbits(field(row, "errors_m"), ERROR_BITS),
+            "slave": unbits(field(row, "errors_s"), ERROR_BITS),
+        },
+        "layout_version": int(field(row, "layout_version")),
+        "torque_error_nm": round(float(tau_err.mean()), 4),
+        "master": {
+            "q": _vec(row, "q_m"),
+            "x": _vec(row, "x_m"),
+            "tau_ext": _vec(row, "tau_ext_m"),
+            "tau_cmd": _vec(row, "tau_cmd_m"),
+        },
+        "slave": {
+            "q": _vec(row, "q_s"),
+            "x": _vec(row, "x_s"),
+            "tau_ext": _vec(row, "tau_ext_s"),
+            "tau_cmd": _vec(row, "tau_cmd_s"),
+        },
+        "channels": {
+            "real": _vec(row, "tau_real"),
+            "virtual": _vec(row, "tau_virtual"),
+            "mixed": _vec(row, "tau_mixed"),
+        },
+        "puck": _vec(row, "puck"),
+        "hand_reference": _vec(row, "x_ref"),
+        "loop": {
+            "lateness_us": float(field(row, "lateness_us")),
+            "compute_us": float(field(row, "compute_us")),
+            "late_ticks": int(field(row, "late_ticks")),
+            "missed_ticks": int(field(row, "missed_ticks")),
+        },
+    }

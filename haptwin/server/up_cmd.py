@@ -1,0 +1,46 @@
+"""``haptwin up``: the control process on the simulation and the console server."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import secrets
+import sys
+
+from haptwin.control.process import ProcessConfig
+from haptwin.server.supervisor import ControlSupervisor
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``haptwin up``."""
+    p = sub.add_parser("up", help="start the simulation and the operator console")
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default loopback)")
+    p.add_argument("--port", type=int, default=8000)
+    p.add_argument(
+        "--token",
+        default=os.environ.get("HAPTWIN_TOKEN"),
+        help="access token (default: $HAPTWIN_TOKEN, else a random one)",
+    )
+    p.add_argument("--autopilot", action="store_true", help="start with the simulated operator")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run until Ctrl-C; the arms are brought to a safe stop before the process ends."""
+    import uvicorn
+
+    from haptwin.server.app import create_app
+
+    token = args.token or secrets.token_urlsafe(18)
+    supervisor = ControlSupervisor(ProcessConfig(autopilot=args.autopilot))
+    print("haptwin: starting the control process on the simulation ...", flush=True)
+    supervisor.start()
+    try:
+        app = create_app(supervisor, token)
+        host = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
+        print(f"haptwin console: http://{host}:{args.port}/?token={token}", flush=True)
+        uvicorn.run(app, host=args.host, port=args.port, log_level="warning", access_log=False)
+    finally:
+        print("haptwin: stopping the arms and the control process ...", file=sys.stderr, flush=True)
+        supervisor.stop()
+    return 0

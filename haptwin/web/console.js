@@ -1,0 +1,105 @@
+// haptwin console: controls call the REST API, the stream feeds the status and plots.
+"use strict";
+const $ = (id) => document.getElementById(id);
+const history = [];  // [t, torque_error, master tau_cmd[7]]
+const HISTORY_S = 10;
+const COLORS = ["#2563eb", "#dc2626", "#16a34a", "#9333ea", "#ea580c", "#0891b2", "#4b5563"];
+
+async function api(method, path, body) {
+  const response = await fetch("/api" + path, {
+    method, credentials: "same-origin",
+    headers: body ? { "Content-Type": "application/json" } : {},
+    body: body ? JSON.stringify(body) : undefined,
+  });
+  const data = await response.json().catch(() => ({}));
+  if (!response.ok) {
+    const detail = typeof data.detail === "string" ? data.detail : JSON.stringify(data.detail);
+    $("message").textContent = `${method} ${path}: ${detail}`;
+    throw new Error(detail);
+  }
+  $("message").textContent = "";
+  return data;
+}
+
+function plot(canvas, series, lo, hi) {
+  const g = canvas.getContext("2d"), w = canvas.width, h = canvas.height;
+  g.clearRect(0, 0, w, h);
+  if (history.length < 2) return;
+  const t1 = history[history.length - 1][0], t0 = t1 - HISTORY_S;
+  g.strokeStyle = "#e5e7eb"; g.beginPath(); g.moveTo(0, h * hi / (hi - lo)); g.lineTo(w, h * hi / (hi - lo)); g.stroke();
+  series.forEach((pick, k) => {
+    g.strokeStyle = COLORS[k % COLORS.length]; g.beginPath();
+    history.forEach((p, i) => {
+      const x = (p[0] - t0) / HISTORY_S * w, y = h * (hi - pick(p)) / (hi - lo);
+      i ? g.lineTo(x, y) : g.moveTo(x, y);
+    });
+    g.stroke();
+  });
+}
+
+function show(state) {
+  $("control").textContent = state.control_alive ? "control: running" : "control: DOWN";
+  $("control").className = "badge " + (state.control_alive ? "ok" : "bad");
+  if (state.t === undefined) return;
+  document.querySelectorAll("#condition button").forEach((b) => b.classList.toggle("active", b.dataset.c === state.condition));
+  for (const k of ["real", "virtual"]) {
+    if (document.activeElement !== $("w_" + k)) $("w_" + k).value = state.weights[k];
+    $("w_" + k + "_v").textContent = state.weights[k].toFixed(2);
+  }
+  if (document.activeElement !== $("gain")) $("gain").value = state.fixture.gain;
+  if (document.activeElement !== $("distance")) $("distance").value = state.fixture.distance;
+  $("trial_state").textContent = state.trial_state;
+  $("t").textContent = state.t.toFixed(2);
+  const faults = [...new Set([...state.faults.master, ...state.faults.slave])];
+  const errors = [...state.errors.master, ...state.errors.slave];
+  $("faults").textContent = faults.length || errors.length ? "STOPPED: " + [...faults, ...errors].join(", ") : "arms OK";
+  $("faults").className = "badge " + (faults.length || errors.length ? "bad" : "ok");
+  $("estop").classList.toggle("latched", faults.includes("estop"));
+  $("lateness").textContent = state.loop.lateness_us.toFixed(1);
+  $("compute").textContent = state.loop.compute_us.toFixed(0);
+  $("late").textContent = state.loop.late_ticks;
+  $("missed").textContent = state.loop.missed_ticks;
+  history.push([state.t, state.torque_error_nm, state.master.tau_cmd]);
+  while (history.length && history[0][0] < state.t - HISTORY_S) history.shift();
+  if (history.length > 1 && history[history.length - 2][0] > state.t) history.length = 0;  // reset
+  plot($("plot_error"), [(p) => p[1]], 0, 2);
+  plot($("plot_master"), [0, 1, 2, 3, 4, 5, 6].map((j) => (p) => p[2][j]), -10, 10);
+}
+
+async function refreshObstacles() {
+  const list = await api("GET", "/obstacles");
+  const body = $("obstacles").querySelector("tbody");
+  body.innerHTML = "";
+  for (const o of list) {
+    const tr = document.createElement("tr");
+    tr.innerHTML = `<td>${o.name}</td><td><input type=number step=0.01 value=${o.x}></td><td><input type=number step=0.01 value=${o.y}></td><td>${o.radius}</td><td><button>move</button> <button>delete</button></td>`;
+    const [mv, del] = tr.querySelectorAll("button");
+    const [ix, iy] = tr.querySelectorAll("input");
+    mv.onclick = () => api("PUT", "/obstacles/" + o.name, { x: +ix.value, y: +iy.value }).then(refreshObstacles, () => {});
+    del.onclick = () => api("DELETE", "/obstacles/" + o.name).then(refreshObstacles, () => {});
+    body.appendChild(tr);
+  }
+}
+
+function connect() {
+  const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/api/stream");
+  ws.onopen = () => { $("connection").textContent = "connected"; $("connection").className = "badge ok"; };
+  ws.onmessage = (ev) => show(JSON.parse(ev.data));
+  ws.onclose = () => {
+    $("connection").textContent = "connection lost"; $("connection").className = "badge bad";
+    setTimeout(connect, 1000);
+  };
+}
+
+document.querySelectorAll("#condition button").forEach((b) => { b.onclick = () => api("PUT", "/condition", { condition: b.dataset.c }).catch(() => {}); });
+for (const k of ["real", "virtual"]) {
+  $("w_" + k).onchange = () => api("PUT", "/weights", { real: +$("w_real").value, virtual: +$("w_virtual").value }).catch(() => {});
+}
+$("fixture_apply").onclick = () => api("PUT", "/fixture", { gain: +$("gain").value, distance: +$("distance").value }).catch(() => {});
+$("start").onclick = () => api("POST", "/trials", { participant_seed: +$("participant").value, autopilot: $("autopilot_start").checked }).catch(() => {});
+$("stop").onclick = () => api("POST", "/trials/current/stop").catch(() => {});
+$("reset").onclick = () => api("POST", "/reset").catch(() => {});
+$("estop").onclick = () => api("POST", "/estop").catch(() => {});
+$("ob_add").onclick = () => api("POST", "/obstacles", { name: $("ob_name").value, x: +$("ob_x").value, y: +$("ob_y").value }).then(refreshObstacles, () => {});
+refreshObstacles().catch(() => {});
+connect();

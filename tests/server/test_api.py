@@ -1,0 +1,202 @@
+"""The console's REST API and stream against a real control process."""
+
+import time
+
+import pytest
+from fastapi.testclient import TestClient
+
+from haptwin.control.process import ProcessConfig
+from haptwin.server.app import create_app
+from haptwin.server.supervisor import ControlSupervisor
+
+TOKEN = "test-token-123"
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
+
+
+@pytest.fixture(scope="module")
+def client():
+    supervisor = ControlSupervisor(ProcessConfig())
+    supervisor.start()
+    with TestClient(create_app(supervisor, TOKEN)) as c:
+        yield c
+    supervisor.stop()
+
+
+def settle(client, seconds=0.3):
+    time.sleep(seconds)
+    return client.get("/api/state", headers=AUTH).json()
+
+
+ROUTES = [
+    ("get", "/api/health", None),
+    ("get", "/api/state", None),
+    ("put", "/api/condition", {"condition": "none"}),
+    ("put", "/api/weights", {"real": 1, "virtual": 1}),
+    ("put", "/api/fixture", {"gain": 4, "distance": 0.07}),
+    ("get", "/api/obstacles", None),
+    ("post", "/api/obstacles", {"name": "x", "x": 0.4, "y": 0.1}),
+    ("put", "/api/obstacles/obstacle_1", {"x": 0.66, "y": -0.02}),
+    ("delete", "/api/obstacles/obstacle_1", None),
+    ("post", "/api/trials", {}),
+    ("post", "/api/trials/current/stop", None),
+    ("get", "/api/trials", None),
+    ("get", "/api/trials/1", None),
+    ("post", "/api/estop", None),
+    ("post", "/api/reset", None),
+    ("put", "/api/autopilot", {"on": False}),
+    ("put", "/api/hand", {"x": 0.5, "y": -0.3, "z": 0.0}),
+]
+
+
+@pytest.mark.parametrize("method, path, body", ROUTES, ids=[f"{m} {p}" for m, p, _ in ROUTES])
+def test_every_route_needs_the_token(client, method, path, body):
+    response = getattr(client, method)(path, **({"json": body} if body is not None else {}))
+    assert response.status_code == 401
+    wrong = {"Authorization": "Bearer nope"}
+    response = getattr(client, method)(
+        path, headers=wrong, **({"json": body} if body is not None else {})
+    )
+    assert response.status_code == 401
+
+
+def test_state_and_health(client):
+    health = client.get("/api/health", headers=AUTH).json()
+    assert health["ok"] is True and health["control"]["alive"] is True
+    state = settle(client)
+    assert state["condition"] in ("none", "position", "torque")
+    assert len(state["master"]["q"]) == 7 and len(state["obstacles"]) == 3
+
+
+def test_condition_weights_and_fixture_take_effect(client):
+    assert (
+        client.put("/api/condition", json={"condition": "position"}, headers=AUTH).status_code
+        == 200
+    )
+    assert (
+        client.put("/api/weights", json={"real": 0.5, "virtual": 0.0}, headers=AUTH).status_code
+        == 200
+    )
+    assert (
+        client.put("/api/fixture", json={"gain": 6.0, "distance": 0.1}, headers=AUTH).status_code
+        == 200
+    )
+    state = settle(client, 0.8)
+    assert state["condition"] == "position"
+    assert state["weights"] == {"real": 0.5, "virtual": 0.0}
+    assert state["fixture"] == {"gain": 6.0, "distance": 0.1}
+
+
+@pytest.mark.parametrize(
+    "path, body",
+    [
+        ("/api/condition", {"condition": "force"}),
+        ("/api/weights", {"real": 7, "virtual": 1}),
+        ("/api/weights", {"real": "NaN", "virtual": 1}),
+        ("/api/fixture", {"gain": -1, "distance": 0.07}),
+        ("/api/condition", {"condition": "none", "extra": 1}),
+    ],
+)
+def test_bad_input_is_a_422_and_changes_nothing(client, path, body):
+    client.put("/api/condition", json={"condition": "torque"}, headers=AUTH)
+    client.put("/api/weights", json={"real": 1.0, "virtual": 1.0}, headers=AUTH)
+    before = settle(client, 0.8)  # weights ramp at 2 /s
+    response = client.put(path, json=body, headers=AUTH)
+    assert response.status_code == 422
+    assert response.json()["detail"]
+    after = settle(client)
+    assert after["condition"] == before["condition"] and after["weights"] == before["weights"]
+
+
+def test_obstacles_add_move_refuse_and_delete(client):
+    n = len(client.get("/api/obstacles", headers=AUTH).json())
+    version = settle(client)["layout_version"]
+    assert (
+        client.post(
+            "/api/obstacles", json={"name": "post_a", "x": 0.40, "y": 0.12}, headers=AUTH
+        ).status_code
+        == 201
+    )
+    assert (
+        client.put("/api/obstacles/post_a", json={"x": 0.42, "y": 0.12}, headers=AUTH).json()["x"]
+        == 0.42
+    )
+    refused = client.put("/api/obstacles/post_a", json={"x": 0.50, "y": 0.30}, headers=AUTH)
+    assert refused.status_code == 422 and "overlaps the finish_hole" in refused.json()["detail"]
+    nan = client.post(
+        "/api/obstacles",
+        content=b'{"name": "n", "x": NaN, "y": 0.1}',
+        headers={**AUTH, "Content-Type": "application/json"},
+    )
+    assert nan.status_code == 422
+    assert client.get("/api/obstacles", headers=AUTH).json()[-1]["x"] == 0.42  # unchanged
+    assert client.delete("/api/obstacles/post_a", headers=AUTH).status_code == 200
+    assert client.delete("/api/obstacles/post_a", headers=AUTH).status_code == 404
+    assert len(client.get("/api/obstacles", headers=AUTH).json()) == n
+    assert settle(client)["layout_version"] == version + 3
+
+
+def test_trial_start_stop_and_list(client):
+    trial = client.post("/api/trials", json={"participant_seed": 2}, headers=AUTH).json()
+    state = settle(client, 3.0)
+    assert state["trial_state"] in ("armed", "running")
+    assert client.get(f"/api/trials/{trial['id']}", headers=AUTH).json()["participant_seed"] == 2
+    assert client.post("/api/trials/current/stop", headers=AUTH).status_code == 200
+    assert settle(client)["trial_state"] == "aborted"
+    again = client.post("/api/trials/current/stop", headers=AUTH)
+    assert again.status_code == 422 and "no trial" in again.json()["detail"]
+    assert any(t["id"] == trial["id"] for t in client.get("/api/trials", headers=AUTH).json())
+    assert client.get("/api/trials/999", headers=AUTH).status_code == 404
+    client.post("/api/reset", headers=AUTH)
+
+
+def test_estop_latches_until_reset(client):
+    assert client.post("/api/estop", headers=AUTH).status_code == 200
+    state = settle(client)
+    assert "estop" in state["faults"]["master"] and "estop" in state["faults"]["slave"]
+    client.post("/api/reset", headers=AUTH)
+    state = settle(client)
+    assert not state["faults"]["master"] and not state["faults"]["slave"]
+
+
+def test_hand_target_moves_the_master_and_is_refused_under_autopilot(client):
+    client.put("/api/autopilot", json={"on": False}, headers=AUTH)
+    x0 = settle(client)["master"]["x"]
+    target = {"x": x0[0], "y": x0[1], "z": x0[2] + 0.05}
+    assert client.put("/api/hand", json=target, headers=AUTH).status_code == 200
+    assert settle(client, 1.5)["master"]["x"][2] > x0[2] + 0.03
+    far = client.put("/api/hand", json={"x": 2.0, "y": 0.0, "z": 0.0}, headers=AUTH)
+    assert far.status_code == 422
+    client.put("/api/autopilot", json={"on": True}, headers=AUTH)
+    busy = client.put("/api/hand", json=target, headers=AUTH)
+    assert busy.status_code == 422 and "autopilot" in busy.json()["detail"]
+    client.put("/api/autopilot", json={"on": False}, headers=AUTH)
+    client.post("/api/reset", headers=AUTH)
+
+
+def test_the_stream_sends_telemetry_at_30hz(client):
+    with client.websocket_connect(f"/api/stream?token={TOKEN}") as ws:
+        start = time.monotonic()
+        messages = [ws.receive_json() for _ in range(15)]
+        elapsed = time.monotonic() - start
+    assert all("t" in m and "torque_error_nm" in m for m in messages)
+    assert messages[-1]["t"] > messages[0]["t"]
+    assert elapsed < 15 / 30 * 3  # about 30 Hz, with room for a slow machine
+
+
+def test_the_stream_refuses_without_token(client):
+    from starlette.websockets import WebSocketDisconnect
+
+    with pytest.raises(WebSocketDisconnect), client.websocket_connect("/api/stream") as ws:
+        ws.receive_json()
+
+
+def test_the_page_sets_a_cookie_and_drops_the_token_from_the_url(client):
+    fresh = TestClient(client.app)
+    assert fresh.get("/").status_code == 401
+    response = fresh.get(f"/?token={TOKEN}", follow_redirects=False)
+    assert response.status_code == 303 and response.headers["location"] == "/"
+    assert "httponly" in response.headers["set-cookie"].lower()
+    page = fresh.get("/")
+    assert page.status_code == 200 and "haptwin" in page.text
+    assert fresh.get("/api/state").status_code == 200  # the cookie authorises the API
+    assert fresh.get("/?token=wrong").status_code == 401
