@@ -10,6 +10,7 @@ is down, commands are a 503.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import hmac
 import time
 from pathlib import Path
@@ -30,8 +31,10 @@ from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Redirect
 from haptwin.control.ipc import commands as cmd
 from haptwin.errors import ConfigError, HaptwinError
 from haptwin.server import schemas as s
+from haptwin.server.scene_view import SceneView
 from haptwin.server.state_view import row_state
 from haptwin.server.supervisor import CommandRejected, ControlProcessDown, ControlSupervisor
+from haptwin.sim.layout import ObstacleConfig
 
 COOKIE = "haptwin_token"
 WEB_DIR = Path(__file__).resolve().parent.parent / "web"
@@ -41,9 +44,10 @@ STREAM_HZ = 30.0
 class Console:
     """What the routes share: the supervisor, a telemetry reader, the obstacle list."""
 
-    def __init__(self, supervisor: ControlSupervisor, token: str) -> None:
+    def __init__(self, supervisor: ControlSupervisor, token: str, view: SceneView | None) -> None:
         self.supervisor = supervisor
         self.token = token
+        self.view = view
         self.reader = supervisor.reader()
         layout = supervisor.config.sim.scene.layout
         self.obstacles = {
@@ -53,6 +57,20 @@ class Console:
             for o in layout.obstacles
         }
         self.trials: dict[int, dict] = {}
+        self.layout = layout
+        self.fixture_distance = supervisor.config.coupling.fixture.distance
+        self.refresh_view()
+
+    def refresh_view(self) -> None:
+        """Show the current obstacles and fixture reach in the 3D view."""
+        if self.view is None:
+            return
+        obstacles = tuple(
+            ObstacleConfig(o.name, (o.x, o.y), o.radius, o.height) for o in self.obstacles.values()
+        )
+        self.view.set_layout(
+            dataclasses.replace(self.layout, obstacles=obstacles), self.fixture_distance
+        )
 
     def check(self, presented: str | None) -> bool:
         return presented is not None and hmac.compare_digest(presented, self.token)
@@ -90,9 +108,9 @@ def authorised(request: Request) -> Console:
 Auth = Annotated[Console, Depends(authorised)]
 
 
-def create_app(supervisor: ControlSupervisor, token: str) -> FastAPI:
-    """The console app around a started ``supervisor``."""
-    console = Console(supervisor, token)
+def create_app(supervisor: ControlSupervisor, token: str, view: SceneView | None = None) -> FastAPI:
+    """The console app around a started ``supervisor`` (and its 3D ``view``, if any)."""
+    console = Console(supervisor, token, view)
     app = FastAPI(title="haptwin console", version="0.1.0", description=__doc__)
     app.state.console = console
 
@@ -133,7 +151,10 @@ def create_app(supervisor: ControlSupervisor, token: str) -> FastAPI:
 
     @api.put("/fixture")
     def set_fixture(body: s.FixtureIn, c: Auth) -> s.Ack:
-        return s.Ack(data=c.send(cmd.SetFixture(body.gain, body.distance)))
+        data = c.send(cmd.SetFixture(body.gain, body.distance))
+        c.fixture_distance = body.distance
+        c.refresh_view()
+        return s.Ack(data=data)
 
     @api.get("/obstacles")
     def obstacles(c: Auth) -> list[s.ObstacleOut]:
@@ -143,6 +164,7 @@ def create_app(supervisor: ControlSupervisor, token: str) -> FastAPI:
     def add_obstacle(body: s.ObstacleIn, c: Auth) -> s.ObstacleOut:
         c.send(cmd.AddObstacle(body.name, body.x, body.y, body.radius, body.height))
         c.obstacles[body.name] = s.ObstacleOut(**body.model_dump())
+        c.refresh_view()
         return c.obstacles[body.name]
 
     @api.put("/obstacles/{name}")
@@ -158,6 +180,7 @@ def create_app(supervisor: ControlSupervisor, token: str) -> FastAPI:
             radius=old.radius if body.radius is None else body.radius,
             height=old.height if body.height is None else body.height,
         )
+        c.refresh_view()
         return c.obstacles[name]
 
     @api.delete("/obstacles/{name}")
@@ -166,7 +189,14 @@ def create_app(supervisor: ControlSupervisor, token: str) -> FastAPI:
             raise HTTPException(404, detail=f"no obstacle named {name!r}")
         data = c.send(cmd.RemoveObstacle(name))
         del c.obstacles[name]
+        c.refresh_view()
         return s.Ack(data=data)
+
+    @api.get("/view")
+    def view_info(c: Auth) -> dict:
+        if c.view is None:
+            raise HTTPException(404, detail="this console runs without a 3D view")
+        return {"port": c.view.port}
 
     @api.put("/autopilot")
     def set_autopilot(body: s.AutopilotIn, c: Auth) -> s.Ack:

@@ -21,6 +21,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         default=os.environ.get("HAPTWIN_TOKEN"),
         help="access token (default: $HAPTWIN_TOKEN, else a random one)",
     )
+    p.add_argument("--view-port", type=int, default=8001, help="port of the 3D view (viser)")
     p.add_argument("--autopilot", action="store_true", help="start with the simulated operator")
     p.set_defaults(func=main)
 
@@ -30,16 +31,20 @@ def main(args: argparse.Namespace) -> int:
     import uvicorn
 
     from haptwin.server.app import create_app
+    from haptwin.server.scene_view import SceneView
 
     token = args.token or secrets.token_urlsafe(18)
     supervisor = ControlSupervisor(ProcessConfig(autopilot=args.autopilot))
     print("haptwin: starting the control process on the simulation ...", flush=True)
     supervisor.start()
     try:
-        app = create_app(supervisor, token)
+        reader = supervisor.reader()
+        view = SceneView(reader.latest, supervisor.config.sim, host=args.host, port=args.view_port)
+        app = create_app(supervisor, token, view)
         host = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
         print(f"haptwin console: http://{host}:{args.port}/?token={token}", flush=True)
         uvicorn.run(app, host=args.host, port=args.port, log_level="warning", access_log=False)
+        view.close()
     finally:
         print("haptwin: stopping the arms and the control process ...", file=sys.stderr, flush=True)
         supervisor.stop()

@@ -1,0 +1,191 @@
+"""The console's 3D view (viser): both arms and the task, posed live from telemetry.
+
+The server keeps its own copy of the simulated scene: each frame it sets the joint
+angles and the puck from the newest telemetry row, runs MuJoCo's forward kinematics
+and moves one viser node per geom. Obstacles follow the console's obstacle list, each
+with its fixture's reach as a translucent shell; during a trial the slave's peg tip
+leaves a trail.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+import viser
+
+from haptwin.control.ipc.layout import TrialState, field
+from haptwin.sim.layout import TaskLayout
+from haptwin.sim.world import SimConfig, TwinWorld
+
+FRAME_HZ = 30.0
+TRAIL_POINTS = 600
+_ARM_COLORS = {"master": (236, 164, 92), "slave": (120, 160, 220)}
+
+
+def _color(rgba: np.ndarray) -> tuple[int, int, int]:
+    return tuple(int(255 * c) for c in rgba[:3])
+
+
+class SceneView:
+    """A viser server showing the twin arms.
+
+    Args:
+        latest_row: returns the newest telemetry row, or ``None``.
+        sim: the simulated world's configuration (the same the control process runs).
+        host, port: where viser listens (``port=0``: any free port).
+    """
+
+    def __init__(
+        self,
+        latest_row: Callable[[], np.ndarray | None],
+        sim: SimConfig,
+        host: str = "127.0.0.1",
+        port: int = 0,
+    ) -> None:
+        self._latest = latest_row
+        self.world = TwinWorld(sim)
+        self.model, self.data = self.world.model, mujoco.MjData(self.world.model)
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.port = self.server.get_port()
+        self._nodes: dict[int, object] = {}
+        self._shells: list[object] = []
+        self._trail: list[np.ndarray] = []
+        self._trail_node = None
+        self._fixture_distance = None
+        self._layout_version = -1
+        self._lock = threading.Lock()
+        self.server.scene.set_up_direction("+z")
+        self.server.gui.configure_theme(
+            control_layout="collapsible", show_logo=False, show_share_button=False
+        )
+        # Looking at both arms from in front, the slave's task nearest.
+        self.server.initial_camera.position = (1.9, -0.4, 1.1)
+        self.server.initial_camera.look_at = (0.35, -0.55, -0.05)
+        self.server.scene.add_grid("/floor", width=4, height=4, position=(0.0, -0.65, -0.75))
+        self._add_geoms()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="haptwin-scene", daemon=True)
+        self._thread.start()
+
+    # -- building ----------------------------------------------------------------------
+
+    def _arm_of(self, geom: int) -> str | None:
+        body = self.model.body(self.model.geom_bodyid[geom]).name
+        for arm in _ARM_COLORS:
+            if body.startswith(arm + "_"):
+                return arm
+        return None
+
+    def _add_geom(self, g: int) -> None:
+        m = self.model
+        name = f"/scene/geom_{g}"
+        arm = self._arm_of(g)
+        color = _ARM_COLORS[arm] if arm else _color(m.geom_rgba[g])
+        if m.body(m.geom_bodyid[g]).name == "slave_peg":
+            color = (205, 205, 215)
+        gtype = m.geom_type[g]
+        size = m.geom_size[g]
+        if gtype == mujoco.mjtGeom.mjGEOM_MESH:
+            mesh = m.geom_dataid[g]
+            va, vn = m.mesh_vertadr[mesh], m.mesh_vertnum[mesh]
+            fa, fn = m.mesh_faceadr[mesh], m.mesh_facenum[mesh]
+            node = self.server.scene.add_mesh_simple(
+                name, m.mesh_vert[va : va + vn], m.mesh_face[fa : fa + fn], color=color
+            )
+        elif gtype == mujoco.mjtGeom.mjGEOM_BOX:
+            node = self.server.scene.add_box(name, color=color, dimensions=2 * size)
+        elif gtype in (mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE):
+            length = 2 * size[1] + (2 * size[0] if gtype == mujoco.mjtGeom.mjGEOM_CAPSULE else 0)
+            node = self.server.scene.add_cylinder(
+                name, radius=float(size[0]), height=float(length), color=color
+            )
+        else:
+            return
+        self._nodes[g] = node
+
+    def _add_geoms(self) -> None:
+        m = self.model
+        for g in range(m.ngeom):
+            if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE:
+                continue
+            self._add_geom(g)
+
+    def set_layout(self, layout: TaskLayout, fixture_distance: float) -> None:
+        """Show ``layout``'s obstacles and their fixture shells of radius ``fixture_distance``."""
+        with self._lock:
+            self.world.set_obstacles(layout)
+            for g in range(self.model.ngeom):
+                if self.model.geom(g).name.startswith("obstacle_slot"):
+                    old = self._nodes.pop(g, None)
+                    if old is not None:
+                        old.remove()
+                    if self.model.geom_rgba[g][3] > 0:
+                        self._add_geom(g)
+            for shell in self._shells:
+                shell.remove()
+            self._shells = [
+                self.server.scene.add_icosphere(
+                    f"/fixtures/{o.name}",
+                    radius=fixture_distance,
+                    color=(220, 60, 60),
+                    opacity=0.15,
+                    position=tuple(c),
+                )
+                for o, c in zip(layout.obstacles, layout.obstacle_centres(), strict=True)
+            ]
+            self._fixture_distance = fixture_distance
+
+    # -- per frame ---------------------------------------------------------------------
+
+    def _run(self) -> None:
+        period = 1.0 / FRAME_HZ
+        while not self._stop.is_set():
+            start = time.monotonic()
+            row = self._latest()
+            if row is not None:
+                self.show(row)
+            self._stop.wait(max(0.0, period - (time.monotonic() - start)))
+
+    def show(self, row: np.ndarray) -> None:
+        """Pose everything as in ``row``."""
+        w, d = self.world, self.data
+        with self._lock:
+            d.qpos[w.master.qpos_index] = field(row, "q_m")
+            d.qpos[w.slave.qpos_index] = field(row, "q_s")
+            puck = w.model.jnt_qposadr[w.body_joint("puck")]
+            d.qpos[puck : puck + 3] = field(row, "puck")
+            mujoco.mj_kinematics(self.model, d)
+            quat = np.empty(4)
+            with self.server.atomic():
+                for g, node in self._nodes.items():
+                    mujoco.mju_mat2Quat(quat, d.geom_xmat[g])
+                    node.position = d.geom_xpos[g]
+                    node.wxyz = quat
+            self._update_trail(row)
+
+    def _update_trail(self, row: np.ndarray) -> None:
+        state = int(field(row, "trial_state"))
+        if state in (TrialState.ARMED, TrialState.IDLE):
+            self._trail.clear()
+        grew = False
+        if state == TrialState.RUNNING:
+            tip = np.array(field(row, "x_s"))
+            if not self._trail or np.linalg.norm(tip - self._trail[-1]) > 0.003:
+                self._trail.append(tip)
+                del self._trail[:-TRAIL_POINTS]
+                grew = True
+        if grew and len(self._trail) >= 2:
+            pts = np.array(self._trail)
+            segments = np.stack([pts[:-1], pts[1:]], axis=1)
+            self._trail_node = self.server.scene.add_line_segments(
+                "/trail", segments, colors=(30, 120, 30), thickness=0.003
+            )
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        self.server.stop()
