@@ -61,6 +61,29 @@ class Console:
         self.fixture_distance = supervisor.config.coupling.fixture.distance
         self.refresh_view()
 
+    def move_obstacle(self, name: str, x: float, y: float) -> str | None:
+        """Move obstacle ``name`` (from the 3D view); the reason if refused."""
+        if name not in self.obstacles:
+            return f"no obstacle named {name!r}"
+        try:
+            self.supervisor.send(cmd.MoveObstacle(name, x, y))
+        except HaptwinError as exc:
+            return str(exc)
+        old = self.obstacles[name]
+        self.obstacles[name] = s.ObstacleOut(
+            name=name, x=x, y=y, radius=old.radius, height=old.height
+        )
+        self.refresh_view()
+        return None
+
+    def hand_target(self, x: float, y: float, z: float) -> str | None:
+        """Pull the master's hand to (x, y, z) in its base frame; the reason if refused."""
+        try:
+            self.supervisor.send(cmd.SetHandTarget(x, y, z))
+        except HaptwinError as exc:
+            return str(exc)
+        return None
+
     def refresh_view(self) -> None:
         """Show the current obstacles and fixture reach in the 3D view."""
         if self.view is None:
@@ -108,9 +131,24 @@ def authorised(request: Request) -> Console:
 Auth = Annotated[Console, Depends(authorised)]
 
 
-def create_app(supervisor: ControlSupervisor, token: str, view: SceneView | None = None) -> FastAPI:
-    """The console app around a started ``supervisor`` (and its 3D ``view``, if any)."""
-    console = Console(supervisor, token, view)
+def create_app(
+    supervisor: ControlSupervisor, token: str, view: bool | int = False, host: str = "127.0.0.1"
+) -> FastAPI:
+    """The console app around a started ``supervisor``.
+
+    ``view``: ``False`` for no 3D view, ``True`` for one on any free port, or its port.
+    """
+    console = Console(supervisor, token, None)
+    if view is not False:
+        console.view = SceneView(
+            console.reader.latest,
+            supervisor.config.sim,
+            host=host,
+            port=0 if view is True else int(view),
+            move_obstacle=console.move_obstacle,
+            hand_target=console.hand_target,
+        )
+        console.refresh_view()
     app = FastAPI(title="haptwin console", version="0.1.0", description=__doc__)
     app.state.console = console
 

@@ -3,8 +3,10 @@
 The server keeps its own copy of the simulated scene: each frame it sets the joint
 angles and the puck from the newest telemetry row, runs MuJoCo's forward kinematics
 and moves one viser node per geom. Obstacles follow the console's obstacle list, each
-with its fixture's reach as a translucent shell; during a trial the slave's peg tip
-leaves a trail.
+with its fixture's reach as a translucent shell and a gizmo to drag it over the table
+(a refused position snaps back and says why); a gizmo at the operator's hand
+reference drags the master through the interactive hand. During a trial the slave's
+peg tip leaves a trail.
 """
 
 from __future__ import annotations
@@ -45,8 +47,13 @@ class SceneView:
         sim: SimConfig,
         host: str = "127.0.0.1",
         port: int = 0,
+        move_obstacle: Callable[[str, float, float], str | None] | None = None,
+        hand_target: Callable[[float, float, float], str | None] | None = None,
     ) -> None:
         self._latest = latest_row
+        self._move_obstacle = move_obstacle
+        self._hand_target = hand_target
+        self._gizmos: dict[str, object] = {}
         self.world = TwinWorld(sim)
         self.model, self.data = self.world.model, mujoco.MjData(self.world.model)
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
@@ -67,6 +74,11 @@ class SceneView:
         self.server.initial_camera.look_at = (0.35, -0.55, -0.05)
         self.server.scene.add_grid("/floor", width=4, height=4, position=(0.0, -0.65, -0.75))
         self._add_geoms()
+        self._master_base = np.asarray(sim.scene.master_base, dtype=float)
+        self._hand = None
+        self._hand_dragging = False
+        if hand_target is not None:
+            self._add_hand_gizmo()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="haptwin-scene", daemon=True)
         self._thread.start()
@@ -114,6 +126,53 @@ class SceneView:
                 continue
             self._add_geom(g)
 
+    # -- dragging ------------------------------------------------------------------------
+
+    @staticmethod
+    def _notify(event: object, title: str, body: str) -> None:
+        client = getattr(event, "client", None)
+        if client is not None:
+            client.add_notification(title, body, auto_close_seconds=6.0, color="red")
+
+    def _add_obstacle_gizmo(self, name: str, centre: np.ndarray) -> None:
+        gizmo = self.server.scene.add_transform_controls(
+            f"/gizmos/{name}",
+            scale=0.12,
+            disable_rotations=True,
+            active_axes=(True, True, False),
+            position=tuple(centre),
+        )
+        home = np.array(centre, dtype=float)
+
+        @gizmo.on_drag_end
+        def _(event: object) -> None:
+            x, y = float(gizmo.position[0]), float(gizmo.position[1])
+            error = self._move_obstacle(name, x, y) if self._move_obstacle else "read-only view"
+            if error:
+                gizmo.position = tuple(home)
+                self._notify(event, f"{name} not moved", error)
+            else:
+                home[:2] = (x, y)
+
+        self._gizmos[name] = gizmo
+
+    def _add_hand_gizmo(self) -> None:
+        self._hand = self.server.scene.add_transform_controls(
+            "/gizmos/hand", scale=0.15, disable_rotations=True, position=(0.0, 0.0, 0.0)
+        )
+
+        @self._hand.on_drag_start
+        def _(event: object) -> None:
+            self._hand_dragging = True
+
+        @self._hand.on_drag_end
+        def _(event: object) -> None:
+            self._hand_dragging = False
+            target = np.asarray(self._hand.position) - self._master_base
+            error = self._hand_target(*map(float, target))
+            if error:
+                self._notify(event, "hand not moved", error)
+
     def set_layout(self, layout: TaskLayout, fixture_distance: float) -> None:
         """Show ``layout``'s obstacles and their fixture shells of radius ``fixture_distance``."""
         with self._lock:
@@ -138,6 +197,11 @@ class SceneView:
                 for o, c in zip(layout.obstacles, layout.obstacle_centres(), strict=True)
             ]
             self._fixture_distance = fixture_distance
+            for gizmo in self._gizmos.values():
+                gizmo.remove()
+            self._gizmos = {}
+            for o in layout.obstacles:
+                self._add_obstacle_gizmo(o.name, layout.at(o.xy, o.height))
 
     # -- per frame ---------------------------------------------------------------------
 
@@ -166,6 +230,8 @@ class SceneView:
                     node.position = d.geom_xpos[g]
                     node.wxyz = quat
             self._update_trail(row)
+            if self._hand is not None and not self._hand_dragging:
+                self._hand.position = tuple(self._master_base + np.asarray(field(row, "x_ref")))
 
     def _update_trail(self, row: np.ndarray) -> None:
         state = int(field(row, "trial_state"))

@@ -31,20 +31,18 @@ def main(args: argparse.Namespace) -> int:
     import uvicorn
 
     from haptwin.server.app import create_app
-    from haptwin.server.scene_view import SceneView
 
     token = args.token or secrets.token_urlsafe(18)
     supervisor = ControlSupervisor(ProcessConfig(autopilot=args.autopilot))
     print("haptwin: starting the control process on the simulation ...", flush=True)
     supervisor.start()
     try:
-        reader = supervisor.reader()
-        view = SceneView(reader.latest, supervisor.config.sim, host=args.host, port=args.view_port)
-        app = create_app(supervisor, token, view)
+        app = create_app(supervisor, token, view=args.view_port, host=args.host)
         host = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
         print(f"haptwin console: http://{host}:{args.port}/?token={token}", flush=True)
         uvicorn.run(app, host=args.host, port=args.port, log_level="warning", access_log=False)
-        view.close()
+        if app.state.console.view is not None:
+            app.state.console.view.close()
     finally:
         print("haptwin: stopping the arms and the control process ...", file=sys.stderr, flush=True)
         supervisor.stop()

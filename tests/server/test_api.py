@@ -2,6 +2,7 @@
 
 import time
 
+import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
@@ -200,3 +201,32 @@ def test_the_page_sets_a_cookie_and_drops_the_token_from_the_url(client):
     assert page.status_code == 200 and "haptwin" in page.text
     assert fresh.get("/api/state").status_code == 200  # the cookie authorises the API
     assert fresh.get("/?token=wrong").status_code == 401
+
+
+def test_dragging_in_the_3d_view_moves_obstacles_or_says_why(client):
+    from haptwin.server.app import create_app as make
+
+    supervisor = client.app.state.console.supervisor
+    app = make(supervisor, TOKEN, view=True)
+    console = app.state.console
+    try:
+        with TestClient(app) as c:
+            assert c.get("/api/view", headers=AUTH).json()["port"] == console.view.port
+            gizmos = console.view._gizmos
+            assert set(gizmos) == set(console.obstacles)
+            # What a drag ending on the start hole does: refused, with the reason.
+            assert "overlaps the start_hole" in console.move_obstacle("obstacle_3", 0.50, -0.30)
+            assert console.obstacles["obstacle_3"].x == 0.46
+            # A drag to a free spot moves it, and the view follows.
+            assert console.move_obstacle("obstacle_3", 0.45, -0.02) is None
+            assert c.get("/api/obstacles", headers=AUTH).json()[2]["x"] == 0.45
+            np.testing.assert_allclose(
+                console.view._gizmos["obstacle_3"].position[:2], [0.45, -0.02]
+            )
+            # The hand gizmo: refused far away, accepted near the master's hand.
+            assert "workspace" in console.hand_target(2.0, 0.0, 0.0)
+            assert console.hand_target(0.5, -0.3, 0.0) is None
+    finally:
+        console.view.close()
+        client.post("/api/reset", headers=AUTH)
+        client.put("/api/obstacles/obstacle_3", json={"x": 0.46, "y": -0.06}, headers=AUTH)
