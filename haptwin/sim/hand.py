@@ -17,11 +17,15 @@ import numpy as np
 import pinocchio as pin
 
 from haptwin.control.arm_state import ArmState
+from haptwin.control.ik import ik_step
 from haptwin.control.model import ArmModel
 from haptwin.sim.min_jerk import min_jerk, min_jerk_duration
+from haptwin.sim.neutral import preferred_posture
 from haptwin.sim.participant import Participant
 
 ELBOW_FRAME = "panda_link4"
+#: Ticks between the elbow reference's IK steps.
+ELBOW_IK_TICKS = 10
 #: Peak speed [m/s] of the hand toward a dragged target.
 INTERACTIVE_SPEED = 0.15
 
@@ -47,6 +51,34 @@ class Tremor:
         y = self._a1 * self._y1 + self._a2 * self._y2 + self._gain * self._rng.standard_normal(3)
         self._y2, self._y1 = self._y1, y
         return y
+
+
+class ElbowPlanner:
+    """Where a person keeps the master's elbow: the elbow of the arm's preferred posture
+    (``neutral.preferred_posture``) for the current hand reference, followed by one IK
+    step every ``ELBOW_IK_TICKS`` ticks so that no tick pays for a whole solve."""
+
+    def __init__(self, model: ArmModel) -> None:
+        self.model = model
+        self.q = np.zeros(model.dof)
+        self.rotation = np.eye(3)
+        self.elbow = np.zeros(3)
+        self._ticks = 0
+
+    def grip(self, master: ArmState) -> None:
+        """Start from the master's present posture and orientation."""
+        self.q = master.q.copy()
+        self.rotation = master.ee_rotation.copy()
+        self.elbow = self.model.frame_position(master.q, ELBOW_FRAME)
+
+    def update(self, reference: np.ndarray) -> np.ndarray:
+        """The elbow reference [m], (3,), for the hand at ``reference`` [m]."""
+        if self._ticks % ELBOW_IK_TICKS == 0:
+            target = pin.SE3(self.rotation, np.asarray(reference, dtype=float))
+            self.q, _, _ = ik_step(self.model, self.q, target, posture=preferred_posture(reference))
+            self.elbow = self.model.frame_position(self.q, ELBOW_FRAME)
+        self._ticks += 1
+        return self.elbow
 
 
 class Hand:
@@ -93,11 +125,13 @@ class InteractiveHand:
     """The hand following a target the experimenter sets (the console's hand gizmo).
 
     A new target starts a minimum-jerk move from where the hand reference is; the
-    orientation is held as gripped; the elbow is steadied, not steered.
+    orientation is held as gripped; the other hand keeps the elbow where a person would
+    (``ElbowPlanner``), so that the arm's self-motion does not drift.
     """
 
     def __init__(self, hand: Hand) -> None:
         self.hand = hand
+        self.elbow = ElbowPlanner(hand.model)
         self.reference = np.zeros(3)
         self.target = np.zeros(3)
         self._rotation = np.eye(3)
@@ -109,6 +143,7 @@ class InteractiveHand:
         self.target = self.reference.copy()
         self._rotation = master.ee_rotation.copy()
         self._move = (self.reference, self.reference, 0.0, master.time)
+        self.elbow.grip(master)
 
     def set_target(self, target: np.ndarray, t: float) -> None:
         """Move the hand to ``target`` [m], (3,), master base frame, from time ``t`` [s]."""
@@ -123,7 +158,8 @@ class InteractiveHand:
         """τ_h [N·m], (7,), this tick."""
         start, end, duration, t0 = self._move
         self.reference = min_jerk(start, end, duration, master.time - t0)
-        return self.hand.torque(master, self.reference, self._rotation, None)
+        elbow = self.elbow.update(self.reference)
+        return self.hand.torque(master, self.reference, self._rotation, elbow)
 
     @property
     def force(self) -> np.ndarray:

@@ -26,20 +26,15 @@ import enum
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from haptwin.control.arm_state import ArmState
-from haptwin.control.ik import ik_step
 from haptwin.control.model import ArmModel
-from haptwin.sim.hand import ELBOW_FRAME, Hand
+from haptwin.sim.hand import ElbowPlanner, Hand
 from haptwin.sim.min_jerk import min_jerk, min_jerk_duration
-from haptwin.sim.neutral import preferred_posture
 from haptwin.sim.participant import Participant
 from haptwin.sim.path_planner import NoPath, plan_puck_path
 from haptwin.sim.task_plan import Segment, TaskGeometry, TaskView
 
-#: Ticks between the elbow reference's IK steps.
-ELBOW_IK_TICKS = 10
 #: Nominal peak speeds [m/s] (scaled by the participant's ``speed``).
 VERTICAL_SPEED = 0.04
 TRANSFER_SPEED = 0.12
@@ -111,8 +106,7 @@ class SimulatedOperator:
         self._reached_at: float | None = None
         self._rotation = np.eye(3)
         self.elbow_reference = np.zeros(3)
-        self._q_plan = np.zeros(7)
-        self._ticks = 0
+        self._elbow = ElbowPlanner(model)
         self._planned_slide: list[np.ndarray] | None = None
 
     # -- plan ------------------------------------------------------------------------
@@ -121,9 +115,8 @@ class SimulatedOperator:
         """Grip the master where it is and begin the first segment."""
         self.reference = master.ee_position.copy()
         self._rotation = master.ee_rotation.copy()
-        self.elbow_reference = self.model.frame_position(master.q, ELBOW_FRAME)
-        self._q_plan = master.q.copy()
-        self._ticks = 0
+        self._elbow.grip(master)
+        self.elbow_reference = self._elbow.elbow
         try:
             self._planned_slide = plan_puck_path(
                 self.geometry.layout, view.puck[:2], self.geometry.goal_xy
@@ -143,18 +136,6 @@ class SimulatedOperator:
             legs.append(Leg(here, target, duration))
             here = target
         return legs
-
-    def _track_elbow(self, tick: int) -> None:
-        """Where a person keeps the elbow: that of the arm's preferred posture for the
-        hand reference (``neutral.preferred_posture``), followed by one IK step every
-        ``ELBOW_IK_TICKS`` ticks so that no tick pays for a whole solve."""
-        if tick % ELBOW_IK_TICKS:
-            return
-        target = pin.SE3(self._rotation, self.reference)
-        self._q_plan, _, _ = ik_step(
-            self.model, self._q_plan, target, posture=preferred_posture(self.reference)
-        )
-        self.elbow_reference = self.model.frame_position(self._q_plan, ELBOW_FRAME)
 
     def _begin(self, segment: Segment, t: float, view: TaskView) -> None:
         g, here = self.geometry, self.reference
@@ -264,8 +245,7 @@ class SimulatedOperator:
             self._update_plan(t, view)
         if self.status is Status.RUNNING:
             self.reference = self._planned(t)
-            self._track_elbow(self._ticks)
-        self._ticks += 1
+            self.elbow_reference = self._elbow.update(self.reference)
         planned = self.reference
         error = planned - view.peg_tip
         self.correction += self.dt * (CORRECTION_GAIN * error - self.correction / CORRECTION_LEAK_S)

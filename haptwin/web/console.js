@@ -51,9 +51,12 @@ function show(state) {
   $("trial_state").textContent = state.trial_state;
   $("t").textContent = state.t.toFixed(2);
   const faults = [...new Set([...state.faults.master, ...state.faults.slave])];
-  const errors = [...state.errors.master, ...state.errors.slave];
-  $("faults").textContent = faults.length || errors.length ? "STOPPED: " + [...faults, ...errors].join(", ") : "arms OK";
-  $("faults").className = "badge " + (faults.length || errors.length ? "bad" : "ok");
+  const problems = ["master", "slave"]
+    .map((arm) => [arm, [...state.faults[arm], ...state.errors[arm]]])
+    .filter(([, list]) => list.length)
+    .map(([arm, list]) => `${arm}: ${list.join(", ")}`);
+  $("faults").textContent = problems.length ? "STOPPED — " + problems.join("; ") : "arms OK";
+  $("faults").className = "badge " + (problems.length ? "bad" : "ok");
   $("estop").classList.toggle("latched", faults.includes("estop"));
   $("lateness").textContent = state.loop.lateness_us.toFixed(1);
   $("compute").textContent = state.loop.compute_us.toFixed(0);

@@ -1,0 +1,153 @@
+"""The console in a real browser: headless Chromium driven by Playwright.
+
+CI installs Debian's chromium; a missing browser fails these tests rather than
+skipping them. Screenshots go to ``test-output/browser/``.
+"""
+
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.browser
+
+TOKEN = "browser-test-token"
+OUT = Path(__file__).resolve().parents[2] / "test-output" / "browser"
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def console():
+    assert os.path.exists(CHROMIUM), "chromium is missing: apt-get install -y chromium"
+    port, view_port = free_port(), free_port()
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "haptwin.server.cli",
+            "up",
+            "--port",
+            str(port),
+            "--view-port",
+            str(view_port),
+            "--token",
+            TOKEN,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 90
+    while True:
+        try:
+            urllib.request.urlopen(f"{url}/", timeout=1)
+        except urllib.error.HTTPError:
+            break  # 401 without the token: the server is up
+        except OSError:
+            if proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"haptwin up did not start: {proc.stdout.read()}") from None
+            time.sleep(0.3)
+    yield url
+    proc.terminate()
+    proc.wait(15)
+
+
+@pytest.fixture(scope="module")
+def page(console):
+    from playwright.sync_api import sync_playwright
+
+    OUT.mkdir(parents=True, exist_ok=True)
+    with sync_playwright() as p:
+        browser = p.chromium.launch(
+            executable_path=CHROMIUM,
+            args=[
+                "--no-sandbox",
+                "--disable-gpu",
+                "--use-gl=swiftshader",
+                "--enable-unsafe-swiftshader",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--no-first-run",
+            ],
+        )
+        page = browser.new_page(viewport={"width": 1500, "height": 1000})
+        page.goto(f"{console}/?token={TOKEN}")
+        yield page
+        browser.close()
+
+
+def test_the_page_opens_with_the_token_and_streams(page):
+    assert "token" not in page.url  # the redirect took it out of the address
+    page.wait_for_selector("#connection.ok", timeout=20_000)
+    t0 = float(page.inner_text("#t"))
+    page.wait_for_function(f"parseFloat(document.getElementById('t').textContent) > {t0 + 0.5}")
+    page.screenshot(path=str(OUT / "console.png"))
+
+
+def test_the_3d_view_draws_a_canvas(page):
+    frame = page.frame_locator("#view")
+    frame.locator("canvas").first.wait_for(state="visible", timeout=30_000)
+    time.sleep(2.0)
+    page.screenshot(path=str(OUT / "view.png"))
+
+
+def test_plots_update(page):
+    page.wait_for_timeout(1500)
+    grab = "document.getElementById('plot_error').toDataURL()"
+    first = page.evaluate(grab)
+    page.wait_for_timeout(1000)
+    assert page.evaluate(grab) != first
+
+
+def test_switching_condition_from_the_page(page):
+    page.click("#condition button[data-c='position']")
+    page.wait_for_selector("#condition button.active[data-c='position']", timeout=10_000)
+    page.click("#condition button[data-c='torque']")
+    page.wait_for_selector("#condition button.active[data-c='torque']", timeout=10_000)
+
+
+def test_adding_an_obstacle_in_the_page_and_moving_it_through_the_api(page, console):
+    page.fill("#ob_name", "browser_post")
+    page.fill("#ob_x", "0.40")
+    page.fill("#ob_y", "0.12")
+    page.click("#ob_add")
+    page.wait_for_selector("#obstacles td:text('browser_post')", timeout=10_000)
+    request = urllib.request.Request(
+        f"{console}/api/obstacles/browser_post",
+        method="PUT",
+        data=b'{"x": 0.42, "y": 0.13}',
+        headers={"Authorization": f"Bearer {TOKEN}", "Content-Type": "application/json"},
+    )
+    assert urllib.request.urlopen(request).status == 200
+    page.reload()
+    row = page.locator("#obstacles tr", has_text="browser_post")
+    row.wait_for(timeout=10_000)
+    assert row.locator("input").first.input_value() == "0.42"
+    # A refused position shows the reason on the page and changes nothing.
+    row.locator("input").nth(0).fill("0.50")
+    row.locator("input").nth(1).fill("0.30")
+    row.locator("button", has_text="move").click()
+    page.wait_for_selector("#message:has-text('overlaps the finish_hole')", timeout=10_000)
+    page.screenshot(path=str(OUT / "obstacle.png"))
+
+
+def test_estop_latches_visibly(page):
+    page.click("#estop")
+    page.wait_for_selector("#estop.latched", timeout=10_000)
+    assert "estop" in page.inner_text("#faults")
+    page.screenshot(path=str(OUT / "estop.png"))
+    page.click("#reset")
+    page.wait_for_selector("#faults.ok", timeout=10_000)

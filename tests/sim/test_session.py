@@ -1,0 +1,48 @@
+"""The simulated session without a process around it: commands and long holds."""
+
+import numpy as np
+import pytest
+
+from haptwin.control.ipc import commands as cmd
+from haptwin.control.ipc.layout import field
+from haptwin.errors import HaptwinError
+from haptwin.sim.session import SimSession
+
+
+@pytest.fixture(scope="module")
+def session():
+    return SimSession()
+
+
+def test_the_interactive_hand_holds_the_arms_for_20_s_under_torque_coupling(session):
+    # The squashed sensor bias pushes the redundant arms' self-motion; the operator's
+    # second hand must keep it from drifting into a joint limit.
+    session.apply(cmd.Reset())
+    q0 = session.last_states[0].q
+    for _ in range(20_000):
+        row = session.tick()
+        m, s = session.last_states
+        assert m.ok and s.ok, (m.errors, s.errors)
+    assert np.max(np.abs(field(row, "q_m") - q0)) < 0.2
+
+
+def test_a_refused_command_changes_nothing(session):
+    before = session.layout
+    with pytest.raises(HaptwinError, match="overlaps"):
+        session.apply(cmd.MoveObstacle("obstacle_1", *session.layout.start_hole.xy))
+    with pytest.raises(HaptwinError, match="no obstacle"):
+        session.apply(cmd.RemoveObstacle("nope"))
+    assert session.layout == before
+    assert session.layout_version == 0
+
+
+def test_the_hand_target_moves_the_master(session):
+    session.apply(cmd.Reset())
+    x0 = session.last_states[0].ee_position
+    # Straight up: the peg comes out of the start hole with the master.
+    session.apply(cmd.SetHandTarget(x0[0], x0[1], x0[2] + 0.08))
+    for _ in range(3000):
+        session.tick()
+    moved = session.last_states[0].ee_position - x0
+    assert moved[2] > 0.06 and np.hypot(*moved[:2]) < 0.01
+    assert session.world.peg_tip()[2] > session.layout.at((0, 0), session.layout.start_hole.height)[2]
