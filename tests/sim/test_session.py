@@ -45,4 +45,5 @@ def test_the_hand_target_moves_the_master(session):
         session.tick()
     moved = session.last_states[0].ee_position - x0
     assert moved[2] > 0.06 and np.hypot(*moved[:2]) < 0.01
-    assert session.world.peg_tip()[2] > session.layout.at((0, 0), session.layout.start_hole.height)[2]
+    block_top = session.layout.at((0, 0), session.layout.start_hole.height)[2]
+    assert session.world.peg_tip()[2] > block_top
