@@ -62,11 +62,18 @@ function show(state) {
   $("compute").textContent = state.loop.compute_us.toFixed(0);
   $("late").textContent = state.loop.late_ticks;
   $("missed").textContent = state.loop.missed_ticks;
-  history.push([state.t, state.torque_error_nm, state.master.tau_cmd]);
+  const norm = (v) => Math.sqrt(v.reduce((a, x) => a + x * x, 0));
+  history.push([state.t, state.torque_error_nm, state.master.tau_cmd, state.slave.tau_ext,
+    [norm(state.channels.real), norm(state.channels.virtual), norm(state.channels.mixed)],
+    state.loop.lateness_us]);
   while (history.length && history[0][0] < state.t - HISTORY_S) history.shift();
   if (history.length > 1 && history[history.length - 2][0] > state.t) history.length = 0;  // reset
   plot($("plot_error"), [(p) => p[1]], 0, 2);
-  plot($("plot_master"), [0, 1, 2, 3, 4, 5, 6].map((j) => (p) => p[2][j]), -10, 10);
+  const joints = [0, 1, 2, 3, 4, 5, 6];
+  plot($("plot_master"), joints.map((j) => (p) => p[2][j]), -10, 10);
+  plot($("plot_slave"), joints.map((j) => (p) => p[3][j]), -10, 10);
+  plot($("plot_channels"), [0, 1, 2].map((k) => (p) => p[4][k]), 0, 10);
+  plot($("plot_lateness"), [(p) => Math.min(p[5], 1000)], 0, 1000);
 }
 
 async function refreshObstacles() {
@@ -94,6 +101,9 @@ function connect() {
   };
 }
 
+document.querySelectorAll(".legend").forEach((el) => {
+  el.innerHTML = COLORS.map((c, j) => `<b style="color:${c}">${j + 1}</b>`).join(" ");
+});
 document.querySelectorAll("#condition button").forEach((b) => { b.onclick = () => api("PUT", "/condition", { condition: b.dataset.c }).catch(() => {}); });
 for (const k of ["real", "virtual"]) {
   $("w_" + k).onchange = () => api("PUT", "/weights", { real: +$("w_real").value, virtual: +$("w_virtual").value }).catch(() => {});
