@@ -108,8 +108,8 @@ class ArmModel:
 
     def ee_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """End-effector position [m], (3,), and rotation, (3, 3), in the base frame."""
-        pin.framesForwardKinematics(self.model, self.data, q)
-        placement = self.data.oMf[self.ee_frame_id]
+        pin.forwardKinematics(self.model, self.data, q)
+        placement = pin.updateFramePlacement(self.model, self.data, self.ee_frame_id)
         return placement.translation.copy(), placement.rotation.copy()
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
@@ -128,13 +128,12 @@ class ArmModel:
         (3,), from one kinematics pass (cheaper than three separate calls)."""
         m, d = self.model, self.data
         pin.computeJointJacobians(m, d, q)
-        pin.updateFramePlacements(m, d)
         frame_id = self.model.getFrameId(frame)
         world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         return (
             pin.getFrameJacobian(m, d, self.ee_frame_id, world),
             pin.getFrameJacobian(m, d, frame_id, world),
-            d.oMf[frame_id].translation.copy(),
+            pin.updateFramePlacement(m, d, frame_id).translation.copy(),
         )
 
     def frame_jacobian(self, q: np.ndarray, frame: str) -> np.ndarray:

@@ -111,8 +111,8 @@ class SimulatedFranka:
             time=float(d.time),
             q=q,
             dq=d.qvel[self.dof_index].copy(),
-            tau_J=self._tau_J.copy(),
-            tau_J_d=self._applied.copy(),
+            tau_J=self._tau_J,  # replaced, never written in place, after each step
+            tau_J_d=self._applied,  # likewise
             ee_position=position,
             ee_rotation=rotation,
             mode=ArmMode.REFLEX if self._held_q is not None else ArmMode.MOVE,
@@ -126,7 +126,7 @@ class SimulatedFranka:
             raise CommandShapeError(
                 f"{self.name}: torque command must have shape (7,), got {tau.shape}"
             )
-        if not np.all(np.isfinite(tau)):
+        if not np.isfinite(tau).all():
             self._reflex(COMMAND_NOT_FINITE)
             return
         self._command[:] = tau
@@ -136,7 +136,7 @@ class SimulatedFranka:
         self._errors.clear()
         self._held_q = None
         self._command[:] = 0.0
-        self._applied[:] = 0.0
+        self._applied = np.zeros(7)
 
     # -- called by TwinWorld around each physics step ----------------------------------
 
@@ -175,7 +175,7 @@ class SimulatedFranka:
             self._held_q = d.qpos[self.qpos_index].copy()
             d.qvel[self.dof_index] = 0.0
         self._command[:] = 0.0
-        self._applied[:] = 0.0
+        self._applied = np.zeros(7)
 
     def apply_external(self, tau: np.ndarray) -> None:
         """Joint torques [N·m], (7,), from outside the robot, e.g. an operator's hand

@@ -118,7 +118,7 @@ class Hand:
         elbow_force = -p.elbow_damping * (jac_elbow @ master.dq)
         if elbow_reference is not None:
             elbow_force += p.elbow_stiffness * (elbow_reference - elbow)
-        return jac[:3].T @ self.force + jac[3:].T @ moment + jac_elbow.T @ elbow_force
+        return jac.T @ np.concatenate((self.force, moment)) + jac_elbow.T @ elbow_force
 
 
 class InteractiveHand:

@@ -91,3 +91,22 @@ def test_tool_offset_moves_the_end_effector_along_the_tcp_z_axis(rng):
 def test_finger_opening_outside_the_stroke_is_rejected(opening):
     with pytest.raises(ConfigError, match="finger_opening"):
         ArmModel(finger_opening=opening)
+
+
+def test_one_kinematics_pass_gives_the_same_jacobians_and_position(bare, rng):
+    q = random_q(bare, rng)
+    jac, jac_elbow, elbow = bare.ee_and_frame(q, "panda_link4")
+    np.testing.assert_allclose(jac, bare.jacobian(q), atol=1e-12)
+    np.testing.assert_allclose(jac_elbow, bare.frame_jacobian(q, "panda_link4"), atol=1e-12)
+    np.testing.assert_allclose(elbow, bare.frame_position(q, "panda_link4"), atol=1e-12)
+
+
+def test_gravity_is_recomputed_when_the_configuration_changes(loaded, rng):
+    q1, q2 = random_q(loaded, rng), random_q(loaded, rng)
+    g1 = loaded.gravity(q1)
+    g1[:] = 99.0  # the caller's copy; the cache must not be affected
+    np.testing.assert_allclose(
+        loaded.gravity(q1),
+        pin.computeGeneralizedGravity(loaded.model, loaded.model.createData(), q1),
+    )
+    assert not np.allclose(loaded.gravity(q2), loaded.gravity(q1))
