@@ -47,3 +47,27 @@ def test_the_hand_target_moves_the_master(session):
     assert moved[2] > 0.06 and np.hypot(*moved[:2]) < 0.01
     block_top = session.layout.at((0, 0), session.layout.start_hole.height)[2]
     assert session.world.peg_tip()[2] > block_top
+
+
+def test_row_fields_hold_what_their_names_say(session):
+    from haptwin.control.ipc.layout import CONDITION_CODES, WIDTH
+
+    session.apply(cmd.SetCondition("position"))
+    row = session.tick().copy()
+    m, s = session.last_states
+    assert row.shape == (WIDTH,)
+    assert field(row, "t") == m.time
+    np.testing.assert_array_equal(field(row, "q_m"), m.q)
+    np.testing.assert_array_equal(field(row, "dq_s"), s.dq)
+    np.testing.assert_array_equal(field(row, "tau_J_s"), s.tau_J)
+    np.testing.assert_allclose(
+        field(row, "tau_ext_m"), m.tau_J - session.world.master.model.gravity(m.q)
+    )
+    np.testing.assert_array_equal(field(row, "x_s"), s.ee_position)
+    np.testing.assert_array_equal(field(row, "puck"), session.last_view.puck)
+    assert CONDITION_CODES[int(field(row, "condition"))] == "position"
+    assert field(row, "tick") == session.tick_count - 1
+    assert field(row, "fixture_distance") == session.teleop.master.fixture.distance
+    assert field(row, "layout_version") == session.layout_version
+    assert field(row, "compute_us") == 0.0 and field(row, "missed_ticks") == 0.0
+    session.apply(cmd.SetCondition("torque"))
