@@ -19,9 +19,11 @@ from collections import deque
 
 #: A tick that starts more than this late [s] counts as late.
 LATE_S = 0.0005
-#: This many late ticks within ``OVERRUN_WINDOW`` ticks is an overrun.
+#: This many late ticks within ``OVERRUN_WINDOW`` ticks is an overrun: the loop cannot
+#: keep up (sustained), as opposed to the machine's sporadic hiccups, which a shared
+#: 2-core machine has a few of per second when a browser renders the console.
 OVERRUN_LATE_TICKS = 10
-OVERRUN_WINDOW = 1000
+OVERRUN_WINDOW = 100
 
 
 class Pacer:

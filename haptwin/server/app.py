@@ -16,6 +16,8 @@ import time
 from pathlib import Path
 from typing import Annotated
 
+import viser
+import websockets
 from fastapi import (
     APIRouter,
     Depends,
@@ -38,6 +40,7 @@ from haptwin.sim.layout import ObstacleConfig
 
 COOKIE = "haptwin_token"
 WEB_DIR = Path(__file__).resolve().parent.parent / "web"
+VISER_CLIENT = Path(viser.__file__).resolve().parent / "client" / "build" / "index.html"
 STREAM_HZ = 30.0
 
 
@@ -315,6 +318,54 @@ def create_app(
                 status_code=401,
             )
         return FileResponse(WEB_DIR / "index.html")
+
+    @app.get("/view/", response_model=None)
+    def view_page(request: Request) -> object:
+        """viser's own client page, behind the token like everything else."""
+        if not console.check(request.cookies.get(COOKIE)):
+            return HTMLResponse("<p>missing or wrong access token</p>", status_code=401)
+        if console.view is None:
+            raise HTTPException(404, detail="this console runs without a 3D view")
+        return FileResponse(VISER_CLIENT)
+
+    @app.websocket("/view")
+    @app.websocket("/view/")
+    async def view_socket(ws: WebSocket) -> None:
+        """Relay between the browser and viser's loopback-only websocket server."""
+        presented = ws.cookies.get(COOKIE) or ws.query_params.get("token")
+        if not console.check(presented) or console.view is None:
+            await ws.close(code=4401)
+            return
+        offered = ws.scope.get("subprotocols") or []
+        await ws.accept(subprotocol=offered[0] if offered else None)
+        upstream_url = f"ws://127.0.0.1:{console.view.port}"
+        async with websockets.connect(upstream_url, subprotocols=offered, max_size=None) as up:
+
+            async def browser_to_viser() -> None:
+                while True:
+                    message = await ws.receive()
+                    if message["type"] == "websocket.disconnect":
+                        return
+                    payload = message.get("bytes") or message.get("text")
+                    if payload is not None:
+                        await up.send(payload)
+
+            async def viser_to_browser() -> None:
+                async for payload in up:
+                    if isinstance(payload, bytes):
+                        await ws.send_bytes(payload)
+                    else:
+                        await ws.send_text(payload)
+
+            tasks = [
+                asyncio.create_task(browser_to_viser()),
+                asyncio.create_task(viser_to_browser()),
+            ]
+            try:
+                await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+            finally:
+                for task in tasks:
+                    task.cancel()
 
     @app.get("/web/{name}", response_model=None)
     def asset(name: str) -> object:

@@ -21,7 +21,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         default=os.environ.get("HAPTWIN_TOKEN"),
         help="access token (default: $HAPTWIN_TOKEN, else a random one)",
     )
-    p.add_argument("--view-port", type=int, default=8001, help="port of the 3D view (viser)")
+    p.add_argument(
+        "--view-port",
+        type=int,
+        default=8001,
+        help="loopback port of the 3D view's viser server (relayed at /view/)",
+    )
     p.add_argument("--autopilot", action="store_true", help="start with the simulated operator")
     p.set_defaults(func=main)
 
@@ -37,7 +42,8 @@ def main(args: argparse.Namespace) -> int:
     print("haptwin: starting the control process on the simulation ...", flush=True)
     supervisor.start()
     try:
-        app = create_app(supervisor, token, view=args.view_port, host=args.host)
+        # viser listens on loopback only; the page reaches it through /view/ (token checked).
+        app = create_app(supervisor, token, view=args.view_port, host="127.0.0.1")
         host = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
         print(f"haptwin console: http://{host}:{args.port}/?token={token}", flush=True)
         uvicorn.run(app, host=args.host, port=args.port, log_level="warning", access_log=False)

@@ -115,7 +115,7 @@ $("reset").onclick = () => api("POST", "/reset").catch(() => {});
 $("estop").onclick = () => api("POST", "/estop").catch(() => {});
 $("ob_add").onclick = () => api("POST", "/obstacles", { name: $("ob_name").value, x: +$("ob_x").value, y: +$("ob_y").value }).then(refreshObstacles, () => {});
 api("GET", "/view").then(
-  (v) => { $("view").src = `${location.protocol}//${location.hostname}:${v.port}/`; },
+  () => { $("view").src = "/view/"; },  // viser's client, relayed through this server
   () => { $("view_note").textContent = "3D view not available"; });
 refreshObstacles().catch(() => {});
 connect();

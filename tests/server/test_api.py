@@ -212,6 +212,11 @@ def test_dragging_in_the_3d_view_moves_obstacles_or_says_why(client):
     try:
         with TestClient(app) as c:
             assert c.get("/api/view", headers=AUTH).json()["port"] == console.view.port
+            # viser's page is relayed behind the token.
+            assert c.get("/view/").status_code == 401
+            c.get(f"/?token={TOKEN}")  # sets the cookie
+            page = c.get("/view/")
+            assert page.status_code == 200 and "<html" in page.text[:2000].lower()
             gizmos = console.view._gizmos
             assert set(gizmos) == set(console.obstacles)
             # What a drag ending on the start hole does: refused, with the reason.
