@@ -115,6 +115,8 @@ def control_main(
                     continue
                 try:
                     data = session.apply(envelope.command)
+                    # The command acts from this tick on: telemetry rows from it show it.
+                    data = {**data, "tick": session.tick_count}
                     replies.send(cmd.Reply(envelope.id, True, data=data))
                 except HaptwinError as exc:
                     replies.send(cmd.Reply(envelope.id, False, error=str(exc)))

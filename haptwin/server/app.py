@@ -180,6 +180,7 @@ def create_app(
         out = c.latest()
         out["obstacles"] = [o.model_dump() for o in c.obstacles.values()]
         out["control_alive"] = c.supervisor.alive
+        out["trial"] = c.trials[max(c.trials)] if c.trials else None
         return out
 
     @api.put("/condition")
@@ -298,6 +299,7 @@ def create_app(
                 row = console.reader.latest()
                 message = row_state(row) if row is not None else {}
                 message["control_alive"] = console.supervisor.alive
+                message["trial"] = console.trials[max(console.trials)] if console.trials else None
                 await ws.send_json(message)
                 await asyncio.sleep(1.0 / STREAM_HZ)
         except (WebSocketDisconnect, RuntimeError):

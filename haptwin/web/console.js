@@ -49,6 +49,9 @@ function show(state) {
   if (document.activeElement !== $("gain")) $("gain").value = state.fixture.gain;
   if (document.activeElement !== $("distance")) $("distance").value = state.fixture.distance;
   $("trial_state").textContent = state.trial_state;
+  $("trial_info").textContent = state.trial
+    ? `trial ${state.trial.id}, participant ${state.trial.participant_seed}` : "no trial yet";
+  document.querySelectorAll("#driver button").forEach((b) => b.classList.toggle("active", (b.dataset.a === "true") === state.autopilot));
   $("t").textContent = state.t.toFixed(2);
   const faults = [...new Set([...state.faults.master, ...state.faults.slave])];
   const problems = ["master", "slave"]
@@ -82,10 +85,10 @@ async function refreshObstacles() {
   body.innerHTML = "";
   for (const o of list) {
     const tr = document.createElement("tr");
-    tr.innerHTML = `<td>${o.name}</td><td><input type=number step=0.01 value=${o.x}></td><td><input type=number step=0.01 value=${o.y}></td><td>${o.radius}</td><td><button>move</button> <button>delete</button></td>`;
+    tr.innerHTML = `<td>${o.name}</td><td><input type=number step=0.01 value=${o.x}></td><td><input type=number step=0.01 value=${o.y}></td><td><input type=number step=0.005 min=0.005 max=0.1 value=${o.radius}></td><td><button>apply</button> <button>delete</button></td>`;
     const [mv, del] = tr.querySelectorAll("button");
-    const [ix, iy] = tr.querySelectorAll("input");
-    mv.onclick = () => api("PUT", "/obstacles/" + o.name, { x: +ix.value, y: +iy.value }).then(refreshObstacles, () => {});
+    const [ix, iy, ir] = tr.querySelectorAll("input");
+    mv.onclick = () => api("PUT", "/obstacles/" + o.name, { x: +ix.value, y: +iy.value, radius: +ir.value }).then(refreshObstacles, () => {});
     del.onclick = () => api("DELETE", "/obstacles/" + o.name).then(refreshObstacles, () => {});
     body.appendChild(tr);
   }
@@ -108,6 +111,7 @@ document.querySelectorAll("#condition button").forEach((b) => { b.onclick = () =
 for (const k of ["real", "virtual"]) {
   $("w_" + k).onchange = () => api("PUT", "/weights", { real: +$("w_real").value, virtual: +$("w_virtual").value }).catch(() => {});
 }
+document.querySelectorAll("#driver button").forEach((b) => { b.onclick = () => api("PUT", "/autopilot", { on: b.dataset.a === "true" }).catch(() => {}); });
 $("fixture_apply").onclick = () => api("PUT", "/fixture", { gain: +$("gain").value, distance: +$("distance").value }).catch(() => {});
 $("start").onclick = () => api("POST", "/trials", { participant_seed: +$("participant").value, autopilot: $("autopilot_start").checked }).catch(() => {});
 $("stop").onclick = () => api("POST", "/trials/current/stop").catch(() => {});

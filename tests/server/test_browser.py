@@ -141,9 +141,18 @@ def test_adding_an_obstacle_in_the_page_and_moving_it_through_the_api(page, cons
     # A refused position shows the reason on the page and changes nothing.
     row.locator("input").nth(0).fill("0.50")
     row.locator("input").nth(1).fill("0.30")
-    row.locator("button", has_text="move").click()
+    row.locator("button", has_text="apply").click()
     page.wait_for_selector("#message:has-text('overlaps the finish_hole')", timeout=10_000)
     page.screenshot(path=str(OUT / "obstacle.png"))
+
+
+def test_the_autopilot_switch_and_the_current_trial(page):
+    page.click("#start")
+    page.wait_for_selector("#trial_info:has-text('participant 0')", timeout=10_000)
+    page.wait_for_selector("#driver button.active[data-a='true']", timeout=10_000)
+    page.click("#driver button[data-a='false']")
+    page.wait_for_selector("#driver button.active[data-a='false']", timeout=10_000)
+    page.click("#stop")
 
 
 def test_estop_latches_visibly(page):

@@ -68,6 +68,18 @@ def test_obstacles_move_and_the_layout_version_follows(sup):
     assert field(wait_rows(reader)[-1], "layout_version") == before + 3
 
 
+def test_an_obstacle_change_is_in_force_from_the_tick_its_reply_names(sup):
+    reader = sup.reader()
+    reply = sup.send(cmd.MoveObstacle("obstacle_1", 0.67, -0.05))
+    applied = reply.data["tick"]
+    rows = wait_rows(reader, 0.2)
+    version = reply.data["layout_version"]
+    ticks, versions = field(rows, "tick"), field(rows, "layout_version")
+    assert np.all(versions[ticks >= applied] == version)  # the next tick already uses it
+    assert np.all(versions[ticks < applied] == version - 1)
+    sup.send(cmd.MoveObstacle("obstacle_1", 0.68, -0.06))
+
+
 def test_an_invalid_command_is_answered_with_an_error_and_changes_nothing(sup):
     reader = sup.reader()
     sup.send(cmd.SetCondition("torque"))
