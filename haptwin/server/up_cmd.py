@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import secrets
 import sys
+from pathlib import Path
 
 from haptwin.control.process import ProcessConfig
+from haptwin.server.config_file import load_process_config
 from haptwin.server.supervisor import ControlSupervisor
 
 
@@ -27,6 +30,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         default=8001,
         help="loopback port of the 3D view's viser server (relayed at /view/)",
     )
+    p.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="TOML file: seed, autopilot, coupling, obstacles (see server.config_file)",
+    )
     p.add_argument("--autopilot", action="store_true", help="start with the simulated operator")
     p.set_defaults(func=main)
 
@@ -38,7 +47,10 @@ def main(args: argparse.Namespace) -> int:
     from haptwin.server.app import create_app
 
     token = args.token or secrets.token_urlsafe(18)
-    supervisor = ControlSupervisor(ProcessConfig(autopilot=args.autopilot))
+    config = load_process_config(args.config) if args.config else ProcessConfig()
+    if args.autopilot:
+        config = dataclasses.replace(config, autopilot=True)
+    supervisor = ControlSupervisor(config)
     print("haptwin: starting the control process on the simulation ...", flush=True)
     supervisor.start()
     try:
