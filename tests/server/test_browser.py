@@ -13,6 +13,7 @@ import time
 import urllib.request
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.browser
@@ -104,6 +105,37 @@ def test_the_3d_view_draws_a_canvas(page):
     frame.locator("text=Connected").first.wait_for(timeout=30_000)
     time.sleep(2.0)
     page.screenshot(path=str(OUT / "view.png"))
+
+
+def _view_pixels(page):
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    png = page.locator("#view").screenshot()
+    return np.asarray(Image.open(io.BytesIO(png)).convert("L"), dtype=float)
+
+
+def test_the_3d_scene_follows_an_obstacle_moved_through_the_api(page, console):
+    page.locator("#view").scroll_into_view_if_needed()
+    page.wait_for_timeout(2000)
+    first = _view_pixels(page)
+    page.wait_for_timeout(1000)
+    # Pixels that changed clearly: few while nothing but the hand's tremor moves.
+    idle = int((np.abs(_view_pixels(page) - first) > 40).sum())
+    request = urllib.request.Request(
+        f"{console}/api/obstacles/obstacle_2",
+        method="PUT",
+        data=b'{"x": 0.40, "y": 0.16, "radius": 0.04}',
+        headers={"Authorization": f"Bearer {TOKEN}", "Content-Type": "application/json"},
+    )
+    assert urllib.request.urlopen(request).status == 200
+    page.wait_for_timeout(2000)
+    moved = int((np.abs(_view_pixels(page) - first) > 40).sum())
+    page.screenshot(path=str(OUT / "obstacle_moved.png"))
+    print(f"clearly changed pixels: idle {idle}, after the move {moved}")
+    assert moved > 3 * idle + 50  # the obstacle, its gizmo and its fixture shell moved
 
 
 def test_plots_update(page):
