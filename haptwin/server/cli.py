@@ -27,10 +27,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     doctor.add_argument("--json", action="store_true", help="print one JSON object")
     doctor.set_defaults(func=_doctor)
-    from haptwin.server import bench, trial_cmd, up_cmd
+    from haptwin.server import analyze_cmd, bench, study_cmd, trial_cmd, up_cmd
 
     up_cmd.add_parser(sub)
     trial_cmd.add_parser(sub)
+    study_cmd.add_parser(sub)
+    analyze_cmd.add_parser(sub)
     bench.add_parser(sub)
     return parser
 

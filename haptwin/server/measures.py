@@ -10,8 +10,9 @@ Definitions (``docs`` in the README repeat them):
   sign convention of ``|τ_ext,m − τ_ext,s|`` a perfect rendering would score twice the
   slave's torque. Under joint torque coupling the error that remains is the k_τ
   scaling, the filter's lag and the squash, as the paper notes.
-- **Completion time** [s]: from the trial's start to the peg reaching the bottom of the
-  finish hole.
+- **Completion time** [s]: from the peg leaving the start hole (the trial's clock
+  starts there) to the peg reaching the bottom of the finish hole; by region, the time
+  spent in each region while the clock ran.
 - **Energy** [J], eq. 7: ``E = ∫ τ_h · q̇_m dt``, the operator's joint torque on the
   master times the master's joint velocity, integrated over the trial (rectangle rule
   on 1 ms ticks). Negative power (the operator braking the arm) counts negative, as
@@ -20,6 +21,8 @@ Definitions (``docs`` in the README repeat them):
   within 5 cm of a hole or of the puck's start or goal (peg-in-hole work, Fig. 6),
   else to the gross region (transfers and the slide). Each measure is also given over
   the ticks of each region.
+- **Which ticks**: those with the trial running (``trial_state`` = running), when the
+  log has that column; a log without it (a hand-made one) counts every tick.
 """
 
 from __future__ import annotations
@@ -28,15 +31,26 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from haptwin.control.ipc.layout import TrialState
+
 
 def stack(columns: Mapping[str, np.ndarray], name: str, width: int = 7) -> np.ndarray:
     """Columns ``name_0 … name_{width-1}`` as one (ticks, width) array."""
     return np.column_stack([np.asarray(columns[f"{name}_{i}"], dtype=float) for i in range(width)])
 
 
+def running(columns: Mapping[str, np.ndarray]) -> np.ndarray:
+    """Ticks on the trial's clock: ``trial_state`` running, or every tick without it."""
+    n = len(columns["fine"])
+    if "trial_state" not in columns:
+        return np.ones(n, dtype=bool)
+    return np.asarray(columns["trial_state"]) == int(TrialState.RUNNING)
+
+
 def _masks(columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     fine = np.asarray(columns["fine"]) > 0.5
-    return {"all": np.ones_like(fine), "fine": fine, "gross": ~fine}
+    on = running(columns)
+    return {"all": on, "fine": fine & on, "gross": ~fine & on}
 
 
 def torque_error(columns: Mapping[str, np.ndarray]) -> dict[str, float | None]:
@@ -51,6 +65,11 @@ def energy(columns: Mapping[str, np.ndarray], dt: float) -> dict[str, float]:
     return {k: float(power[m].sum() * dt) for k, m in _masks(columns).items()}
 
 
+def completion_time(columns: Mapping[str, np.ndarray], dt: float) -> dict[str, float]:
+    """Time on the trial's clock [s]: all, and spent in the fine and the gross region."""
+    return {k: float(m.sum() * dt) for k, m in _masks(columns).items()}
+
+
 def max_contact_force(columns: Mapping[str, np.ndarray]) -> float:
     """Largest normal contact force [N] on the slave or its peg during the trial."""
     force = np.asarray(columns["contact_force"], dtype=float)
@@ -58,9 +77,10 @@ def max_contact_force(columns: Mapping[str, np.ndarray]) -> float:
 
 
 def trial_measures(columns: Mapping[str, np.ndarray], dt: float) -> dict[str, object]:
-    """Torque error, energy and peak contact force of one trial."""
+    """Torque error, time on the clock, energy and peak contact force of one trial."""
     return {
         "torque_error_nm": torque_error(columns),
+        "time_s": completion_time(columns, dt),
         "energy_j": energy(columns, dt),
         "max_contact_force_n": max_contact_force(columns),
     }

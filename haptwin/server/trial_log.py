@@ -12,6 +12,7 @@ import pyarrow.parquet as pq
 
 from haptwin import __version__
 from haptwin.errors import HaptwinError
+from haptwin.server.recording.chunk_log import STREAM_SUFFIX, RecordingError, read_stream
 from haptwin.sim.trial_record import TrialRecord, column_names
 
 META_KEY = b"haptwin"
@@ -24,7 +25,11 @@ class LogError(HaptwinError):
 def write_log(record: TrialRecord, path: Path, meta: dict[str, Any]) -> Path:
     """Write every tick losslessly (float64) to ``path``; ``meta`` (config, outcome) rides
     along as JSON in the file's schema metadata."""
-    table = record.table()
+    return write_table(record.table(), path, meta)
+
+
+def write_table(table: np.ndarray, path: Path, meta: dict[str, Any]) -> Path:
+    """Write rows (n, WIDTH) in the telemetry layout to Parquet at ``path``, atomically."""
     arrays = [pa.array(table[:, i]) for i in range(table.shape[1])]
     schema = pa.schema([pa.field(n, pa.float64()) for n in column_names()])
     meta = {"software_version": __version__, **meta}
@@ -37,10 +42,17 @@ def write_log(record: TrialRecord, path: Path, meta: dict[str, Any]) -> Path:
 
 
 def read_log(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Columns by name and the metadata written with them."""
+    """Columns by name and the metadata written with them, from a finalised Parquet log
+    or from a chunked stream (``.arrows``) that a crash left behind."""
     path = Path(path)
     if not path.is_file():
         raise LogError(f"no trial log at {path}")
+    if path.suffix == STREAM_SUFFIX:
+        try:
+            columns, meta, _ = read_stream(path)
+        except RecordingError as exc:
+            raise LogError(str(exc)) from exc
+        return columns, meta
     try:
         table = pq.read_table(path)
     except (OSError, pa.ArrowInvalid) as exc:

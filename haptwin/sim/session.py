@@ -93,6 +93,8 @@ class SimSession:
         self.trial_reason = ""
         self.trial_id = 0
         self.trial_started_at: float | None = None
+        self.trial_ended_at: float | None = None
+        self.trial_max_time_s = 180.0
         self._build(participant_seed, autopilot, self.coupling)
         self.last_states = (self.world.master.read(), self.world.slave.read())
         self.last_view = self.world.task_view()
@@ -131,6 +133,28 @@ class SimSession:
         self.trial_state = TrialState.IDLE
         self.trial_reason = ""
         self.trial_started_at = None
+        self.trial_ended_at = None
+
+    def arm_trial(self, max_time_s: float = 180.0) -> int:
+        """Arm a new trial at the current pose: it runs from the tick the peg leaves the
+        start hole, completes at the finish hole's bottom, and is aborted by a stop, an
+        e-stop, a fault on either arm or ``max_time_s`` of running. Returns its id."""
+        self.trial_id += 1
+        self.trial_state = TrialState.ARMED
+        self.trial_reason = ""
+        self.trial_started_at = self.trial_ended_at = None
+        self.trial_max_time_s = max_time_s
+        return self.trial_id
+
+    def trial_status(self) -> dict:
+        """The current (or last) trial: id, state, start and end time [s], reason."""
+        return {
+            "trial_id": self.trial_id,
+            "state": self.trial_state.label,
+            "started_at": self.trial_started_at,
+            "ended_at": self.trial_ended_at,
+            "reason": self.trial_reason,
+        }
 
     # -- commands (between ticks) --------------------------------------------------------
 
@@ -151,13 +175,17 @@ class SimSession:
                 self._set_hand_target(np.array([x, y, z]))
             case cmd.SetAutopilot(on=on):
                 self._set_autopilot(bool(on))
-            case cmd.StartTrial(participant_seed=seed, autopilot=on):
+            case cmd.StartTrial(participant_seed=seed, autopilot=on, max_time_s=limit):
+                if self.trial_state in (TrialState.ARMED, TrialState.RUNNING):
+                    raise CommandRefused(
+                        f"trial {self.trial_id} is {self.trial_state.label}; stop it first"
+                    )
                 self.participant_seed = seed
                 self.autopilot = bool(on)
                 self.reset()
-                self.trial_id += 1
-                self.trial_state = TrialState.ARMED
-                return {"trial_id": self.trial_id}
+                return {"trial_id": self.arm_trial(limit)}
+            case cmd.GetTrial():
+                return self.trial_status()
             case cmd.StopTrial(reason=reason):
                 if self.trial_state not in (TrialState.ARMED, TrialState.RUNNING):
                     raise CommandRefused("no trial is running")
@@ -228,6 +256,7 @@ class SimSession:
     def _abort(self, reason: str) -> None:
         self.trial_state = TrialState.ABORTED
         self.trial_reason = reason
+        self.trial_ended_at = self.world.time
 
     # -- per tick ------------------------------------------------------------------------
 
@@ -248,7 +277,7 @@ class SimSession:
         w.slave.write(out.slave.tau)
         w.master.apply_external(tau_h)
         o = out.master
-        self._update_trial(t, view)
+        self._update_trial(t, view, out, m, s)
 
         row[0] = t
         row[1] = float(self.operator.segment) if self.autopilot else -1.0
@@ -279,6 +308,7 @@ class SimSession:
         row[sl["tick"]] = self.tick_count
         row[sl["condition"]] = CONDITION_CODES.index(o.condition.value)
         row[sl["trial_state"]] = int(self.trial_state)
+        row[sl["trial_id"]] = self.trial_id
         row[sl["autopilot"]] = 1.0 if self.autopilot else 0.0
         row[sl["faults_m"]] = bits(o.faults, FAULT_BITS)
         row[sl["faults_s"]] = bits(out.slave.faults, FAULT_BITS)
@@ -293,8 +323,14 @@ class SimSession:
         self.tick_count += 1
         return row
 
-    def _update_trial(self, t: float, view) -> None:
+    def _update_trial(self, t: float, view, out, m, s) -> None:
         state = self.trial_state
+        if state in (TrialState.ARMED, TrialState.RUNNING):
+            faults = [f"master {f}" for f in out.master.faults + m.errors]
+            faults += [f"slave {f}" for f in out.slave.faults + s.errors]
+            if faults:
+                self._abort("fault: " + ", ".join(faults))
+                return
         if state is TrialState.ARMED:
             start = self.layout.start_hole
             if view.peg_tip[2] > self.layout.at(start.xy, start.height)[2]:
@@ -303,5 +339,8 @@ class SimSession:
             if self.geometry.peg_at_finish_bottom(view):
                 self.trial_state = TrialState.COMPLETED
                 self.trial_reason = "completed"
+                self.trial_ended_at = t
+            elif t - self.trial_started_at > self.trial_max_time_s:
+                self._abort(f"time limit of {self.trial_max_time_s:g} s")
             elif self.autopilot and self.operator.status is Status.FAILED:
                 self._abort(self.operator.reason)

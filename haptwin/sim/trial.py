@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from haptwin.control.config import Condition, CouplingConfig
+from haptwin.control.ipc.layout import TrialState
 from haptwin.errors import ConfigError
 from haptwin.sim.operator import Status
 from haptwin.sim.session import SimSession
@@ -60,7 +61,8 @@ class TrialOutcome:
     Attributes:
         completed: the peg reached the finish hole's bottom and the puck its goal.
         reason: ``"completed"`` or why not.
-        completion_time_s: time [s] at which the peg reached the finish hole's bottom.
+        completion_time_s: time [s] from the peg leaving the start hole (the trial's
+            clock starts there) to the peg at the finish hole's bottom.
         milestones: first time [s] each sub-goal was met, judged on the simulation.
         ticks, sim_s, wall_s: size and cost of the run.
     """
@@ -99,6 +101,7 @@ def run_trial(spec: TrialSpec) -> tuple[TrialOutcome, TrialRecord]:
         session.geometry,
         session.layout,
     )
+    session.arm_trial(spec.max_time)
     record = TrialRecord()
     milestones: dict[str, float | None] = {
         "left_start_hole": None,
@@ -137,7 +140,7 @@ def run_trial(spec: TrialSpec) -> tuple[TrialOutcome, TrialRecord]:
     outcome = TrialOutcome(
         completed=finished and at_goal,
         reason=reason,
-        completion_time_s=milestones["peg_at_finish_bottom"] if finished else None,
+        completion_time_s=_completion_time(session) if finished else None,
         milestones=milestones,
         ticks=record.rows,
         sim_s=record.rows * world.timestep,
@@ -149,6 +152,13 @@ def run_trial(spec: TrialSpec) -> tuple[TrialOutcome, TrialRecord]:
         coupling=session.coupling,
     )
     return outcome, record
+
+
+def _completion_time(session: SimSession) -> float | None:
+    """From the peg leaving the start hole to the peg at the finish hole's bottom [s]."""
+    if session.trial_state is not TrialState.COMPLETED or session.trial_started_at is None:
+        return None
+    return session.trial_ended_at - session.trial_started_at
 
 
 def _note_milestones(milestones, t, view, geometry, start_top) -> None:

@@ -1,7 +1,14 @@
 import numpy as np
 import pytest
 
-from haptwin.server.measures import energy, max_contact_force, torque_error, trial_measures
+from haptwin.control.ipc.layout import TrialState
+from haptwin.server.measures import (
+    completion_time,
+    energy,
+    max_contact_force,
+    torque_error,
+    trial_measures,
+)
 
 
 def synthetic(n=1000):
@@ -46,10 +53,25 @@ def test_max_contact_force_and_the_bundle():
     cols = synthetic()
     assert max_contact_force(cols) == pytest.approx(7.0)
     bundle = trial_measures(cols, 0.001)
-    assert set(bundle) == {"torque_error_nm", "energy_j", "max_contact_force_n"}
+    assert set(bundle) == {"torque_error_nm", "time_s", "energy_j", "max_contact_force_n"}
 
 
 def test_a_region_with_no_ticks_has_no_torque_error():
     cols = synthetic()
     cols["fine"] = np.zeros(1000)
     assert torque_error(cols)["fine"] is None
+
+
+def test_time_by_region_and_only_running_ticks_count():
+    cols = synthetic()
+    assert completion_time(cols, 0.001) == pytest.approx({"all": 1.0, "fine": 0.5, "gross": 0.5})
+    # Armed for the first 100 ticks, completed on the last 100: neither is on the clock.
+    state = np.full(1000, float(TrialState.RUNNING))
+    state[:100], state[900:] = TrialState.ARMED, TrialState.COMPLETED
+    cols["trial_state"] = state
+    assert completion_time(cols, 0.001) == pytest.approx({"all": 0.8, "fine": 0.4, "gross": 0.4})
+    # The armed ticks held the only error of the fine half; running ticks alone give 0.5.
+    for j in range(7):
+        cols[f"tau_ext_m_{j}"][:100] = 5.0
+    assert torque_error(cols)["fine"] == pytest.approx(0.5)
+    assert energy(cols, 0.001)["fine"] == pytest.approx(0.4 * 0.5)

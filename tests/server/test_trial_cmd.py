@@ -7,6 +7,7 @@ import sys
 import numpy as np
 import pytest
 
+from haptwin.control.ipc.layout import TrialState
 from haptwin.server.measures import trial_measures
 from haptwin.server.trial_log import LogError, read_log
 
@@ -54,10 +55,20 @@ def test_the_trial_completes_and_prints_one_json_object(trial):
     assert result["realtime_factor"] > 0
 
 
+def again_time(columns):
+    return trial_measures(columns, 0.001)["time_s"]["all"]
+
+
 def test_the_log_has_one_row_per_tick_and_reproduces_the_measures(trial):
     _, result = trial
     columns, meta = read_log(result["log"])
-    assert abs(len(columns["t"]) - result["completion_time_s"] * 1000) <= 1
+    # The clock runs from the peg leaving the start hole to the finish hole's bottom.
+    running = columns["trial_state"] == TrialState.RUNNING
+    assert abs(running.sum() - result["completion_time_s"] * 1000) <= 1
+    m = result["milestones"]
+    expected = m["peg_at_finish_bottom"] - m["left_start_hole"]
+    assert result["completion_time_s"] == pytest.approx(expected, abs=0.002)
+    assert again_time(columns) == pytest.approx(result["time_s"]["all"])
     assert len(columns["t"]) == result["ticks"]
     np.testing.assert_allclose(np.diff(columns["t"]), 0.001, atol=1e-9)
     again = trial_measures(columns, 0.001)

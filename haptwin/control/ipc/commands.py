@@ -103,19 +103,32 @@ class SetAutopilot:
 
 @dataclass(frozen=True)
 class StartTrial:
-    """Reset to neutral and start a trial; the autopilot operates if ``autopilot``."""
+    """Reset to neutral and arm a trial; the autopilot operates if ``autopilot``.
+
+    The trial runs from the tick the peg leaves the start hole and is aborted when it
+    has run ``max_time_s`` without completing.
+    """
 
     participant_seed: int = 0
     autopilot: bool = True
+    max_time_s: float = 180.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.participant_seed, int) or self.participant_seed < 0:
             raise ConfigError("participant_seed", "must be a non-negative integer")
+        _finite("max_time_s", self.max_time_s)
+        if not 0 < self.max_time_s <= 3600:
+            raise ConfigError("max_time_s", f"must lie in (0, 3600] s, got {self.max_time_s}")
 
 
 @dataclass(frozen=True)
 class StopTrial:
     reason: str = "stopped by the experimenter"
+
+
+@dataclass(frozen=True)
+class GetTrial:
+    """Ask for the current trial's id, state, start time and end reason; changes nothing."""
 
 
 @dataclass(frozen=True)
@@ -144,6 +157,7 @@ Command = (
     | SetAutopilot
     | StartTrial
     | StopTrial
+    | GetTrial
     | Reset
     | EStop
     | Shutdown

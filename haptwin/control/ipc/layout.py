@@ -58,6 +58,7 @@ FIELDS: tuple[tuple[str, int], ...] = (
     ("tick", 1),  # tick counter since the process started
     ("condition", 1),  # 0 none, 1 position, 2 torque (CONDITION_CODES)
     ("trial_state", 1),  # TrialState code
+    ("trial_id", 1),  # id of the current (or last) trial, 0 before the first
     ("autopilot", 1),  # 1 when the simulated operator drives the master
     ("faults_m", 1),
     ("faults_s", 1),  # bit masks of latched safety faults (FAULT_BITS)

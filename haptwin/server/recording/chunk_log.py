@@ -1,0 +1,142 @@
+"""A crash-safe per-tick log: an Arrow IPC stream written in flushed chunks.
+
+Rows (the telemetry layout, float64) are buffered and written as one record batch per
+``flush()``; each batch is flushed to the operating system and ``fsync``-ed, so a
+SIGKILL of any process, or a power cut after the sync, leaves a stream whose every
+complete batch is readable (``read_stream`` stops at a torn last batch). The stream's
+schema carries the metadata known when it was opened; ``finalize`` writes the whole
+trial to Parquet with the full metadata and removes the stream.
+
+A write that fails (a full disk: ``ENOSPC``) raises ``RecordingError``; what was synced
+before stays readable.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+import pyarrow as pa
+
+from haptwin import __version__
+from haptwin.control.ipc.layout import WIDTH, column_names
+from haptwin.errors import HaptwinError
+
+META_KEY = b"haptwin"
+STREAM_SUFFIX = ".arrows"
+
+Opener = Callable[[Path], IO[bytes]]
+
+
+class RecordingError(HaptwinError):
+    """The log could not be written (e.g. the disk is full); what was synced is kept."""
+
+
+def _schema(meta: dict[str, Any]) -> pa.Schema:
+    schema = pa.schema([pa.field(n, pa.float64()) for n in column_names()])
+    return schema.with_metadata({META_KEY: json.dumps(meta).encode()})
+
+
+def _open_binary(path: Path) -> IO[bytes]:
+    return open(path, "xb")  # noqa: SIM115 - closed by ChunkLog.close
+
+
+class ChunkLog:
+    """Append rows, flush them in synced chunks.
+
+    Args:
+        path: the stream file (``…/log.arrows``); must not exist.
+        meta: metadata stored in the stream's schema (trial id, start, software).
+        opener: opens ``path`` for binary writing (tests inject a full disk here).
+    """
+
+    def __init__(self, path: Path, meta: dict[str, Any], opener: Opener = _open_binary) -> None:
+        self.path = Path(path)
+        self.rows = 0
+        self.synced_rows = 0
+        self.closed = False
+        self._pending: list[np.ndarray] = []
+        self._names = column_names()
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self._file = opener(self.path)
+            self._schema = _schema({"software_version": __version__, **meta})
+            self._writer = pa.ipc.new_stream(self._file, self._schema)
+            self._sync()
+        except OSError as exc:
+            raise RecordingError(f"cannot start the trial log {self.path}: {exc}") from exc
+
+    def append(self, rows: np.ndarray) -> None:
+        """Buffer ``rows`` (n, WIDTH) until the next ``flush``."""
+        rows = np.asarray(rows, dtype=float)
+        if rows.ndim != 2 or rows.shape[1] != WIDTH:
+            raise ValueError(f"rows must be (n, {WIDTH}), got {rows.shape}")
+        if len(rows):
+            self._pending.append(rows)
+            self.rows += len(rows)
+
+    def flush(self) -> None:
+        """Write the buffered rows as one record batch and sync it to disk."""
+        if self.closed or not self._pending:
+            return
+        block = np.concatenate(self._pending, axis=0)
+        self._pending.clear()
+        batch = pa.RecordBatch.from_arrays(
+            [pa.array(block[:, i]) for i in range(WIDTH)], schema=self._schema
+        )
+        try:
+            self._writer.write_batch(batch)
+            self._sync()
+        except OSError as exc:
+            raise RecordingError(
+                f"writing the trial log {self.path} failed after {self.synced_rows} rows: {exc}"
+            ) from exc
+        self.synced_rows = self.rows
+
+    def _sync(self) -> None:
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+    def close(self) -> None:
+        """Flush what is buffered (best effort) and close the stream."""
+        if self.closed:
+            return
+        try:
+            self.flush()
+        finally:
+            self.closed = True
+            try:
+                self._writer.close()
+                self._file.close()
+            except OSError:
+                pass  # a full disk may refuse the end-of-stream marker; the batches stay
+
+
+def read_stream(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any], bool]:
+    """Columns, metadata, and ``False`` when the last batch was torn. A stream cut
+    mid-batch (a killed writer) yields every complete batch before the cut."""
+    path = Path(path)
+    data = path.read_bytes()
+    try:
+        reader = pa.ipc.open_stream(pa.BufferReader(data))
+    except (pa.ArrowInvalid, OSError) as exc:
+        raise RecordingError(f"{path} is not an Arrow stream: {exc}") from exc
+    schema = reader.schema
+    batches, complete = [], True
+    while True:
+        try:
+            batches.append(reader.read_next_batch())
+        except StopIteration:
+            break
+        except (pa.ArrowInvalid, OSError):
+            complete = False
+            break
+    table = pa.Table.from_batches(batches, schema=schema)
+    raw = (schema.metadata or {}).get(META_KEY)
+    meta = json.loads(raw) if raw else {}
+    columns = {name: table.column(name).to_numpy() for name in table.column_names}
+    return columns, meta, complete

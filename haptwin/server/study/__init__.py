@@ -1,0 +1,1 @@
+"""Study management: the database, condition orders, the trial lifecycle, NASA-TLX."""

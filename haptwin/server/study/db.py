@@ -1,0 +1,156 @@
+"""The study database: one SQLite file, its schema and migrations.
+
+``PRAGMA user_version`` holds the schema version. Opening a file applies the
+migrations it has not seen, in order, inside one transaction; a file written by a
+newer haptwin (a higher version) is refused rather than guessed at. JSON columns hold
+lists and dicts (condition orders, measures, file paths).
+"""
+
+from __future__ import annotations
+
+import sqlite3
+import threading
+from pathlib import Path
+
+from haptwin.errors import HaptwinError
+
+#: Each entry takes the schema from version ``i`` to ``i + 1``.
+MIGRATIONS: tuple[str, ...] = (
+    """
+    CREATE TABLE studies (
+        id INTEGER PRIMARY KEY,
+        name TEXT NOT NULL UNIQUE,
+        created_at REAL NOT NULL,
+        seed INTEGER NOT NULL,
+        trials_per_condition INTEGER NOT NULL,
+        conditions TEXT NOT NULL,
+        simulated INTEGER NOT NULL DEFAULT 0,
+        notes TEXT NOT NULL DEFAULT ''
+    );
+    CREATE TABLE participants (
+        id INTEGER PRIMARY KEY,
+        study_id INTEGER NOT NULL REFERENCES studies(id),
+        code TEXT NOT NULL,
+        age INTEGER,
+        gender TEXT,
+        handedness TEXT,
+        design_row INTEGER NOT NULL,
+        condition_order TEXT NOT NULL,
+        simulated_seed INTEGER,
+        created_at REAL NOT NULL,
+        UNIQUE (study_id, code)
+    );
+    CREATE TABLE trials (
+        id INTEGER PRIMARY KEY,
+        study_id INTEGER NOT NULL REFERENCES studies(id),
+        participant_id INTEGER NOT NULL REFERENCES participants(id),
+        position INTEGER NOT NULL,
+        condition TEXT NOT NULL,
+        repetition INTEGER NOT NULL,
+        attempt INTEGER NOT NULL DEFAULT 1,
+        status TEXT NOT NULL,
+        reason TEXT NOT NULL DEFAULT '',
+        control_trial_id INTEGER,
+        started_at REAL,
+        ended_at REAL,
+        measures TEXT,
+        files TEXT,
+        UNIQUE (participant_id, condition, repetition, attempt)
+    );
+    CREATE TABLE trial_events (
+        id INTEGER PRIMARY KEY,
+        trial_id INTEGER NOT NULL REFERENCES trials(id),
+        at REAL NOT NULL,
+        from_status TEXT NOT NULL,
+        to_status TEXT NOT NULL,
+        reason TEXT NOT NULL DEFAULT ''
+    );
+    CREATE TABLE tlx (
+        id INTEGER PRIMARY KEY,
+        participant_id INTEGER NOT NULL REFERENCES participants(id),
+        condition TEXT NOT NULL,
+        mental REAL NOT NULL,
+        physical REAL NOT NULL,
+        temporal REAL NOT NULL,
+        performance REAL NOT NULL,
+        effort REAL NOT NULL,
+        frustration REAL NOT NULL,
+        raw REAL NOT NULL,
+        simulated INTEGER NOT NULL DEFAULT 0,
+        created_at REAL NOT NULL,
+        UNIQUE (participant_id, condition)
+    );
+    CREATE INDEX trials_by_participant ON trials (participant_id, position);
+    """,
+)
+SCHEMA_VERSION = len(MIGRATIONS)
+#: The database file's name inside a study or data folder.
+DB_NAME = "haptwin-study.sqlite"
+
+
+class StudyDatabaseError(HaptwinError):
+    """The study database is missing, unreadable or from a newer haptwin."""
+
+
+def resolve(path: Path) -> Path:
+    """A database file path from a file or a folder that holds ``DB_NAME``."""
+    path = Path(path)
+    return path / DB_NAME if path.is_dir() or path.suffix == "" else path
+
+
+class Database:
+    """A thread-safe connection (the recorder's thread writes too) to one study file."""
+
+    def __init__(self, path: Path, create: bool = True) -> None:
+        self.path = resolve(path)
+        if not self.path.exists() and not create:
+            raise StudyDatabaseError(f"no study database at {self.path}")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self.conn = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
+            self.conn.row_factory = sqlite3.Row
+            self.conn.execute("PRAGMA foreign_keys = ON")
+            self.conn.execute("PRAGMA journal_mode = WAL")
+            self.lock = threading.RLock()
+            self._migrate()
+        except sqlite3.DatabaseError as exc:
+            raise StudyDatabaseError(f"{self.path} is not a study database: {exc}") from exc
+
+    @property
+    def version(self) -> int:
+        return int(self.conn.execute("PRAGMA user_version").fetchone()[0])
+
+    def _migrate(self) -> None:
+        version = self.version
+        if version > SCHEMA_VERSION:
+            raise StudyDatabaseError(
+                f"{self.path} has schema version {version}; this haptwin reads up to "
+                f"{SCHEMA_VERSION}: update haptwin"
+            )
+        with self.lock:
+            for i in range(version, SCHEMA_VERSION):
+                self.conn.execute("BEGIN IMMEDIATE")
+                try:
+                    for statement in _statements(MIGRATIONS[i]):
+                        self.conn.execute(statement)
+                    self.conn.execute(f"PRAGMA user_version = {i + 1}")
+                    self.conn.execute("COMMIT")
+                except BaseException:
+                    self.conn.execute("ROLLBACK")
+                    raise
+
+    def execute(self, sql: str, params: tuple | dict = ()) -> sqlite3.Cursor:
+        with self.lock:
+            return self.conn.execute(sql, params)
+
+    def query(self, sql: str, params: tuple | dict = ()) -> list[dict]:
+        with self.lock:
+            return [dict(r) for r in self.conn.execute(sql, params).fetchall()]
+
+    def close(self) -> None:
+        with self.lock:
+            self.conn.close()
+
+
+def _statements(script: str) -> list[str]:
+    return [s.strip() for s in script.split(";") if s.strip()]

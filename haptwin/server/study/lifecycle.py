@@ -1,0 +1,50 @@
+"""A study trial's lifecycle: pending → armed → running → completed | aborted.
+
+``armed``: reset to the neutral pose, waiting for the peg to leave the start hole;
+``running``: the clock runs; ``completed``: the peg reached the finish hole's bottom;
+``aborted``: stopped, e-stop, a fault, a timeout, or a recording failure, with the
+reason kept. A pending trial may also be aborted (skipped by the experimenter). No
+other move is allowed, so a trial is never silently dropped or reopened.
+"""
+
+from __future__ import annotations
+
+import enum
+
+from haptwin.errors import HaptwinError
+
+
+class TrialStatus(enum.StrEnum):
+    PENDING = "pending"
+    ARMED = "armed"
+    RUNNING = "running"
+    COMPLETED = "completed"
+    ABORTED = "aborted"
+
+
+ALLOWED: dict[TrialStatus, frozenset[TrialStatus]] = {
+    TrialStatus.PENDING: frozenset({TrialStatus.ARMED, TrialStatus.ABORTED}),
+    TrialStatus.ARMED: frozenset({TrialStatus.RUNNING, TrialStatus.ABORTED}),
+    TrialStatus.RUNNING: frozenset({TrialStatus.COMPLETED, TrialStatus.ABORTED}),
+    TrialStatus.COMPLETED: frozenset(),
+    TrialStatus.ABORTED: frozenset(),
+}
+TERMINAL = frozenset({TrialStatus.COMPLETED, TrialStatus.ABORTED})
+
+
+class LifecycleError(HaptwinError):
+    """A status change the lifecycle does not allow."""
+
+
+def check_transition(old: str, new: str, reason: str = "") -> TrialStatus:
+    """The new status if ``old → new`` is allowed; ``LifecycleError`` otherwise. An abort
+    needs a reason."""
+    try:
+        before, after = TrialStatus(old), TrialStatus(new)
+    except ValueError as exc:
+        raise LifecycleError(f"unknown trial status: {exc}") from None
+    if after not in ALLOWED[before]:
+        raise LifecycleError(f"a trial cannot go from {before} to {after}")
+    if after is TrialStatus.ABORTED and not reason.strip():
+        raise LifecycleError("an aborted trial needs a reason")
+    return after
