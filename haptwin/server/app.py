@@ -14,13 +14,11 @@ import dataclasses
 import hmac
 import time
 from pathlib import Path
-from typing import Annotated
 
 import viser
 import websockets
 from fastapi import (
     APIRouter,
-    Depends,
     FastAPI,
     HTTPException,
     Request,
@@ -33,12 +31,17 @@ from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Redirect
 from haptwin.control.ipc import commands as cmd
 from haptwin.errors import ConfigError, HaptwinError
 from haptwin.server import schemas as s
+from haptwin.server.auth import COOKIE, Auth
+from haptwin.server.auth import token_from as _token_of
+from haptwin.server.recording.recorder import TrialRecorder
 from haptwin.server.scene_view import SceneView
 from haptwin.server.state_view import row_state
+from haptwin.server.study.db import DB_NAME, Database
+from haptwin.server.study.service import StudyService
+from haptwin.server.study_routes import StudyDesk, study_router
 from haptwin.server.supervisor import CommandRejected, ControlProcessDown, ControlSupervisor
 from haptwin.sim.layout import ObstacleConfig
 
-COOKIE = "haptwin_token"
 WEB_DIR = Path(__file__).resolve().parent.parent / "web"
 VISER_CLIENT = Path(viser.__file__).resolve().parent / "client" / "build" / "index.html"
 STREAM_HZ = 30.0
@@ -47,8 +50,22 @@ STREAM_HZ = 30.0
 class Console:
     """What the routes share: the supervisor, a telemetry reader, the obstacle list."""
 
-    def __init__(self, supervisor: ControlSupervisor, token: str, view: SceneView | None) -> None:
+    def __init__(
+        self,
+        supervisor: ControlSupervisor,
+        token: str,
+        view: SceneView | None,
+        data_dir: Path | None = None,
+    ) -> None:
         self.supervisor = supervisor
+        self.study: StudyDesk | None = None
+        self.recorder: TrialRecorder | None = None
+        if data_dir is not None:
+            self.database = Database(Path(data_dir) / DB_NAME)
+            self.study = StudyDesk(StudyService(self.database), Path(data_dir) / "reports")
+            self.recorder = TrialRecorder(
+                supervisor, Path(data_dir) / "trials", on_finished=self.study.on_finished
+            ).start()
         self.token = token
         self.view = view
         self.reader = supervisor.reader()
@@ -98,6 +115,15 @@ class Console:
             dataclasses.replace(self.layout, obstacles=obstacles), self.fixture_distance
         )
 
+    def close(self) -> None:
+        """Stop recording (a trial still open is kept, closed as aborted) and the view."""
+        if self.recorder is not None:
+            self.recorder.stop()
+            self.recorder = None
+        if self.view is not None:
+            self.view.close()
+            self.view = None
+
     def check(self, presented: str | None) -> bool:
         return presented is not None and hmac.compare_digest(presented, self.token)
 
@@ -116,32 +142,20 @@ class Console:
         return row_state(row)
 
 
-def _token_from(request: Request) -> str | None:
-    header = request.headers.get("authorization", "")
-    if header.lower().startswith("bearer "):
-        return header[7:].strip()
-    return request.cookies.get(COOKIE)
-
-
-def authorised(request: Request) -> Console:
-    """The console, if the request carries its token; 401 otherwise."""
-    console: Console = request.app.state.console
-    if not console.check(_token_from(request)):
-        raise HTTPException(401, detail="missing or wrong access token")
-    return console
-
-
-Auth = Annotated[Console, Depends(authorised)]
-
-
 def create_app(
-    supervisor: ControlSupervisor, token: str, view: bool | int = False, host: str = "127.0.0.1"
+    supervisor: ControlSupervisor,
+    token: str,
+    view: bool | int = False,
+    host: str = "127.0.0.1",
+    data_dir: Path | None = None,
 ) -> FastAPI:
     """The console app around a started ``supervisor``.
 
     ``view``: ``False`` for no 3D view, ``True`` for one on any free port, or its port.
+    ``data_dir``: where the study database, trial recordings and reports live; ``None``
+    runs without recording or studies.
     """
-    console = Console(supervisor, token, None)
+    console = Console(supervisor, token, None, data_dir)
     if view is not False:
         console.view = SceneView(
             console.reader.latest,
@@ -258,6 +272,11 @@ def create_app(
             "started_at": time.time(),
         }
         c.trials[trial["id"]] = trial
+        if c.recorder is not None:
+            c.recorder.annotate(
+                trial["id"],
+                {"participant_seed": body.participant_seed, "autopilot": body.autopilot},
+            )
         return trial
 
     @api.post("/trials/current/stop")
@@ -275,7 +294,22 @@ def create_app(
         out = dict(c.trials[trial_id])
         if trial_id == max(c.trials):
             out["state"] = c.latest()["trial_state"]
+        finished = c.recorder.finished.get(trial_id) if c.recorder is not None else None
+        if finished is not None:
+            out.update(
+                state=finished.status,
+                reason=finished.reason,
+                files=finished.files,
+                measures=finished.measures,
+                recorded_rows=finished.rows,
+            )
         return out
+
+    @api.get("/recorder")
+    def recorder(c: Auth) -> dict:
+        if c.recorder is None:
+            raise HTTPException(404, detail="this console runs without recording")
+        return c.recorder.status
 
     @api.post("/estop")
     def estop(c: Auth) -> s.Ack:
@@ -286,6 +320,7 @@ def create_app(
         return s.Ack(data=c.send(cmd.Reset()))
 
     app.include_router(api)
+    app.include_router(study_router())
 
     @app.websocket("/api/stream")
     async def stream(ws: WebSocket) -> None:
@@ -320,6 +355,23 @@ def create_app(
                 status_code=401,
             )
         return FileResponse(WEB_DIR / "index.html")
+
+    @app.get("/study", response_model=None)
+    def study_page(request: Request) -> object:
+        """Studies, participants, trials and downloads, the TLX form, the report."""
+        if not console.check(request.cookies.get(COOKIE)):
+            return HTMLResponse("<p>missing or wrong access token</p>", status_code=401)
+        return FileResponse(WEB_DIR / "study.html")
+
+    @app.get("/reports/{study_id}/{name}", response_model=None)
+    def report_file(study_id: int, name: str, request: Request) -> object:
+        if not console.check(_token_of(request)) or console.study is None:
+            return HTMLResponse("<p>missing or wrong access token</p>", status_code=401)
+        folder = (console.study.report_dir / f"study{study_id}").resolve()
+        path = (folder / name).resolve()
+        if path.parent != folder or not path.is_file():
+            raise HTTPException(404, detail=f"no report file {name!r}; make the report first")
+        return FileResponse(path)
 
     @app.get("/view/", response_model=None)
     def view_page(request: Request) -> object:

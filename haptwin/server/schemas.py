@@ -74,3 +74,39 @@ class StopIn(Strict):
 class Ack(BaseModel):
     ok: bool = True
     data: dict = {}
+
+
+# -- studies ---------------------------------------------------------------------------
+
+
+class StudyIn(Strict):
+    name: str = Field(min_length=1, max_length=80)
+    seed: int = Field(0, ge=0, description="seeds the assignment of participants to orders")
+    trials_per_condition: int = Field(3, ge=1, le=20)
+    notes: str = Field("", max_length=2000)
+
+
+class ParticipantIn(Strict):
+    code: str = Field(min_length=1, max_length=40, pattern=r"^[A-Za-z0-9_.-]+$")
+    age: int | None = Field(None, ge=1, le=129)
+    gender: str | None = Field(None, max_length=40)
+    handedness: Literal["left", "right", "ambidextrous"] | None = None
+
+
+class NextTrialIn(Strict):
+    autopilot: bool = Field(False, description="the simulated operator drives the master")
+    max_time_s: float = Field(180.0, gt=0.0, le=3600.0, description="trial time limit [s]")
+
+
+class TlxIn(Strict):
+    condition: Literal["none", "position", "torque"]
+    mental: int = Field(ge=0, le=100, multiple_of=5)
+    physical: int = Field(ge=0, le=100, multiple_of=5)
+    temporal: int = Field(ge=0, le=100, multiple_of=5)
+    performance: int = Field(ge=0, le=100, multiple_of=5)
+    effort: int = Field(ge=0, le=100, multiple_of=5)
+    frustration: int = Field(ge=0, le=100, multiple_of=5)
+
+
+class AbortIn(Strict):
+    reason: str = Field(min_length=1, max_length=200)

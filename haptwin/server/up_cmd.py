@@ -37,6 +37,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="TOML file: seed, autopilot, coupling, obstacles (see server.config_file)",
     )
     p.add_argument("--autopilot", action="store_true", help="start with the simulated operator")
+    p.add_argument(
+        "--data",
+        type=Path,
+        default=Path("data"),
+        help="folder for the study database, trial recordings and reports (default ./data)",
+    )
     p.set_defaults(func=main)
 
 
@@ -55,12 +61,13 @@ def main(args: argparse.Namespace) -> int:
     supervisor.start()
     try:
         # viser listens on loopback only; the page reaches it through /view/ (token checked).
-        app = create_app(supervisor, token, view=args.view_port, host="127.0.0.1")
+        app = create_app(
+            supervisor, token, view=args.view_port, host="127.0.0.1", data_dir=args.data
+        )
         host = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
         print(f"haptwin console: http://{host}:{args.port}/?token={token}", flush=True)
         uvicorn.run(app, host=args.host, port=args.port, log_level="warning", access_log=False)
-        if app.state.console.view is not None:
-            app.state.console.view.close()
+        app.state.console.close()
     finally:
         print("haptwin: stopping the arms and the control process ...", file=sys.stderr, flush=True)
         supervisor.stop()

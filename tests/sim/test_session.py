@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from haptwin.control.ipc import commands as cmd
-from haptwin.control.ipc.layout import field
+from haptwin.control.ipc.layout import TrialState, field
+from haptwin.control.safety import Fault
 from haptwin.errors import HaptwinError
 from haptwin.sim.session import SimSession
 
@@ -71,3 +72,59 @@ def test_row_fields_hold_what_their_names_say(session):
     assert field(row, "layout_version") == session.layout_version
     assert field(row, "compute_us") == 0.0 and field(row, "missed_ticks") == 0.0
     session.apply(cmd.SetCondition("torque"))
+
+
+def run_until(session, predicate, max_ticks=20_000):
+    for _ in range(max_ticks):
+        row = session.tick()
+        if predicate(row):
+            return row
+    raise AssertionError("the condition never held")
+
+
+def state_of(row):
+    return TrialState(int(field(row, "trial_state")))
+
+
+def test_a_trial_arms_then_runs_when_the_peg_leaves_the_start_hole(session):
+    trial = session.apply(cmd.StartTrial(participant_seed=0, autopilot=True))["trial_id"]
+    row = session.tick()
+    assert state_of(row) is TrialState.ARMED and field(row, "trial_id") == trial
+    with pytest.raises(HaptwinError, match="stop it first"):
+        session.apply(cmd.StartTrial(participant_seed=1))
+    row = run_until(session, lambda r: state_of(r) is not TrialState.ARMED)
+    assert state_of(row) is TrialState.RUNNING
+    start = session.layout.at(session.layout.start_hole.xy, session.layout.start_hole.height)
+    assert field(row, "x_s")[2] > start[2] - 0.01  # the peg tip is at the hole's rim
+    info = session.apply(cmd.GetTrial())
+    assert info["state"] == "running" and info["started_at"] == pytest.approx(field(row, "t"))
+    session.apply(cmd.StopTrial("enough"))
+    assert session.apply(cmd.GetTrial())["reason"] == "enough"
+    with pytest.raises(HaptwinError, match="no trial is running"):
+        session.apply(cmd.StopTrial())
+
+
+def test_a_running_trial_is_aborted_at_its_time_limit(session):
+    session.apply(cmd.StartTrial(participant_seed=0, autopilot=True, max_time_s=0.5))
+    run_until(session, lambda r: state_of(r) is TrialState.RUNNING)
+    started = session.trial_started_at
+    row = run_until(session, lambda r: state_of(r) is not TrialState.RUNNING, 1000)
+    assert state_of(row) is TrialState.ABORTED
+    assert session.trial_reason == "time limit of 0.5 s"
+    assert session.trial_ended_at - started == pytest.approx(0.5, abs=0.002)
+
+
+def test_a_fault_on_either_arm_aborts_the_trial(session):
+    session.apply(cmd.StartTrial(participant_seed=0, autopilot=True))
+    session.tick()
+    session.teleop.slave.safety.latch(Fault.STALE_PACKET)
+    row = run_until(session, lambda r: state_of(r) is not TrialState.ARMED, 5)
+    assert state_of(row) is TrialState.ABORTED
+    assert session.trial_reason == "fault: slave stale_packet"
+    session.apply(cmd.Reset())
+
+
+@pytest.mark.parametrize("limit", [0.0, -1.0, float("nan"), 4000.0])
+def test_a_bad_time_limit_is_refused(limit):
+    with pytest.raises(HaptwinError, match="max_time_s"):
+        cmd.StartTrial(max_time_s=limit)

@@ -1,0 +1,231 @@
+"""The console's study routes: studies, participants, their trials, TLX, the report.
+
+A study trial is run from ``POST /api/participants/{id}/next-trial``: the console sets
+the trial's condition, starts it in the control process (reset to neutral, armed) and
+tells the recorder which study trial it is; when the recorder has finalised it, the
+trial's status, reason, measures and files land in the database (``on_finished``).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from fastapi import APIRouter, HTTPException
+from fastapi.responses import FileResponse
+
+from haptwin.control.ipc import commands as cmd
+from haptwin.errors import ConfigError
+from haptwin.server import schemas as s
+from haptwin.server.auth import Auth
+from haptwin.server.recording.recorder import FinishedTrial
+from haptwin.server.study.lifecycle import LifecycleError
+from haptwin.server.study.service import NotFound, StudyService
+from haptwin.server.study.tlx import SUBSCALES
+
+if TYPE_CHECKING:
+    from haptwin.server.app import Console
+
+FILE_KINDS = ("parquet", "rrd", "stream")
+
+
+class StudyDesk:
+    """What the study routes share: the service and the link from control-process trial
+    ids to study trials."""
+
+    def __init__(self, service: StudyService, report_dir: Path) -> None:
+        self.service = service
+        self.report_dir = Path(report_dir)
+        self.by_control_id: dict[int, int] = {}
+        self.lock = threading.Lock()
+
+    def on_finished(self, finished: FinishedTrial) -> None:
+        """The recorder closed a trial: record its end in the study, if it is one."""
+        study_trial = finished.annotation.get("study_trial_id")
+        if study_trial is None:
+            return
+        measures = finished.measures
+        ran = bool(measures and (measures.get("time_s") or {}).get("all"))
+        reason = finished.reason
+        if finished.error and finished.status != "completed":
+            reason = reason if finished.error in reason else f"{reason} ({finished.error})"
+        self.service.finish(
+            int(study_trial),
+            finished.status,
+            reason,
+            ran=ran,
+            measures=measures,
+            files=finished.files,
+        )
+
+
+def _guard(fn, *args, **kwargs):
+    try:
+        return fn(*args, **kwargs)
+    except NotFound as exc:
+        raise HTTPException(404, detail=str(exc)) from None
+    except (ConfigError, LifecycleError) as exc:
+        raise HTTPException(422, detail=str(exc)) from None
+
+
+def study_router() -> APIRouter:
+    """The ``/api`` study routes, behind the console's token."""
+    api = APIRouter(prefix="/api")
+
+    def desk(c: Console) -> StudyDesk:
+        if c.study is None:
+            raise HTTPException(503, detail="this console runs without a study database")
+        return c.study
+
+    @api.get("/tlx/subscales")
+    def tlx_subscales(c: Auth) -> list[dict]:
+        """The NASA-TLX form: six subscales on a 21-point scale (0 … 100 in steps of 5)."""
+        return [{"key": k, "title": t, "question": q} for k, t, q in SUBSCALES]
+
+    @api.get("/studies")
+    def studies(c: Auth) -> list[dict]:
+        return desk(c).service.studies()
+
+    @api.post("/studies", status_code=201)
+    def create_study(body: s.StudyIn, c: Auth) -> dict:
+        d = desk(c)
+        return _guard(
+            d.service.create_study,
+            body.name,
+            seed=body.seed,
+            trials_per_condition=body.trials_per_condition,
+            notes=body.notes,
+        )
+
+    @api.get("/studies/{study_id}")
+    def study(study_id: int, c: Auth) -> dict:
+        return _guard(desk(c).service.study, study_id)
+
+    @api.get("/studies/{study_id}/participants")
+    def participants(study_id: int, c: Auth) -> list[dict]:
+        return _guard(desk(c).service.participants, study_id)
+
+    @api.post("/studies/{study_id}/participants", status_code=201)
+    def add_participant(study_id: int, body: s.ParticipantIn, c: Auth) -> dict:
+        return _guard(
+            desk(c).service.add_participant,
+            study_id,
+            body.code,
+            age=body.age,
+            gender=body.gender,
+            handedness=body.handedness,
+        )
+
+    @api.get("/studies/{study_id}/trials")
+    def study_trials(study_id: int, c: Auth, participant: int | None = None) -> list[dict]:
+        return _guard(desk(c).service.trials, study_id, participant)
+
+    @api.get("/study-trials/{trial_id}")
+    def study_trial(trial_id: int, c: Auth) -> dict:
+        d = desk(c)
+        out = _guard(d.service.trial, trial_id)
+        out["events"] = d.service.events(trial_id)
+        return out
+
+    @api.post("/study-trials/{trial_id}/abort")
+    def abort_trial(trial_id: int, body: s.AbortIn, c: Auth) -> dict:
+        """Skip a pending trial (a reason is required), or stop the one that runs."""
+        d = desk(c)
+        trial = _guard(d.service.trial, trial_id)
+        if trial["status"] in ("armed", "running"):
+            c.send(cmd.StopTrial(body.reason))  # the recorder closes it in the database
+            return trial
+        return _guard(d.service.transition, trial_id, "aborted", body.reason)
+
+    @api.post("/participants/{participant_id}/next-trial", status_code=201)
+    def next_trial(participant_id: int, body: s.NextTrialIn, c: Auth) -> dict:
+        d = desk(c)
+        with d.lock:
+            person = _guard(d.service.participant, participant_id)
+            trial = _guard(d.service.next_trial, participant_id)
+            if trial is None:
+                raise HTTPException(422, detail=f"participant {person['code']} has run every trial")
+            if trial["status"] != "pending":
+                raise HTTPException(
+                    422, detail=f"trial {trial['id']} is {trial['status']}; stop it first"
+                )
+            current = c.send(cmd.GetTrial())
+            if current["state"] in ("armed", "running"):
+                raise HTTPException(
+                    422, detail=f"trial {current['trial_id']} is {current['state']}; stop it first"
+                )
+            c.send(cmd.SetCondition(trial["condition"]))
+            data = c.send(
+                cmd.StartTrial(
+                    participant_seed=participant_id,
+                    autopilot=body.autopilot,
+                    max_time_s=body.max_time_s,
+                )
+            )
+            control_id = int(data["trial_id"])
+            annotation = {
+                "study_trial_id": trial["id"],
+                "study_id": trial["study_id"],
+                "participant": person["code"],
+                "condition": trial["condition"],
+                "repetition": trial["repetition"],
+                "attempt": trial["attempt"],
+                "autopilot": body.autopilot,
+                "coupling": c.supervisor.config.coupling,
+            }
+            if c.recorder is not None:
+                c.recorder.annotate(control_id, annotation)
+            d.by_control_id[control_id] = trial["id"]
+            return d.service.transition(
+                trial["id"],
+                "armed",
+                control_trial_id=control_id,
+                started_at=time.time(),
+            )
+
+    @api.get("/participants/{participant_id}/tlx")
+    def tlx_state(participant_id: int, c: Auth) -> dict:
+        d = desk(c)
+        person = _guard(d.service.participant, participant_id)
+        answered = [
+            r
+            for r in d.service.tlx_responses(person["study_id"])
+            if r["participant_id"] == participant_id
+        ]
+        return {
+            "due": person["tlx_due"],
+            "answered": answered,
+            "subscales": [{"key": k, "title": t, "question": q} for k, t, q in SUBSCALES],
+        }
+
+    @api.post("/participants/{participant_id}/tlx", status_code=201)
+    def submit_tlx(participant_id: int, body: s.TlxIn, c: Auth) -> dict:
+        scores = body.model_dump(exclude={"condition"})
+        return _guard(desk(c).service.submit_tlx, participant_id, body.condition, scores)
+
+    @api.get("/study-trials/{trial_id}/files/{kind}")
+    def trial_file(trial_id: int, kind: str, c: Auth) -> FileResponse:
+        if kind not in FILE_KINDS:
+            raise HTTPException(404, detail=f"no file kind {kind!r}; kinds are {FILE_KINDS}")
+        trial = _guard(desk(c).service.trial, trial_id)
+        path = (trial.get("files") or {}).get(kind)
+        if not path or not Path(path).is_file():
+            raise HTTPException(404, detail=f"trial {trial_id} has no {kind} file")
+        return FileResponse(path, filename=f"trial{trial_id}-{Path(path).name}")
+
+    @api.post("/studies/{study_id}/report")
+    def make_report(study_id: int, c: Auth) -> dict:
+        from haptwin.server.analysis.report import write_report
+
+        d = desk(c)
+        _guard(d.service.study, study_id)
+        result = write_report(d.service, study_id, d.report_dir / f"study{study_id}")
+        return {
+            "url": f"/reports/{study_id}/report.html",
+            "completed_trials": result["completed_trials"],
+            "aborted_trials": result["aborted_trials"],
+        }
+
+    return api
