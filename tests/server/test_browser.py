@@ -4,6 +4,7 @@ CI installs Debian's chromium; a missing browser fails these tests rather than
 skipping them. Screenshots go to ``test-output/browser/``.
 """
 
+import json
 import os
 import shutil
 import socket
@@ -15,6 +16,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from haptwin.server.study.db import Database
+from haptwin.server.study.service import StudyService
 
 pytestmark = pytest.mark.browser
 
@@ -30,7 +34,12 @@ def free_port() -> int:
 
 
 @pytest.fixture(scope="module")
-def console():
+def data_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("console-data")
+
+
+@pytest.fixture(scope="module")
+def console(data_dir):
     assert os.path.exists(CHROMIUM), "chromium is missing: apt-get install -y chromium"
     port, view_port = free_port(), free_port()
     proc = subprocess.Popen(
@@ -45,6 +54,8 @@ def console():
             str(view_port),
             "--token",
             TOKEN,
+            "--data",
+            str(data_dir),
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
@@ -185,6 +196,64 @@ def test_the_autopilot_switch_and_the_current_trial(page):
     page.click("#driver button[data-a='false']")
     page.wait_for_selector("#driver button.active[data-a='false']", timeout=10_000)
     page.click("#stop")
+
+
+def _api(console, method, path, body=None):
+    request = urllib.request.Request(
+        f"{console}/api{path}",
+        method=method,
+        data=None if body is None else json.dumps(body).encode(),
+        headers={"Authorization": f"Bearer {TOKEN}", "Content-Type": "application/json"},
+    )
+    with urllib.request.urlopen(request) as response:
+        return json.loads(response.read())
+
+
+def test_the_tlx_form_after_a_condition_block(page, console, data_dir):
+    study = _api(console, "POST", "/studies", {"name": "browser", "trials_per_condition": 1})
+    person = _api(console, "POST", f"/studies/{study['id']}/participants", {"code": "B01"})
+    # The block's one trial is finished in the database the console uses (running a
+    # trial in the browser is the autopilot test's job): its TLX is now due.
+    service = StudyService(Database(data_dir))
+    trial = service.next_trial(person["id"])
+    service.transition(trial["id"], "armed")
+    service.finish(trial["id"], "completed", "completed", ran=True)
+    block = trial["condition"]
+    study_page = page
+    study_page.goto(f"{console}/study")
+    button = study_page.locator(f"button.tlx-open[data-condition='{block}']")
+    button.wait_for(timeout=10_000)
+    button.click()
+    sliders = study_page.locator("#tlx_form input[type=range]")
+    assert sliders.count() == 6
+    points = {
+        "mental": 4,
+        "physical": 20,
+        "temporal": 0,
+        "performance": 7,
+        "effort": 13,
+        "frustration": 10,
+    }
+    for key, point in points.items():
+        study_page.eval_on_selector(
+            f"#tlx_form input[name={key}]",
+            "(el, v) => { el.value = v; el.dispatchEvent(new Event('input')); }",
+            point,
+        )
+    assert study_page.locator("#tlx_form output").nth(1).inner_text() == "100"
+    study_page.screenshot(path=str(OUT / "tlx_form.png"), full_page=True)
+    study_page.click("#tlx_submit")
+    study_page.wait_for_selector("#tlx_panel[hidden]", state="attached", timeout=10_000)
+    stored = _api(console, "GET", f"/participants/{person['id']}/tlx")
+    assert stored["due"] == []
+    (answer,) = stored["answered"]
+    assert {k: answer[k] for k in points} == {k: 5.0 * v for k, v in points.items()}
+    assert answer["raw"] == pytest.approx(5.0 * sum(points.values()) / 6)
+    study_page.wait_for_selector("#trials tbody tr", timeout=10_000)
+    study_page.screenshot(path=str(OUT / "study.png"), full_page=True)
+    page.goto(f"{console}/")  # back to the console for the tests that follow
+    page.wait_for_selector("#connection.ok", timeout=20_000)
+    page.wait_for_function("document.getElementById('t').textContent !== '?'")
 
 
 def test_estop_latches_visibly(page):
