@@ -53,6 +53,9 @@ def run(spec: TrialSpec, out_dir: Path) -> tuple[dict, TrialOutcome]:
     )
     result = summary(spec, outcome, measures, log)
     write_log(record, log, {"config": config, "outcome": result})
+    from haptwin.server.recording.rrd import write_rrd  # rerun: imported when used
+
+    write_rrd(columns, folder / "replay.rrd", folder.name)
     (folder / "trial.json").write_text(json.dumps({"summary": result, "config": config}, indent=2))
     return result, outcome
 
