@@ -56,12 +56,13 @@ class Console:
         token: str,
         view: SceneView | None,
         data_dir: Path | None = None,
+        db_path: Path | None = None,
     ) -> None:
         self.supervisor = supervisor
         self.study: StudyDesk | None = None
         self.recorder: TrialRecorder | None = None
         if data_dir is not None:
-            self.database = Database(Path(data_dir) / DB_NAME)
+            self.database = Database(db_path or Path(data_dir) / DB_NAME)
             self.study = StudyDesk(StudyService(self.database), Path(data_dir) / "reports")
             self.recorder = TrialRecorder(
                 supervisor, Path(data_dir) / "trials", on_finished=self.study.on_finished
@@ -148,14 +149,16 @@ def create_app(
     view: bool | int = False,
     host: str = "127.0.0.1",
     data_dir: Path | None = None,
+    db_path: Path | None = None,
 ) -> FastAPI:
     """The console app around a started ``supervisor``.
 
     ``view``: ``False`` for no 3D view, ``True`` for one on any free port, or its port.
     ``data_dir``: where the study database, trial recordings and reports live; ``None``
-    runs without recording or studies.
+    runs without recording or studies. ``db_path``: the study database elsewhere than
+    ``data_dir/haptwin-study.sqlite``.
     """
-    console = Console(supervisor, token, None, data_dir)
+    console = Console(supervisor, token, None, data_dir, db_path)
     if view is not False:
         console.view = SceneView(
             console.reader.latest,

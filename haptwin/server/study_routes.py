@@ -173,7 +173,6 @@ def study_router() -> APIRouter:
                 "repetition": trial["repetition"],
                 "attempt": trial["attempt"],
                 "autopilot": body.autopilot,
-                "coupling": c.supervisor.config.coupling,
             }
             if c.recorder is not None:
                 c.recorder.annotate(control_id, annotation)

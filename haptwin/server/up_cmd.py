@@ -43,6 +43,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         default=Path("data"),
         help="folder for the study database, trial recordings and reports (default ./data)",
     )
+    p.add_argument(
+        "--db",
+        type=Path,
+        default=None,
+        help="study database file (default <data>/haptwin-study.sqlite)",
+    )
     p.set_defaults(func=main)
 
 
@@ -62,7 +68,12 @@ def main(args: argparse.Namespace) -> int:
     try:
         # viser listens on loopback only; the page reaches it through /view/ (token checked).
         app = create_app(
-            supervisor, token, view=args.view_port, host="127.0.0.1", data_dir=args.data
+            supervisor,
+            token,
+            view=args.view_port,
+            host="127.0.0.1",
+            data_dir=args.data,
+            db_path=args.db,
         )
         host = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
         print(f"haptwin console: http://{host}:{args.port}/?token={token}", flush=True)

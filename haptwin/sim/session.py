@@ -287,11 +287,13 @@ class SimSession:
         row[sl["tau_J_m"]] = m.tau_J
         row[sl["tau_ext_m"]] = m.tau_J - w.master.model.gravity(m.q)
         row[sl["x_m"]] = m.ee_position
+        row[sl["R_m"]] = m.ee_rotation.ravel()
         row[sl["q_s"]] = s.q
         row[sl["dq_s"]] = s.dq
         row[sl["tau_J_s"]] = s.tau_J
         row[sl["tau_ext_s"]] = s.tau_J - w.slave.model.gravity(s.q)
         row[sl["x_s"]] = s.ee_position
+        row[sl["R_s"]] = s.ee_rotation.ravel()
         row[sl["tau_cmd_m"]] = o.tau
         row[sl["tau_cmd_s"]] = out.slave.tau
         row[sl["tau_real"]] = o.real

@@ -65,6 +65,8 @@ def test_row_fields_hold_what_their_names_say(session):
         field(row, "tau_ext_m"), m.tau_J - session.world.master.model.gravity(m.q)
     )
     np.testing.assert_array_equal(field(row, "x_s"), s.ee_position)
+    np.testing.assert_array_equal(field(row, "R_s").reshape(3, 3), s.ee_rotation)
+    np.testing.assert_array_equal(field(row, "R_m").reshape(3, 3), m.ee_rotation)
     np.testing.assert_array_equal(field(row, "puck"), session.last_view.puck)
     assert CONDITION_CODES[int(field(row, "condition"))] == "position"
     assert field(row, "tick") == session.tick_count - 1

@@ -36,11 +36,13 @@ FIELDS: tuple[tuple[str, int], ...] = (
     ("tau_J_m", 7),
     ("tau_ext_m", 7),
     ("x_m", 3),
+    ("R_m", 9),  # master end-effector orientation, rotation matrix row by row
     ("q_s", 7),
     ("dq_s", 7),
     ("tau_J_s", 7),
     ("tau_ext_s", 7),
     ("x_s", 3),
+    ("R_s", 9),  # slave end-effector orientation, rotation matrix row by row
     ("tau_cmd_m", 7),  # command sent to the master, after safety [N·m]
     ("tau_cmd_s", 7),  # command sent to the slave, after safety [N·m]
     ("tau_real", 7),  # master real channel [N·m]

@@ -33,6 +33,7 @@ from haptwin.control.ipc.layout import INDEX, TrialState
 from haptwin.errors import HaptwinError
 from haptwin.server.recording.chunk_log import ChunkLog, Opener, RecordingError, _open_binary
 from haptwin.server.recording.finalize import finalize_trial
+from haptwin.server.serialize import to_jsonable
 from haptwin.server.supervisor import ControlSupervisor
 
 #: Longest gap between two synced chunks [s] (the issue's bound is 100 ms).
@@ -111,6 +112,9 @@ class TrialRecorder:
         self.opener = opener
         self.dt = dt
         self.reader = supervisor.reader()
+        #: Written with every trial: what the control process was started with (condition,
+        #: weights and layout changes made later are in the rows themselves).
+        self.base_annotation = {"process_config": to_jsonable(supervisor.config)}
         self.finished: dict[int, FinishedTrial] = {}
         self._annotations: dict[int, dict[str, Any]] = {}
         self._done_ids: set[int] = self._finished_in_telemetry()
@@ -250,7 +254,7 @@ class TrialRecorder:
                     time.time(),
                     time.time(),
                     error=str(exc),
-                    annotation=self._annotations.get(trial_id, {}),
+                    annotation=self._annotation(trial_id),
                 )
             )
             return None
@@ -308,7 +312,7 @@ class TrialRecorder:
             o.started_at,
             time.time(),
             files={"stream": str(o.log.path)},
-            annotation=dict(self._annotations.get(o.trial_id, {})),
+            annotation=self._annotation(o.trial_id),
             error=o.error,
         )
         self._pending.append(self._finisher.submit(self._finalise, finished))
@@ -329,6 +333,9 @@ class TrialRecorder:
             except Exception as exc:  # noqa: BLE001
                 finished.error = finished.error or f"on_finished failed: {exc}"
 
+    def _annotation(self, trial_id: int) -> dict[str, Any]:
+        return {**self.base_annotation, **self._annotations.get(trial_id, {})}
+
     def _send_stop(self, reason: str) -> None:
         try:
             self.supervisor.send(cmd.StopTrial(reason))
@@ -340,7 +347,7 @@ class TrialRecorder:
             "trial_id": o.trial_id,
             "status": "recording",
             "started_at": o.started_at,
-            "annotation": self._annotations.get(o.trial_id, {}),
+            "annotation": self._annotation(o.trial_id),
         }
         self._write_json(o.folder / "trial.json", body)
 

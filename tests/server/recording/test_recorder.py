@@ -72,6 +72,8 @@ def test_a_completed_trial_is_recorded_tick_by_tick_and_finalised(supervisor, re
     assert states[0] == TrialState.ARMED and states[-1] == TrialState.COMPLETED
     assert (states == TrialState.COMPLETED).sum() == 1  # ends at the completing tick
     assert meta["annotation"]["study_trial_id"] == 12 and meta["software_version"]
+    config = meta["annotation"]["process_config"]
+    assert config["coupling"]["condition"] == "torque" and config["live"] is False
     again = trial_measures(columns, 0.001)
     for key in ("torque_error_nm", "time_s", "energy_j"):
         assert meta["measures"][key] == pytest.approx(again[key])
