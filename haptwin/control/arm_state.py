@@ -15,6 +15,16 @@ class ArmMode(enum.StrEnum):
     MOVE = "move"
     #: A reflex stopped the arm: brakes hold it, commands are ignored until ``recover()``.
     REFLEX = "reflex"
+    #: Real arms only (libfranka ``RobotMode``): no motion or control running.
+    IDLE = "idle"
+    #: Hand guiding (the pilot's enabling button is pressed).
+    GUIDING = "guiding"
+    #: The user stop (external activation device) is pressed.
+    USER_STOPPED = "user_stopped"
+    #: ``automaticErrorRecovery`` is running.
+    RECOVERY = "recovery"
+    #: Any other robot mode (e.g. brakes locked, no power).
+    OTHER = "other"
 
 
 @dataclass(frozen=True, slots=True)
@@ -32,6 +42,8 @@ class ArmState:
         mode: ``ArmMode``.
         errors: names of the active errors (libfranka spelling where one exists), empty
             when none.
+        command_success_rate: share of the last 100 commands the robot received in time
+            (libfranka ``control_command_success_rate``); 1 for simulated arms.
     """
 
     time: float
@@ -43,6 +55,7 @@ class ArmState:
     ee_rotation: np.ndarray
     mode: ArmMode = ArmMode.MOVE
     errors: tuple[str, ...] = ()
+    command_success_rate: float = 1.0
 
     @property
     def ok(self) -> bool:

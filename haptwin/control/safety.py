@@ -39,6 +39,14 @@ class Fault(enum.StrEnum):
     OVERRUN = "overrun"
     #: The console stopped answering (set by the control process).
     SERVER_LOST = "server_lost"
+    #: Real arms: the robot reports an error, a mode other than torque control, or too
+    #: low a command success rate (set by the arm process's watch).
+    ARM_FAULT = "arm_fault"
+    #: Real arms: the other arm's process stopped safely, so this one stops too.
+    PEER_FAULT = "peer_fault"
+    #: Real arms: the start-up sequence failed (neutral pose not reached, alignment
+    #: timed out).
+    STARTUP = "startup"
 
 
 class SafetyStage:

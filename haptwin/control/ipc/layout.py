@@ -73,11 +73,30 @@ FIELDS: tuple[tuple[str, int], ...] = (
 )
 
 CONDITION_CODES = ("none", "position", "torque")
-FAULT_BITS = ("estop", "non_finite", "stale_packet", "overrun", "server_lost")
+FAULT_BITS = (
+    "estop",
+    "non_finite",
+    "stale_packet",
+    "overrun",
+    "server_lost",
+    "arm_fault",
+    "peer_fault",
+    "startup",
+)
 ERROR_BITS = (
     "joint_position_limits_violation",
     "joint_velocity_violation",
     "command_not_finite",
+    # real arms (libfranka ``Errors`` names); any other libfranka error is "other_error"
+    "communication_constraints_violation",
+    "joint_reflex",
+    "cartesian_reflex",
+    "tau_j_range_violation",
+    "power_limit_violation",
+    "controller_torque_discontinuity",
+    "instability_detected",
+    "self_collision_avoidance_violation",
+    "other_error",
 )
 
 

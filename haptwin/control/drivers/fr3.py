@@ -1,0 +1,167 @@
+"""A Franka Research 3 under joint torque control, through pylibfranka (libfranka ≥ 0.16).
+
+``read()`` blocks in libfranka's ``readOnce`` until the robot's next state, so the robot's
+1 kHz clock paces the arm's process; pylibfranka holds the GIL meanwhile, which is why
+each real arm has a process of its own. ``write()`` sends one ``Torques`` command
+(gravity excluded, as the robot adds it). A reflex ends libfranka's torque control with
+an exception: the driver then reads with ``read_once`` and reports the robot's mode and
+errors, ignores commands, and restarts torque control only in ``recover()`` (an explicit
+operator command).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from haptwin.control.arm_state import ArmMode, ArmState
+from haptwin.control.drivers.errors import DriverError, connect_message
+from haptwin.control.drivers.libfranka_state import to_arm_state
+from haptwin.control.drivers.load import flange_load
+from haptwin.control.drivers.robot_gravity import ReportedGravity, gravity_agrees
+from haptwin.control.lab_config import CollisionConfig
+from haptwin.control.model import ArmModel
+from haptwin.control.payload import Payload
+
+
+class Fr3Driver:
+    """One FR3; implements ``control.drivers.ArmDriver`` plus the lab's start-up calls.
+
+    Args:
+        name: ``"master"`` or ``"slave"``.
+        address: the robot's FCI address.
+        model: our model of the arm (end-effector pose, Jacobian, fallback gravity).
+    """
+
+    robot_type = "fr3"
+
+    def __init__(self, name: str, address: str, model: ArmModel) -> None:
+        try:
+            import pylibfranka
+        except ImportError as exc:
+            raise DriverError(
+                f"{name}: the FR3 driver needs pylibfranka: pip install -e '.[fr3]'"
+            ) from exc
+        self._lib = pylibfranka
+        self.name = name
+        self.address = address
+        self.model = ReportedGravity(model)
+        self._control: Any = None
+        self._robot_model: Any = None
+        self._control_error = ""
+        try:
+            self._robot = pylibfranka.Robot(address, pylibfranka.RealtimeConfig.kIgnore)
+        except Exception as exc:  # pylibfranka raises several unrelated types
+            raise DriverError(connect_message(name, "fr3", address, exc)) from exc
+
+    # -- start-up --------------------------------------------------------------------
+
+    def info(self) -> dict[str, Any]:
+        """What the driver knows of the robot and the library (for the console and logs)."""
+        return {
+            "robot": self.robot_type,
+            "address": self.address,
+            "library": f"pylibfranka {getattr(self._lib, '__version__', '?')}",
+            "gravity": "robot" if self.model.use_robot else "haptwin",
+        }
+
+    def first_state(self) -> ArmState:
+        """One state outside torque control (``read_once``)."""
+        return self._convert(self._robot.read_once())
+
+    def configure(self, collision: CollisionConfig, payload: Payload | None) -> float:
+        """Collision thresholds and payload to the robot; load its model and decide whose
+        gravity to use. Returns max |g_robot − g_ours| [N·m] at the current pose."""
+        try:
+            self._robot.set_collision_behavior(
+                list(collision.torque_lower),
+                list(collision.torque_upper),
+                list(collision.force_lower),
+                list(collision.force_upper),
+            )
+            if payload is not None:
+                mass, com, inertia = flange_load(payload)
+                self._robot.set_load(mass, com, inertia)
+            self._robot_model = self._robot.load_model()
+            state = self._robot.read_once()
+        except Exception as exc:
+            raise DriverError(
+                f"{self.name}: the FR3 at {self.address} refused set-up: {exc}"
+            ) from exc
+        robot_g = np.array(self._robot_model.gravity(state), dtype=float)
+        ours = self.model._model.gravity(np.array(state.q, dtype=float))
+        plausible, diff = gravity_agrees(robot_g, ours)
+        self.model.use_robot = plausible
+        return diff
+
+    def start(self) -> None:
+        """Enter libfranka's torque control."""
+        try:
+            self._control = self._robot.start_torque_control()
+        except Exception as exc:
+            raise DriverError(f"{self.name}: torque control did not start: {exc}") from exc
+        self._control_error = ""
+
+    def stop(self) -> None:
+        """Leave torque control (the robot holds with its brakes/idle controller)."""
+        self._control = None
+        try:
+            self._robot.stop()
+        except Exception:  # already stopped or disconnected: nothing left to stop
+            pass
+
+    # -- ArmDriver ---------------------------------------------------------------------
+
+    def read(self) -> ArmState:
+        """The robot's next state; blocks until it arrives (about 1 ms)."""
+        if self._control is not None:
+            try:
+                state, _ = self._control.readOnce()
+                return self._convert(state)
+            except Exception as exc:  # a reflex or a broken link ends libfranka's control
+                self._control = None
+                self._control_error = str(exc)
+        return self._convert(self._robot.read_once())
+
+    def write(self, tau: np.ndarray) -> None:
+        """Command joint torques [N·m], (7,), gravity excluded; ignored outside torque control."""
+        if self._control is None:
+            return
+        try:
+            self._control.writeOnce(self._lib.Torques(tau.tolist()))
+        except Exception as exc:
+            self._control = None
+            self._control_error = str(exc)
+
+    def recover(self) -> None:
+        """libfranka's ``automaticErrorRecovery``, then torque control again."""
+        self._control = None
+        try:
+            self._robot.automatic_error_recovery()
+        except Exception as exc:
+            raise DriverError(f"{self.name}: error recovery failed: {exc}") from exc
+        self.start()
+
+    # -- helpers -----------------------------------------------------------------------
+
+    @property
+    def control_error(self) -> str:
+        """Why libfranka's torque control ended, empty while it runs."""
+        return self._control_error
+
+    def _convert(self, state: Any) -> ArmState:
+        arm = to_arm_state(state, self.model._model, time.monotonic())
+        if self.model.use_robot and self._robot_model is not None:
+            self.model.update(arm.q, np.array(self._robot_model.gravity(state), dtype=float))
+        if self._control is None and self._control_error and arm.mode is ArmMode.MOVE:
+            # libfranka ended our control although the robot still reports Move.
+            return _with_error(arm, "other_error")
+        return arm
+
+
+def _with_error(state: ArmState, error: str) -> ArmState:
+    from dataclasses import replace
+
+    return replace(state, errors=(*state.errors, error))

@@ -1,0 +1,206 @@
+"""The shared-memory link between the two arm processes of a lab, and the console's word.
+
+With real arms each arm runs in its own process at its robot's 1 kHz clock (pylibfranka
+holds the GIL while it waits for the robot). Each process publishes one record per tick
+in its own slot: what the other side's packet needs (time, q, dq, τ_ext, x) and what the
+console and the other side watch (phase, faults, errors, mode, command success rate).
+A record is written under a sequence lock: the writer makes the slot's counter odd,
+writes, makes it even; a reader copies and retries when the counter was odd or moved.
+No system call, no allocation on the writer's side.
+
+The header carries the console's words to both arms: an e-stop count, a reset count
+(an explicit operator recovery), a shutdown flag and the console's heartbeat. The arms
+act on a change of count, so a word is never lost and never acted on twice.
+
+Times are ``time.monotonic()`` [s], one clock for every process on the machine: the
+age of the other side's packet is ``now − record time``.
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from multiprocessing import shared_memory
+
+import numpy as np
+
+from haptwin.errors import HaptwinError
+
+MAGIC = 0x4C41424C  # "LABL"
+VERSION = 1
+ROLES = ("master", "slave")
+
+#: (name, width) of a side's record, in order.
+RECORD_FIELDS: tuple[tuple[str, int], ...] = (
+    ("time", 1),  # monotonic time of the state [s]
+    ("tick", 1),  # ticks since the arm process started
+    ("phase", 1),  # Phase code
+    ("q", 7),
+    ("dq", 7),
+    ("tau_J", 7),
+    ("tau_ext", 7),  # τ_J − g(q) [N·m]
+    ("x", 3),  # end-effector position, own base frame [m]
+    ("tau_cmd", 7),  # the command that left the process [N·m]
+    ("faults", 1),  # FAULT_BITS mask
+    ("errors", 1),  # ERROR_BITS mask
+    ("mode", 1),  # index in ARM_MODES
+    ("success_rate", 1),  # control_command_success_rate
+    ("resets_seen", 1),  # the console's reset count this side has acted on
+    ("rate_hz", 1),  # ticks per second over the last second
+)
+RECORD_WIDTH = sum(w for _, w in RECORD_FIELDS)
+_starts = np.cumsum([0] + [w for _, w in RECORD_FIELDS]).tolist()
+#: Where each record field is: an index for a scalar, a slice for a vector.
+RECORD: dict[str, int | slice] = {
+    name: a if w == 1 else slice(a, a + w)
+    for (name, w), a in zip(RECORD_FIELDS, _starts, strict=False)
+}
+
+# int header: magic, version, estops, resets, shutdown, then per side seq, pid
+_MAGIC, _VERSION, _ESTOPS, _RESETS, _SHUTDOWN = range(5)
+_SEQ = {"master": 5, "slave": 6}
+_PID = {"master": 7, "slave": 8}
+_INTS = 16
+_FLOATS = 4  # heartbeat, spare
+_HEARTBEAT = 0
+
+
+class Phase(enum.IntEnum):
+    """Where an arm process stands in the start-up sequence (``phase`` field)."""
+
+    CONNECTING = 0  # connecting and checking the arm
+    TO_NEUTRAL = 1  # moving to the neutral pose
+    AT_NEUTRAL = 2  # at the neutral pose, waiting for the other arm
+    ALIGN = 3  # slave converging slowly to the master, master holding
+    COUPLED = 4  # teleoperation
+    FAILED = 5  # the start-up checks failed; the process exits
+
+    @property
+    def label(self) -> str:
+        return self.name.lower()
+
+
+class LinkError(HaptwinError):
+    """The shared-memory link is missing or of another version."""
+
+
+class LabLink:
+    """A mapped link; ``create`` it (console side) or ``attach`` to it (arm processes)."""
+
+    def __init__(self, shm: shared_memory.SharedMemory, owner: bool) -> None:
+        self.shm = shm
+        self.owner = owner
+        self._int = np.ndarray((_INTS,), dtype=np.int64, buffer=shm.buf)
+        self._float = np.ndarray((_FLOATS,), dtype=np.float64, buffer=shm.buf, offset=8 * _INTS)
+        if self._int[_MAGIC] != MAGIC or self._int[_VERSION] != VERSION:
+            raise LinkError(f"shared memory {shm.name} is not a haptwin lab link v{VERSION}")
+        offset = 8 * (_INTS + _FLOATS)
+        self._records = {
+            role: np.ndarray(
+                (RECORD_WIDTH,),
+                dtype=np.float64,
+                buffer=shm.buf,
+                offset=offset + 8 * i * RECORD_WIDTH,
+            )
+            for i, role in enumerate(ROLES)
+        }
+
+    @classmethod
+    def create(cls, name: str | None = None) -> LabLink:
+        """A new, zeroed link."""
+        size = 8 * (_INTS + _FLOATS + 2 * RECORD_WIDTH)
+        shm = shared_memory.SharedMemory(name=name, create=True, size=size)
+        np.ndarray((size // 8,), dtype=np.int64, buffer=shm.buf)[:] = 0
+        header = np.ndarray((_INTS,), dtype=np.int64, buffer=shm.buf)
+        header[_MAGIC], header[_VERSION] = MAGIC, VERSION
+        return cls(shm, owner=True)
+
+    @classmethod
+    def attach(cls, name: str) -> LabLink:
+        """Map an existing link without owning it."""
+        try:
+            shm = shared_memory.SharedMemory(name=name)
+        except FileNotFoundError as exc:
+            raise LinkError(f"no lab link named {name}") from exc
+        return cls(shm, owner=False)
+
+    @property
+    def name(self) -> str:
+        return self.shm.name
+
+    # -- records ---------------------------------------------------------------------
+
+    def publish(self, role: str, record: np.ndarray) -> None:
+        """Write ``role``'s record (RECORD_WIDTH,) under the sequence lock."""
+        seq = _SEQ[role]
+        self._int[seq] += 1  # odd: writing
+        self._records[role][:] = record
+        self._int[seq] += 1  # even: consistent
+
+    def read(self, role: str, out: np.ndarray | None = None, tries: int = 100) -> np.ndarray | None:
+        """A consistent copy of ``role``'s record, or ``None`` before its first publish
+        (or if the writer kept it busy for ``tries`` attempts)."""
+        seq = _SEQ[role]
+        buf = np.empty(RECORD_WIDTH) if out is None else out
+        for _ in range(tries):
+            before = int(self._int[seq])
+            if before == 0:
+                return None
+            if before % 2:
+                continue
+            buf[:] = self._records[role]
+            if int(self._int[seq]) == before:
+                return buf
+        return None
+
+    def set_pid(self, role: str, pid: int) -> None:
+        self._int[_PID[role]] = pid
+
+    def pid(self, role: str) -> int:
+        return int(self._int[_PID[role]])
+
+    # -- the console's words ---------------------------------------------------------
+
+    def estop(self) -> None:
+        """Ask both arms for a latched damped stop."""
+        self._int[_ESTOPS] += 1
+
+    def request_reset(self) -> None:
+        """Ask both arms to recover and start aligning again (explicit operator command)."""
+        self._int[_RESETS] += 1
+
+    def request_shutdown(self) -> None:
+        """Ask both arms to stop and their processes to exit."""
+        self._int[_SHUTDOWN] = 1
+
+    @property
+    def estops(self) -> int:
+        return int(self._int[_ESTOPS])
+
+    @property
+    def resets(self) -> int:
+        return int(self._int[_RESETS])
+
+    @property
+    def shutdown(self) -> bool:
+        return bool(self._int[_SHUTDOWN])
+
+    def beat(self) -> None:
+        """The console is alive."""
+        self._float[_HEARTBEAT] = time.monotonic()
+
+    def heartbeat_age(self) -> float:
+        """Seconds since the console's last heartbeat (inf before the first)."""
+        beat = float(self._float[_HEARTBEAT])
+        return time.monotonic() - beat if beat > 0 else float("inf")
+
+    def close(self) -> None:
+        """Unmap; the owner also removes the segment."""
+        self._int = self._float = None
+        self._records = {}
+        self.shm.close()
+        if self.owner:
+            try:
+                self.shm.unlink()
+            except FileNotFoundError:
+                pass

@@ -1,0 +1,82 @@
+"""Console commands as the master arm's process applies them (between ticks).
+
+Condition, channel weights, fixture and obstacles act on the master side, as in
+simulation. E-stop and reset reach both arms through the lab link's words (the
+supervisor writes them itself, so they work even when this process is gone). What only
+the simulation has (the simulated operator's hand, the autopilot, trials scored by the
+simulated task) is refused with a reason.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from haptwin.control.config import ChannelWeights, Condition, FixtureConfig
+from haptwin.control.ipc import commands as cmd
+from haptwin.control.master_side import MasterSide
+from haptwin.errors import HaptwinError
+from haptwin.sim.layout import ObstacleConfig, TaskLayout
+
+
+class LabCommandRefused(HaptwinError):
+    """A command that real arms do not take, or that the layout refuses; nothing changed."""
+
+
+def edited_layout(layout: TaskLayout, command: object) -> TaskLayout:
+    """``layout`` with an obstacle added, moved or removed (validated by ``TaskLayout``)."""
+    obstacles = list(layout.obstacles)
+    names = [o.name for o in obstacles]
+    if isinstance(command, cmd.AddObstacle):
+        if command.name in names:
+            raise LabCommandRefused(f"an obstacle named {command.name!r} exists already")
+        obstacles.append(
+            ObstacleConfig(command.name, (command.x, command.y), command.radius, command.height)
+        )
+    else:
+        if command.name not in names:
+            raise LabCommandRefused(f"no obstacle named {command.name!r}; there are {names}")
+        i = names.index(command.name)
+        if isinstance(command, cmd.RemoveObstacle):
+            obstacles.pop(i)
+        else:
+            old = obstacles[i]
+            obstacles[i] = ObstacleConfig(
+                old.name,
+                (command.x, command.y),
+                old.radius if command.radius is None else command.radius,
+                old.height if command.height is None else command.height,
+            )
+    return dataclasses.replace(layout, obstacles=tuple(obstacles))
+
+
+class LabCommands:
+    """Applies console commands to the master side; keeps the obstacle layout."""
+
+    def __init__(self, master: MasterSide, layout: TaskLayout) -> None:
+        self.master = master
+        self.layout = layout
+        self.layout_version = 0
+
+    def apply(self, command: object) -> dict:
+        """Apply one command; ``HaptwinError`` (and no change) when refused."""
+        match command:
+            case cmd.SetCondition(condition=c):
+                self.master.set_condition(Condition.parse(c))
+            case cmd.SetWeights(real=r, virtual=v):
+                self.master.set_weights(ChannelWeights(r, v))
+            case cmd.SetFixture(gain=g, distance=d):
+                self.master.set_fixture(FixtureConfig(g, d))
+            case cmd.AddObstacle() | cmd.MoveObstacle() | cmd.RemoveObstacle():
+                layout = edited_layout(self.layout, command)
+                self.master.set_obstacles(layout.obstacle_centres())
+                self.layout = layout
+                self.layout_version += 1
+                return {"layout_version": self.layout_version}
+            case cmd.SetHandTarget() | cmd.SetAutopilot() | cmd.StartTrial() | cmd.StopTrial():
+                raise LabCommandRefused(
+                    f"{type(command).__name__} drives the simulated operator or task, which "
+                    "real arms do not have"
+                )
+            case _:
+                raise LabCommandRefused(f"unknown command {type(command).__name__}")
+        return {}

@@ -1,0 +1,160 @@
+"""Typed configuration of a lab with two real arms: which robots, where, and how they start.
+
+Read from the ``[master]``, ``[slave]``, ``[collision]``, ``[startup]`` and ``[payload]``
+tables of a config file (``server.config_file``); every value is checked here and a bad
+one raises ``ConfigError`` naming it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from haptwin.control.payload import Payload
+from haptwin.errors import ConfigError
+
+#: Robot types and the Python package that drives each.
+ROBOT_TYPES = {"fr3": "pylibfranka", "panda": "panda_py"}
+#: Extras that install each driver's package.
+EXTRAS = {"fr3": ".[fr3]", "panda": ".[panda]"}
+
+
+@dataclass(frozen=True)
+class ArmSpec:
+    """One real arm.
+
+    Attributes:
+        robot: ``"fr3"`` (Franka Research 3, pylibfranka) or ``"panda"`` (Franka Emika
+            Robot, system 4.x, panda-python with its bundled libfranka 0.9.2).
+        address: the robot controller's IP address or host name (the FCI address).
+    """
+
+    robot: str
+    address: str
+
+    def __post_init__(self) -> None:
+        if self.robot not in ROBOT_TYPES:
+            raise ConfigError(
+                "robot", f"unknown robot {self.robot!r}; valid: {sorted(ROBOT_TYPES)}"
+            )
+        if not isinstance(self.address, str) or not self.address.strip():
+            raise ConfigError(
+                "address", f"must be a robot's IP address or host name, got {self.address!r}"
+            )
+
+
+def _seven(name: str, values: tuple[float, ...], low: float, high: float) -> None:
+    arr = np.asarray(values, dtype=float)
+    if arr.shape != (7,) or not np.all(np.isfinite(arr)) or np.any(arr < low) or np.any(arr > high):
+        raise ConfigError(name, f"must be 7 numbers in [{low}, {high}], got {values!r}")
+
+
+def _six(name: str, values: tuple[float, ...], low: float, high: float) -> None:
+    arr = np.asarray(values, dtype=float)
+    if arr.shape != (6,) or not np.all(np.isfinite(arr)) or np.any(arr < low) or np.any(arr > high):
+        raise ConfigError(name, f"must be 6 numbers in [{low}, {high}], got {values!r}")
+
+
+@dataclass(frozen=True)
+class CollisionConfig:
+    """The robots' own collision reflex thresholds (libfranka ``setCollisionBehavior``).
+
+    A joint torque [N·m] or end-effector force [N] beyond ``upper`` stops the arm with a
+    reflex (our watch then stops the other arm too); beyond ``lower`` counts as contact.
+    Teleoperation with a human on the master needs them well above the defaults for
+    position control.
+    """
+
+    torque_lower: tuple[float, ...] = (20.0, 20.0, 18.0, 18.0, 16.0, 14.0, 12.0)
+    torque_upper: tuple[float, ...] = (40.0, 40.0, 36.0, 36.0, 32.0, 28.0, 24.0)
+    force_lower: tuple[float, ...] = (20.0,) * 6
+    force_upper: tuple[float, ...] = (40.0,) * 6
+
+    def __post_init__(self) -> None:
+        _seven("collision.torque_lower", self.torque_lower, 0.0, 200.0)
+        _seven("collision.torque_upper", self.torque_upper, 0.0, 200.0)
+        _six("collision.force_lower", self.force_lower, 0.0, 400.0)
+        _six("collision.force_upper", self.force_upper, 0.0, 400.0)
+        if np.any(np.asarray(self.torque_lower) > np.asarray(self.torque_upper)) or np.any(
+            np.asarray(self.force_lower) > np.asarray(self.force_upper)
+        ):
+            raise ConfigError("collision", "each lower threshold must not exceed its upper one")
+
+
+def _positive(name: str, value: float, high: float) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and 0 < value <= high):
+        raise ConfigError(name, f"must lie in (0, {high}], got {value!r}")
+
+
+@dataclass(frozen=True)
+class StartupConfig:
+    """The start-up sequence and the per-tick watch (``control.startup``, ``control.arm_watch``).
+
+    Attributes:
+        neutral_q: the neutral pose [rad], (7,); ``None``: the task layout's (peg in the
+            start hole).
+        neutral_speed: peak joint speed [rad/s] of the move to the neutral pose.
+        neutral_tolerance: largest joint error [rad] at which an arm counts as there.
+        align_speed: fastest joint speed [rad/s] of the slave's reference while it
+            converges to the master before coupling.
+        align_tolerance: largest joint difference [rad] at which coupling engages.
+        phase_timeout_s: longest a start-up phase may take [s] before it fails.
+        min_success_rate: lowest ``control_command_success_rate`` the watch accepts.
+        success_rate_ticks: ticks in a row below ``min_success_rate`` that make a fault
+            (one dip is a late packet, not yet a broken link).
+        hold_kp, hold_kd: joint PD [N·m/rad], [N·m·s/rad] of the move and of the hold.
+    """
+
+    neutral_q: tuple[float, ...] | None = None
+    neutral_speed: float = 0.3
+    neutral_tolerance: float = 0.03
+    align_speed: float = 0.1
+    align_tolerance: float = 0.02
+    phase_timeout_s: float = 30.0
+    min_success_rate: float = 0.8
+    success_rate_ticks: int = 50
+    hold_kp: tuple[float, ...] = (300.0, 300.0, 300.0, 300.0, 120.0, 80.0, 30.0)
+    hold_kd: tuple[float, ...] = (25.0, 25.0, 25.0, 25.0, 12.0, 10.0, 5.0)
+
+    def __post_init__(self) -> None:
+        if self.neutral_q is not None:
+            _seven("startup.neutral_q", self.neutral_q, -3.2, 4.6)
+        _positive("startup.neutral_speed", self.neutral_speed, 1.0)
+        _positive("startup.neutral_tolerance", self.neutral_tolerance, 0.2)
+        _positive("startup.align_speed", self.align_speed, 0.5)
+        _positive("startup.align_tolerance", self.align_tolerance, 0.2)
+        _positive("startup.phase_timeout_s", self.phase_timeout_s, 600.0)
+        _positive("startup.min_success_rate", self.min_success_rate, 1.0)
+        if not isinstance(self.success_rate_ticks, int) or not 1 <= self.success_rate_ticks <= 1000:
+            raise ConfigError("startup.success_rate_ticks", "must be an integer in [1, 1000]")
+        _seven("startup.hold_kp", self.hold_kp, 0.0, 1000.0)
+        _seven("startup.hold_kd", self.hold_kd, 0.0, 100.0)
+
+
+@dataclass(frozen=True)
+class LabConfig:
+    """Two real arms.
+
+    Attributes:
+        master, slave: the arms.
+        collision: both robots' collision thresholds.
+        startup: the start-up sequence and the watch.
+        payload: what the slave carries, told to its robot (``setLoad``) and to our
+            model; ``None``: the task's peg.
+    """
+
+    master: ArmSpec
+    slave: ArmSpec
+    collision: CollisionConfig = field(default_factory=CollisionConfig)
+    startup: StartupConfig = field(default_factory=StartupConfig)
+    payload: Payload | None = None
+
+    def __post_init__(self) -> None:
+        if (self.master.robot, self.master.address) == (self.slave.robot, self.slave.address):
+            raise ConfigError("slave.address", "master and slave must be two different robots")
+
+    def arm(self, role: str) -> ArmSpec:
+        """The spec of ``role`` (``"master"`` or ``"slave"``)."""
+        return {"master": self.master, "slave": self.slave}[role]

@@ -1,0 +1,96 @@
+"""One arm process's record for the lab link and row for its telemetry ring.
+
+Each arm process writes its own side's columns from its state and output, and the other
+side's from that side's latest record, so that either ring shows both arms. Columns
+that only the simulation has (hand, puck, trial, contact force) stay zero.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from haptwin.control.arm_loop import ArmLoop
+from haptwin.control.arm_state import ArmMode, ArmState
+from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH
+from haptwin.control.ipc.layout import (
+    CONDITION_CODES,
+    ERROR_BITS,
+    FIELDS,
+    INDEX,
+    SLICES,
+    WIDTH,
+    bits,
+)
+from haptwin.control.master_side import MasterOutput, MasterSide
+
+ARM_MODES = tuple(ArmMode)
+_SL = {name: slice(a, b) for (name, _), (a, b) in zip(FIELDS, SLICES, strict=True)}
+
+
+def error_bits(errors: tuple[str, ...]) -> int:
+    """``ERROR_BITS`` mask of robot errors; names outside the table count as other_error."""
+    known = [e if e in ERROR_BITS else "other_error" for e in errors]
+    return bits(known, ERROR_BITS)
+
+
+def fill_record(
+    record: np.ndarray, loop: ArmLoop, state: ArmState, tau: np.ndarray, tick: int, rate: float
+) -> np.ndarray:
+    """This arm's record (RECORD_WIDTH,) for the lab link."""
+    r = RECORD
+    record[r["time"]] = state.time
+    record[r["tick"]] = tick
+    record[r["phase"]] = int(loop.phase)
+    record[r["q"]] = state.q
+    record[r["dq"]] = state.dq
+    record[r["tau_J"]] = state.tau_J
+    record[r["tau_ext"]] = state.tau_J - loop.side.model.gravity(state.q)
+    record[r["x"]] = state.ee_position
+    record[r["tau_cmd"]] = tau
+    record[r["faults"]] = loop.fault_bits
+    record[r["errors"]] = error_bits(state.errors)
+    record[r["mode"]] = ARM_MODES.index(state.mode)
+    record[r["success_rate"]] = state.command_success_rate
+    record[r["resets_seen"]] = loop.resets_seen
+    record[r["rate_hz"]] = rate
+    return record
+
+
+def fill_row(
+    row: np.ndarray,
+    loop: ArmLoop,
+    own: np.ndarray,
+    peer: np.ndarray | None,
+    layout_version: int,
+) -> np.ndarray:
+    """The telemetry row (WIDTH,) of this tick from both records and the master's output."""
+    assert row.shape == (WIDTH,) and own.shape == (RECORD_WIDTH,)
+    mine, theirs = ("m", "s") if loop.role == "master" else ("s", "m")
+    row[_SL["t"]] = own[RECORD["time"]]
+    row[_SL["segment"]] = -1.0
+    for rec, suffix in ((own, mine), (peer, theirs)):
+        if rec is None:
+            continue
+        for name in ("q", "dq", "tau_J", "tau_ext", "x"):
+            row[_SL[f"{name}_{suffix}"]] = rec[RECORD[name]]
+        row[_SL[f"tau_cmd_{suffix}"]] = rec[RECORD["tau_cmd"]]
+        row[_SL[f"faults_{suffix}"]] = rec[RECORD["faults"]]
+        row[_SL[f"errors_{suffix}"]] = rec[RECORD["errors"]]
+    master = loop.side if isinstance(loop.side, MasterSide) else None
+    out = loop.output if isinstance(loop.output, MasterOutput) else None
+    if master is not None:
+        row[_SL["condition"]] = CONDITION_CODES.index(master.condition.value)
+        row[_SL["fixture_gain"]] = master.fixture.gain
+        row[_SL["fixture_distance"]] = master.fixture.distance
+        row[_SL["w_real"]], row[_SL["w_virtual"]] = master.weights.real, master.weights.virtual
+    if out is not None:
+        row[_SL["tau_real"]] = out.real
+        row[_SL["tau_virtual"]] = out.virtual
+        row[_SL["tau_mixed"]] = out.mixed
+        row[_SL["f_fixture"]] = out.fixture_force
+    else:
+        for name in ("tau_real", "tau_virtual", "tau_mixed", "f_fixture"):
+            row[_SL[name]] = 0.0
+    row[INDEX["tick"]] = own[RECORD["tick"]]
+    row[INDEX["layout_version"]] = layout_version
+    return row
