@@ -19,8 +19,8 @@ from haptwin.sim.world import SimConfig, TwinWorld
 GRAVITY_TOLERANCE_NM = 1e-6
 
 _OPTIONAL = {
-    "pylibfranka": "real FR3 arms",
-    "panda_py": "real Panda arms (system 4.x)",
+    "pylibfranka": "real FR3 arms; install with pip install -e '.[fr3]'",
+    "panda_py": "real Panda arms (system 4.x); install with pip install -e '.[panda]'",
     "playwright": "browser tests",
 }
 

@@ -1,4 +1,5 @@
-"""``haptwin up``: the control process on the simulation and the console server."""
+"""``haptwin up``: the control process on the simulation (or, with a lab config file, the two
+real arms' processes) and the console server."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import sys
 from pathlib import Path
 
 from haptwin.control.process import ProcessConfig
-from haptwin.server.config_file import load_process_config
+from haptwin.server.config_file import load_config
 from haptwin.server.supervisor import ControlSupervisor
 
 
@@ -34,7 +35,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "--config",
         type=Path,
         default=None,
-        help="TOML file: seed, autopilot, coupling, obstacles (see server.config_file)",
+        help="TOML file: seed, autopilot, coupling, obstacles; with [master] and [slave], real "
+        "arms (see server.config_file)",
     )
     p.add_argument("--autopilot", action="store_true", help="start with the simulated operator")
     p.set_defaults(func=main)
@@ -47,11 +49,20 @@ def main(args: argparse.Namespace) -> int:
     from haptwin.server.app import create_app
 
     token = args.token or secrets.token_urlsafe(18)
-    config = load_process_config(args.config) if args.config else ProcessConfig()
+    config, lab = load_config(args.config) if args.config else (ProcessConfig(), None)
     if args.autopilot:
         config = dataclasses.replace(config, autopilot=True)
-    supervisor = ControlSupervisor(config)
-    print("haptwin: starting the control process on the simulation ...", flush=True)
+    if lab is None:
+        supervisor = ControlSupervisor(config)
+        print("haptwin: starting the control process on the simulation ...", flush=True)
+    else:
+        from haptwin.server.lab_supervisor import LabSupervisor
+
+        supervisor = LabSupervisor(config, lab)
+        arms = ", ".join(
+            f"{r} {lab.arm(r).robot} at {lab.arm(r).address}" for r in ("master", "slave")
+        )
+        print(f"haptwin: connecting to the real arms ({arms}) ...", flush=True)
     supervisor.start()
     try:
         # viser listens on loopback only; the page reaches it through /view/ (token checked).

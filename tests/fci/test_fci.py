@@ -1,0 +1,131 @@
+"""Both arms over libfranka's real network protocol, against franky-sim (``pytest -m fci``).
+
+One lab for the module, in this order: start-up to coupling, each condition for 5 s in
+torque control, e-stop and an operator's reset, then the slave's process killed.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from haptwin.control.config import SafetyConfig
+from haptwin.control.ipc import commands as cmd
+from haptwin.control.ipc.layout import FAULT_BITS, field, unbits
+from haptwin.control.lab_config import ArmSpec, LabConfig
+from haptwin.control.process import ProcessConfig
+from haptwin.server.lab_supervisor import LabSupervisor
+
+pytestmark = pytest.mark.fci
+
+TAU_MAX = np.array(SafetyConfig().limits.tau_max)
+#: Lowest tick rate [Hz] accepted from the simulated robot (franky-sim steps both arms
+#: in one Python loop; a real arm runs at 1 kHz).
+MIN_RATE_HZ = 250.0
+
+
+def wait_for(predicate, timeout: float, period: float = 0.1) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(period)
+    return predicate()
+
+
+@pytest.fixture(scope="module")
+def lab(robot):
+    config = LabConfig(ArmSpec("fr3", "127.0.0.1"), ArmSpec("fr3", "127.0.0.2"))
+    supervisor = LabSupervisor(ProcessConfig(), config)
+    supervisor.start()
+    yield supervisor
+    supervisor.stop()
+
+
+def phases(lab) -> dict[str, str]:
+    return {role: arm.get("phase") for role, arm in lab.status()["arms"].items()}
+
+
+def faults(lab) -> dict[str, list[str]]:
+    return {role: arm.get("faults", []) for role, arm in lab.status()["arms"].items()}
+
+
+def test_both_arms_connect_move_to_neutral_align_and_couple(lab):
+    info = lab.arm_info
+    assert info["master"]["robot"] == info["slave"]["robot"] == "fr3"
+    # franky-sim's model answers g(q) = 0: the driver must notice and use ours.
+    assert info["slave"]["gravity"] == "haptwin" and info["slave"]["gravity_diff_nm"] > 6
+    assert wait_for(lambda: set(phases(lab).values()) == {"coupled"}, 60), phases(lab)
+    assert faults(lab) == {"master": [], "slave": []}
+    row = lab.reader().latest()
+    assert np.max(np.abs(field(row, "q_m") - field(row, "q_s"))) < 0.03
+
+
+@pytest.mark.parametrize("condition", ["none", "position", "torque"])
+def test_each_condition_runs_in_torque_control_with_telemetry_and_commands(lab, condition):
+    assert set(phases(lab).values()) == {"coupled"}, phases(lab)
+    reply = lab.send(cmd.SetCondition(condition))
+    assert reply.ok
+    master, slave = lab.reader("master"), lab.reader("slave")
+    start = time.monotonic()
+    time.sleep(5.0)
+    elapsed = time.monotonic() - start
+    rows = {"master": master.poll(), "slave": slave.poll()}
+    status = lab.status()["arms"]
+    for role, own in (("master", "m"), ("slave", "s")):
+        r = rows[role]
+        assert len(r) >= MIN_RATE_HZ * elapsed, f"{role}: {len(r) / elapsed:.0f} Hz"
+        assert np.all(np.diff(field(r, "tick")) == 1)  # telemetry of every tick
+        tau = field(r, f"tau_cmd_{own}")
+        assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= TAU_MAX + 1e-9)
+        assert np.max(np.abs(np.diff(tau, axis=0))) <= 1.0 + 1e-9  # 1 N·m per tick
+        assert not np.any(field(r, f"faults_{own}")), unbits(
+            field(r[-1], f"faults_{own}"), FAULT_BITS
+        )
+        assert status[role]["mode"] == "move" and status[role]["phase"] == "coupled"
+        assert status[role]["command_success_rate"] >= 0.9
+    m = rows["master"]
+    assert np.all(field(m, "condition")[-100:] == ["none", "position", "torque"].index(condition))
+    # The slave follows the master: the coupling runs in both directions over the link.
+    assert np.max(np.abs(field(m, "q_m") - field(m, "q_s"))) < 0.05
+    rates = {role: status[role]["rate_hz"] for role in ("master", "slave")}
+    print(f"\n{condition}: tick rate {rates} Hz")
+
+
+def test_estop_stops_both_arms_and_only_a_reset_recovers(lab):
+    lab.send(cmd.EStop())
+    assert wait_for(lambda: all("estop" in f for f in faults(lab).values()), 2.0), faults(lab)
+    time.sleep(1.0)
+    row = lab.reader().latest()
+    for own in ("m", "s"):
+        assert np.max(np.abs(field(row, f"dq_{own}"))) < 0.05  # damped to rest
+        damping = np.array(SafetyConfig().stop_damping)
+        assert np.allclose(
+            field(row, f"tau_cmd_{own}"), -damping * field(row, f"dq_{own}"), atol=0.5
+        )
+    time.sleep(0.5)
+    assert all("estop" in f for f in faults(lab).values())  # latched, no recovery by itself
+    lab.send(cmd.Reset())
+    assert wait_for(lambda: faults(lab) == {"master": [], "slave": []}, 2.0), faults(lab)
+    assert wait_for(lambda: set(phases(lab).values()) == {"coupled"}, 30), phases(lab)
+
+
+def test_killing_one_arm_process_stops_the_other_safely(lab):
+    assert set(phases(lab).values()) == {"coupled"}
+    master = lab.reader("master")
+    os.kill(lab.processes["slave"].pid, signal.SIGKILL)
+    lab.processes["slave"].join(5)
+    assert wait_for(lambda: "stale_packet" in faults(lab)["master"], 1.0), faults(lab)
+    time.sleep(1.0)
+    rows = master.poll()
+    assert lab.processes["master"].is_alive()  # it stays, holding its arm stopped
+    last = rows[-1]
+    assert np.max(np.abs(field(last, "dq_m"))) < 0.05
+    assert np.all(np.abs(field(rows, "tau_cmd_m")) <= TAU_MAX + 1e-9)
+    assert np.max(np.abs(np.diff(field(rows, "tau_cmd_m"), axis=0))) <= 1.0 + 1e-9
+    assert math.isfinite(float(np.sum(field(rows, "tau_cmd_m"))))
