@@ -1,0 +1,78 @@
+"""The drivers' conversions and checks that need no robot."""
+
+import importlib.util
+
+import numpy as np
+import pytest
+
+from haptwin.control.arm_state import ArmMode
+from haptwin.control.drivers.errors import DriverError, connect_message
+from haptwin.control.drivers.factory import make_driver
+from haptwin.control.drivers.libfranka_state import error_names, mode_of
+from haptwin.control.drivers.load import flange_load
+from haptwin.control.drivers.robot_gravity import ReportedGravity, gravity_agrees
+from haptwin.control.lab_config import ArmSpec
+from haptwin.control.model import ArmModel
+from haptwin.control.payload import Payload
+
+
+class FakeErrors:
+    """As libfranka's ``Errors``: one bool attribute per error, truthy when any is set."""
+
+    def __init__(self, **set_):
+        self.joint_reflex = set_.get("joint_reflex", False)
+        self.power_limit_violation = set_.get("power_limit_violation", False)
+
+    def __bool__(self):
+        return self.joint_reflex or self.power_limit_violation
+
+
+class FakeMode:
+    def __init__(self, name):
+        self.name = name
+
+
+def test_errors_and_modes_take_libfranka_names():
+    assert error_names(FakeErrors()) == ()
+    assert error_names(FakeErrors(joint_reflex=True)) == ("joint_reflex",)
+    assert mode_of(FakeMode("Move")) is ArmMode.MOVE
+    assert mode_of(FakeMode("UserStopped")) is ArmMode.USER_STOPPED
+    assert mode_of(FakeMode("Nonsense")) is ArmMode.OTHER
+
+
+def test_the_payload_moves_from_the_tcp_to_the_flange_frame():
+    peg = Payload(0.1, (0.0, 0.0, 0.02), ((1e-4, 0, 0), (0, 2e-4, 0), (0, 0, 3e-5)))
+    mass, com, inertia = flange_load(peg)
+    assert mass == 0.1 and np.allclose(com, [0, 0, 0.1234])
+    inertia = np.reshape(inertia, (3, 3), order="F")
+    assert np.allclose(np.linalg.eigvalsh(inertia), sorted([1e-4, 2e-4, 3e-5]))
+    assert inertia[2, 2] == pytest.approx(3e-5)  # the rotation is about z
+
+
+def test_implausible_robot_gravity_falls_back_to_ours():
+    model = ArmModel()
+    q = np.array([0.0, 0.3, 0.0, -2.0, 0.0, 2.3, 0.785])
+    ours = model.gravity(q)
+    assert gravity_agrees(ours + 0.5, ours)[0]
+    plausible, diff = gravity_agrees(np.zeros(7), ours)  # what franky-sim's model answers
+    assert not plausible and diff > 6
+    reported = ReportedGravity(model)
+    reported.update(q, ours + 0.5)
+    assert np.allclose(reported.gravity(q), ours)  # not trusted: ours
+    reported.use_robot = True
+    assert np.allclose(reported.gravity(q), ours + 0.5)  # trusted, same state: the robot's
+    assert np.allclose(reported.gravity(q.copy()), ours)  # another q: ours
+    assert reported.jacobian(q).shape == (6, 7)
+
+
+def test_a_version_mismatch_says_which_library_each_robot_needs():
+    message = connect_message(
+        "slave", "fr3", "10.0.0.2", RuntimeError("Incompatible library version")
+    )
+    assert 'robot = "panda"' in message and "0.9.2" in message
+
+
+@pytest.mark.skipif(importlib.util.find_spec("panda_py") is not None, reason="panda-python here")
+def test_a_missing_driver_library_names_the_extra():
+    with pytest.raises(DriverError, match=r"\.\[panda\]"):
+        make_driver("slave", ArmSpec("panda", "10.0.0.2"), ArmModel())
