@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import pathlib
 import sys
 from collections.abc import Sequence
 
@@ -13,7 +14,13 @@ from haptwin.errors import HaptwinError
 def _doctor(args: argparse.Namespace) -> int:
     from haptwin.server.doctor import format_report, run_doctor
 
-    report = run_doctor()
+    if args.config is not None:
+        from haptwin.server.config_file import load_config
+
+        config, lab = load_config(args.config)
+        report = run_doctor(config.sim, lab)
+    else:
+        report = run_doctor()
     print(json.dumps(report) if args.json else format_report(report))
     return 0 if report["ok"] else 1
 
@@ -26,6 +33,12 @@ def build_parser() -> argparse.ArgumentParser:
         "doctor", help="check the installation: models, scene, optional packages"
     )
     doctor.add_argument("--json", action="store_true", help="print one JSON object")
+    doctor.add_argument(
+        "--config",
+        type=pathlib.Path,
+        default=None,
+        help="a lab TOML file: also check that each arm's driver package is installed",
+    )
     doctor.set_defaults(func=_doctor)
     from haptwin.server import bench, trial_cmd, up_cmd
 

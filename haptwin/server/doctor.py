@@ -12,6 +12,7 @@ import numpy as np
 import pinocchio
 
 from haptwin import __version__
+from haptwin.control.lab_config import EXTRAS, ROBOT_TYPES, LabConfig
 from haptwin.sim.consistency import gravity_disagreement, median_step_us
 from haptwin.sim.world import SimConfig, TwinWorld
 
@@ -52,8 +53,25 @@ def _task_objects(world: TwinWorld) -> list[str]:
     return found + [o.name for o in layout.obstacles if o.name in placed]
 
 
-def run_doctor(config: SimConfig | None = None) -> dict[str, Any]:
-    """Everything ``haptwin doctor --json`` prints, as a dict."""
+def _lab_arms(lab: LabConfig) -> dict[str, dict[str, Any]]:
+    """Per arm of ``lab``: its robot, address, driver package and whether it is installed."""
+    out = {}
+    for role in ("master", "slave"):
+        arm = lab.arm(role)
+        package = ROBOT_TYPES[arm.robot]
+        out[role] = {
+            "robot": arm.robot,
+            "address": arm.address,
+            "package": package,
+            "found": importlib.util.find_spec(package) is not None,
+            "install": f"pip install -e '{EXTRAS[arm.robot]}'",
+        }
+    return out
+
+
+def run_doctor(config: SimConfig | None = None, lab: LabConfig | None = None) -> dict[str, Any]:
+    """Everything ``haptwin doctor --json`` prints, as a dict; with ``lab``, also whether
+    each arm's driver package is installed (a missing one fails the check)."""
     world = TwinWorld(config)
     gravity = gravity_disagreement(world, samples=100)
     step_us = median_step_us(world)
@@ -76,9 +94,13 @@ def run_doctor(config: SimConfig | None = None) -> dict[str, Any]:
         and bool(np.all(np.isfinite(world.neutral_q)))
         and "puck" in objects
     )
+    lab_arms = _lab_arms(lab) if lab is not None else None
+    if lab_arms is not None:
+        ok = ok and all(a["found"] for a in lab_arms.values())
     return {
         "ok": ok,
         "version": __version__,
+        "lab": lab_arms,
         "arms": arms,
         "gravity_max_abs_diff_nm": gravity,
         "gravity_tolerance_nm": GRAVITY_TOLERANCE_NM,
@@ -114,4 +136,7 @@ def format_report(report: dict[str, Any]) -> str:
         state = "found" if info["found"] else "not installed"
         lines.append(f"  {module}: {state} ({info['for']})")
     lines.append(f"  chromium: {report['chromium'] or 'not found (apt-get install -y chromium)'}")
+    for role, arm in (report.get("lab") or {}).items():
+        state = "found" if arm["found"] else f"MISSING: {arm['install']}"
+        lines.append(f"  lab {role}: {arm['robot']} at {arm['address']}, {arm['package']} {state}")
     return "\n".join(lines)

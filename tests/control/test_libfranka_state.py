@@ -70,6 +70,9 @@ def test_a_version_mismatch_says_which_library_each_robot_needs():
         "slave", "fr3", "10.0.0.2", RuntimeError("Incompatible library version")
     )
     assert 'robot = "panda"' in message and "0.9.2" in message
+    # what panda-python's libfranka 0.9.2 says to franky-sim's newer protocol
+    message = connect_message("slave", "panda", "127.0.0.1", RuntimeError("incorrect object size"))
+    assert 'robot = "fr3"' in message
 
 
 @pytest.mark.skipif(importlib.util.find_spec("panda_py") is not None, reason="panda-python here")

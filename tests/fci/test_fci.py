@@ -97,9 +97,19 @@ def test_each_condition_runs_in_torque_control_with_telemetry_and_commands(lab, 
     print(f"\n{condition}: tick rate {rates} Hz")
 
 
-def test_estop_stops_both_arms_and_only_a_reset_recovers(lab):
-    lab.send(cmd.EStop())
+def test_estop_stops_both_arms_shows_in_the_console_and_only_a_reset_recovers(lab):
+    from fastapi.testclient import TestClient
+
+    from haptwin.server.app import create_app
+
+    client = TestClient(create_app(lab, "tok"))
+    auth = {"Authorization": "Bearer tok"}
+    assert client.post("/api/estop", headers=auth).status_code == 200
     assert wait_for(lambda: all("estop" in f for f in faults(lab).values()), 2.0), faults(lab)
+    shown = client.get("/api/state", headers=auth).json()
+    assert "estop" in shown["faults"]["master"] and "estop" in shown["faults"]["slave"]
+    health = client.get("/api/health", headers=auth).json()["control"]["arms"]
+    assert health["slave"]["phase"] == "coupled" and "estop" in health["slave"]["faults"]
     time.sleep(1.0)
     row = lab.reader().latest()
     for own in ("m", "s"):
@@ -110,7 +120,7 @@ def test_estop_stops_both_arms_and_only_a_reset_recovers(lab):
         )
     time.sleep(0.5)
     assert all("estop" in f for f in faults(lab).values())  # latched, no recovery by itself
-    lab.send(cmd.Reset())
+    assert client.post("/api/reset", headers=auth).status_code == 200
     assert wait_for(lambda: faults(lab) == {"master": [], "slave": []}, 2.0), faults(lab)
     assert wait_for(lambda: set(phases(lab).values()) == {"coupled"}, 30), phases(lab)
 

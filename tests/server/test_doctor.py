@@ -32,3 +32,20 @@ def test_doctor_fails_when_the_models_disagree(monkeypatch, capsys):
     assert run_doctor()["ok"] is False
     assert main(["doctor"]) == 1
     assert "FAIL" in capsys.readouterr().out
+
+
+def test_doctor_with_a_lab_file_says_which_driver_package_is_missing(tmp_path, capsys):
+    import importlib.util
+
+    path = tmp_path / "lab.toml"
+    path.write_text(
+        '[master]\nrobot = "panda"\naddress = "10.0.0.2"\n'
+        '[slave]\nrobot = "panda"\naddress = "10.0.0.3"\n'
+    )
+    code = main(["doctor", "--config", str(path)])
+    out = capsys.readouterr().out
+    if importlib.util.find_spec("panda_py") is None:
+        assert code == 1
+        assert "lab master: panda at 10.0.0.2, panda_py MISSING: pip install -e '.[panda]'" in out
+    else:
+        assert code == 0 and "panda_py found" in out

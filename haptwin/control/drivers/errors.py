@@ -14,7 +14,8 @@ def connect_message(name: str, robot: str, address: str, exc: BaseException) -> 
     text = str(exc) or type(exc).__name__
     hint = ""
     lowered = text.lower()
-    if "version" in lowered or "incompatible" in lowered:
+    # libfranka 0.9.2 facing a newer robot protocol fails on the state's size.
+    if "version" in lowered or "incompatible" in lowered or "object size" in lowered:
         hint = (
             " The robot and the library speak different libfranka protocol versions: an FR3"
             ' needs robot = "fr3" (pylibfranka, libfranka >= 0.16, matching the robot\'s'
