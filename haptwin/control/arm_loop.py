@@ -11,6 +11,13 @@ the other arm) → ALIGN (the slave's reference walks slowly to the master, the 
 holds) → COUPLED (``MasterSide``/``SlaveSide`` as in simulation). A latched fault freezes
 the phase; only ``reset()`` (an explicit operator command) clears it, and coupling then
 engages again only after a new ALIGN.
+
+The other arm's record is as old as the number of this arm's ticks since its tick
+counter last moved, times ``dt``: the age is counted on this arm's robot clock. A peer
+process that stops publishing ages its record at 1 ms per tick and trips the watchdog
+(``stale_packet``) after ``watchdog_s``; a stall of the clock both arms share (a
+simulator serving both, the machine pausing every process) ages nothing, since it stops
+this arm's ticks too. The sides see the record's own time plus that age as ``now``.
 """
 
 from __future__ import annotations
@@ -30,7 +37,7 @@ from haptwin.control.safety import Fault
 from haptwin.control.slave_side import SlaveOutput, SlaveSide
 from haptwin.control.startup import AlignReference, JointMove, hold_torque
 
-_F_TIME, _F_PHASE = RECORD["time"], RECORD["phase"]
+_F_TIME, _F_PHASE, _F_TICK = RECORD["time"], RECORD["phase"], RECORD["tick"]
 _F_FAULTS, _F_RESETS = RECORD["faults"], RECORD["resets_seen"]
 
 
@@ -84,6 +91,9 @@ class ArmLoop:
         self._align: AlignReference | None = None
         self._hold_q = self.neutral_q
         self._peer_seen = False
+        self._peer_tick = -1.0
+        self._stale_ticks = 0
+        self.dt = dt
         self._last_now: float | None = None
 
     # -- operator words ----------------------------------------------------------------
@@ -130,9 +140,10 @@ class ArmLoop:
                 self._fault(Fault.PEER_FAULT, f"the {self._peer_role} arm stopped")
         else:
             peer_phase = None
-        age = (now - float(peer[_F_TIME])) if peer is not None else None
+        age = self._peer_age(peer)
         if self.phase is Phase.COUPLED:
-            self.output = self.side.step(state, self._packet(peer), now)
+            side_now = now if peer is None else float(peer[_F_TIME]) + age
+            self.output = self.side.step(state, self._packet(peer), side_now)
             return self.output.tau
         self.output = None
         tau = self._startup_torque(state, peer, peer_phase, now, dt)
@@ -196,6 +207,17 @@ class ArmLoop:
         return tau
 
     # -- helpers -----------------------------------------------------------------------
+
+    def _peer_age(self, peer: np.ndarray | None) -> float | None:
+        """Age [s] of the other arm's record, counted in this arm's ticks."""
+        if peer is None:
+            return None
+        if peer[_F_TICK] != self._peer_tick:
+            self._peer_tick = float(peer[_F_TICK])
+            self._stale_ticks = 0
+        else:
+            self._stale_ticks += 1
+        return self._stale_ticks * self.dt
 
     @property
     def _peer_role(self) -> str:

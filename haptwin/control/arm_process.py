@@ -10,7 +10,8 @@ Start-up, in order: connect (a clear message if the robot's and the library's ve
 differ), check mode and errors, set the collision thresholds and the payload, compare
 the robot's gravity with ours, start torque control; then the ``ArmLoop`` phases
 (neutral pose, wait, align, coupling). The process reports the outcome to the console
-on ``status`` before its first tick. Nothing here writes to disk or logs per tick.
+on ``status`` before its first tick, and later the cause of each fault when it
+latches. Nothing here writes to disk or logs per tick.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from haptwin.control.lab_commands import LabCommands
 from haptwin.control.lab_config import LabConfig
 from haptwin.control.lab_telemetry import fill_record, fill_row
 from haptwin.control.model import ArmModel
-from haptwin.control.process import STOP_TICKS, ProcessConfig
+from haptwin.control.process import STOP_TICKS, ProcessConfig, _try_realtime
 from haptwin.control.safety import Fault
 from haptwin.errors import HaptwinError
 
@@ -149,11 +150,17 @@ def arm_main(
     loop.resets_seen = resets
     peer_buf = np.zeros(RECORD_WIDTH)
     row = np.zeros(WIDTH)
+    # SCHED_FIFO when permitted: the loop blocks in the driver's read between ticks, so it
+    # never starves the machine, and nothing at normal priority delays its tick.
+    realtime = _try_realtime() if pc.realtime_priority else False
     ring.state = ProcessState.RUNNING
-    status.send({"ok": True, "role": role, "pid": os.getpid(), **info})
+    status.send(
+        {"ok": True, "role": role, "pid": os.getpid(), "realtime_priority": realtime, **info}
+    )
     tick, stop_at, lost_at = 0, None, None
     window_start, window_ticks, rate = time.monotonic(), 0, 0.0
     last_now: float | None = None
+    reason = ""
     clock = time.perf_counter
     gc.collect()
     gc.disable()  # no collector pauses inside the loop
@@ -193,6 +200,9 @@ def arm_main(
             peer = link.read(peer_role, out=peer_buf)
             tau = loop.step(state, peer, now)
             driver.write(tau)
+            if loop.reason != reason:  # rare: a fault's cause, once, for the console
+                reason = loop.reason
+                status.send({"reason": reason})
             window_ticks += 1
             if now - window_start >= 1.0:
                 rate = window_ticks / (now - window_start)

@@ -53,6 +53,7 @@ def fill_record(
     record[r["success_rate"]] = state.command_success_rate
     record[r["resets_seen"]] = loop.resets_seen
     record[r["rate_hz"]] = rate
+    record[r["robot_time"]] = getattr(loop.driver, "robot_time", 0.0)
     return record
 
 

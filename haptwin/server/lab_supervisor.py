@@ -49,6 +49,9 @@ class LabSupervisor:
         self._beating = threading.Event()
         self._commands = self._replies = None
         self._beat_thread: threading.Thread | None = None
+        self._statuses: dict = {}
+        #: Why each arm last stopped (the arm process's words), empty while all is well.
+        self.reasons: dict[str, str] = {role: "" for role in ROLES}
 
     # -- lifecycle -------------------------------------------------------------------
 
@@ -106,10 +109,14 @@ class LabSupervisor:
                 errors.append(report["error"])
             else:
                 self.arm_info[role] = report
+        self._statuses = statuses
         if errors:
             self.stop()
             raise ControlProcessDown("; ".join(errors))
-        self.info = {"pid": self.arm_info["master"]["pid"], "realtime_priority": False}
+        self.info = {
+            "pid": self.arm_info["master"]["pid"],
+            "realtime_priority": all(a["realtime_priority"] for a in self.arm_info.values()),
+        }
 
     def _beat(self) -> None:
         while self._beating.is_set() and self.link is not None:
@@ -144,8 +151,15 @@ class LabSupervisor:
 
     def arm_status(self, role: str) -> dict:
         """One arm's process, phase, mode, faults, command success rate and tick rate."""
+        pipe = self._statuses.get(role)
+        try:
+            while pipe is not None and pipe.poll(0):
+                self.reasons[role] = pipe.recv().get("reason", "")
+        except (EOFError, OSError):
+            pass
         proc = self.processes.get(role)
         out = {
+            "reason": self.reasons[role],
             "alive": proc is not None and proc.is_alive(),
             "exitcode": None if proc is None else proc.exitcode,
             **{k: v for k, v in self.arm_info.get(role, {}).items() if k != "ok"},
@@ -159,6 +173,7 @@ class LabSupervisor:
                 command_success_rate=float(record[RECORD["success_rate"]]),
                 rate_hz=round(float(record[RECORD["rate_hz"]]), 1),
                 tick=int(record[RECORD["tick"]]),
+                robot_time=float(record[RECORD["robot_time"]]),
             )
         return out
 
@@ -171,7 +186,7 @@ class LabSupervisor:
             "exitcode": self.exitcode,
             "state": ProcessState.NAMES[ring.state] if ring is not None else "absent",
             "rows_published": ring.published if ring is not None else 0,
-            "realtime_priority": False,
+            "realtime_priority": self.info.get("realtime_priority", False),
             "lateness_histogram": ring.histogram() if ring is not None else {},
             "arms": {role: self.arm_status(role) for role in ROLES},
         }

@@ -45,6 +45,7 @@ def state(q, t, **kw):
 def record(q, t, phase, faults=0, resets=0):
     r = np.zeros(RECORD_WIDTH)
     r[RECORD["time"]], r[RECORD["phase"]] = t, phase
+    r[RECORD["tick"]] = round(t * 1000)  # the peer ticks with us
     r[RECORD["q"]] = q
     r[RECORD["faults"]], r[RECORD["resets_seen"]] = faults, resets
     return r
@@ -105,8 +106,13 @@ def test_a_stale_peer_and_a_robot_error_latch_and_only_reset_clears(model):
     master = ArmLoop("master", driver, CouplingConfig(), StartupConfig(), NEUTRAL)
     t = run_to(master, NEUTRAL, Phase.COUPLED, Phase.COUPLED)
     old = record(NEUTRAL, t, Phase.COUPLED)
-    master.step(state(NEUTRAL, t + 0.05), old, t + 0.05)  # 50 ms old: the slave is gone
+    for k in range(19):  # the slave's record stops moving: it ages by our ticks
+        master.step(state(NEUTRAL, t + k * 1e-3), old, t + k * 1e-3)
+    assert not master.safety.faults  # 19 ms: within the 20 ms watchdog
+    for k in range(19, 22):
+        master.step(state(NEUTRAL, t + k * 1e-3), old, t + k * 1e-3)
     assert Fault.STALE_PACKET in master.safety.faults
+    t += 0.05
     err = state(NEUTRAL, t + 0.06, errors=("joint_reflex",))
     master.step(err, record(NEUTRAL, t + 0.06, Phase.COUPLED), t + 0.06)
     assert Fault.ARM_FAULT in master.safety.faults and "joint_reflex" in master.reason
@@ -127,3 +133,17 @@ def test_the_peer_fault_of_an_arm_that_has_not_yet_reset_is_ignored(model):
     assert not slave.safety.faults
     slave.step(state(NEUTRAL, 0.002), record(NEUTRAL, 0.002, Phase.ALIGN, fault, resets=1), 0.002)
     assert Fault.PEER_FAULT in slave.safety.faults
+
+
+def test_a_stall_of_the_shared_clock_ages_nothing(model):
+    """Both arms' ticks stop together (one simulator serving both, a paused machine): the
+    wall-clock gap is no sign of a dead peer, and the watchdog stays quiet."""
+    slave = ArmLoop("slave", FakeDriver(model), CouplingConfig(), StartupConfig(), NEUTRAL)
+    t = run_to(slave, NEUTRAL, Phase.COUPLED, Phase.ALIGN)
+    before = record(NEUTRAL, t, Phase.COUPLED)
+    t += 0.2  # 200 ms without a tick on either side; this arm resumes first
+    slave.step(state(NEUTRAL, t), before, t)  # the master's record is 200 ms old by the wall
+    for _ in range(10):
+        t += 0.001
+        slave.step(state(NEUTRAL, t), record(NEUTRAL, t, Phase.COUPLED), t)
+    assert not slave.safety.faults

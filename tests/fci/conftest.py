@@ -37,11 +37,16 @@ def robot_python() -> pathlib.Path:
     return pathlib.Path(os.environ.get("HAPTWIN_FCI_PYTHON", ROOT / ".venv-fci" / "bin" / "python"))
 
 
-@pytest.fixture(scope="module")
-def robot():
-    """Two simulated FR3s listening at 127.0.0.1 and 127.0.0.2; yields the process."""
+@pytest.fixture(scope="session")
+def fr3_library() -> None:
+    """pylibfranka, the FR3 driver's library, is importable here."""
     if importlib.util.find_spec("pylibfranka") is None:
         _missing("pylibfranka is not installed")
+
+
+@pytest.fixture(scope="module")
+def robot(fr3_library):
+    """Two simulated FR3s listening at 127.0.0.1 and 127.0.0.2; yields the process."""
     python = robot_python()
     if not python.exists():
         _missing(f"no franky-sim environment at {python}")

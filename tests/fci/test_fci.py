@@ -17,16 +17,25 @@ import pytest
 from haptwin.control.config import SafetyConfig
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import FAULT_BITS, field, unbits
-from haptwin.control.lab_config import ArmSpec, LabConfig
+from haptwin.control.lab_config import ArmSpec, LabConfig, StartupConfig
 from haptwin.control.process import ProcessConfig
 from haptwin.server.lab_supervisor import LabSupervisor
 
 pytestmark = pytest.mark.fci
 
 TAU_MAX = np.array(SafetyConfig().limits.tau_max)
-#: Lowest tick rate [Hz] accepted from the simulated robot (franky-sim steps both arms
-#: in one Python loop; a real arm runs at 1 kHz).
-MIN_RATE_HZ = 250.0
+#: Lowest tick rate [Hz] accepted from the simulated robot: franky-sim steps both arms
+#: in one Python loop paced by time.sleep, 500-900 Hz here, 100-300 Hz when the two
+#: cores are busy (a real arm runs at 1 kHz). Whatever its rate, our loop must take
+#: every state the robot sends (``KEEP_UP``).
+MIN_RATE_HZ = 80.0
+#: Share of the robot's ticks (its own clock) for which our process ran a tick.
+KEEP_UP = 0.97
+#: The lab's neutral pose [rad]. franky-sim's arms stand on its floor, where the task's
+#: neutral pose (peg in the start hole on a table 10 cm below the base) would put the
+#: hand on the floor: this one holds the TCP 0.28 m above the base, as a lab file would
+#: for its own table. franky_robot.py starts the arms 0.3 rad away from it.
+NEUTRAL_Q = (-0.3, 0.0, 0.0, -2.2, 0.0, 2.2, 0.5)
 
 
 def wait_for(predicate, timeout: float, period: float = 0.1) -> bool:
@@ -40,7 +49,11 @@ def wait_for(predicate, timeout: float, period: float = 0.1) -> bool:
 
 @pytest.fixture(scope="module")
 def lab(robot):
-    config = LabConfig(ArmSpec("fr3", "127.0.0.1"), ArmSpec("fr3", "127.0.0.2"))
+    config = LabConfig(
+        ArmSpec("fr3", "127.0.0.1"),
+        ArmSpec("fr3", "127.0.0.2"),
+        startup=StartupConfig(neutral_q=NEUTRAL_Q),
+    )
     supervisor = LabSupervisor(ProcessConfig(), config)
     supervisor.start()
     yield supervisor
@@ -49,6 +62,15 @@ def lab(robot):
 
 def phases(lab) -> dict[str, str]:
     return {role: arm.get("phase") for role, arm in lab.status()["arms"].items()}
+
+
+def why(lab) -> dict[str, tuple]:
+    """Each arm's phase, faults and the reason its process gave (for failure messages)."""
+    arms = lab.status()["arms"]
+    return {
+        r: (a.get("phase"), a.get("faults"), a.get("reason"), a.get("rate_hz"))
+        for r, a in arms.items()
+    }
 
 
 def faults(lab) -> dict[str, list[str]]:
@@ -60,23 +82,29 @@ def test_both_arms_connect_move_to_neutral_align_and_couple(lab):
     assert info["master"]["robot"] == info["slave"]["robot"] == "fr3"
     # franky-sim's model answers g(q) = 0: the driver must notice and use ours.
     assert info["slave"]["gravity"] == "haptwin" and info["slave"]["gravity_diff_nm"] > 6
-    assert wait_for(lambda: set(phases(lab).values()) == {"coupled"}, 60), phases(lab)
+    assert wait_for(lambda: set(phases(lab).values()) == {"coupled"}, 60), why(lab)
     assert faults(lab) == {"master": [], "slave": []}
     row = lab.reader().latest()
     assert np.max(np.abs(field(row, "q_m") - field(row, "q_s"))) < 0.03
+    assert np.max(np.abs(field(row, "q_m") - NEUTRAL_Q)) < 0.05  # both moved to neutral
 
 
 @pytest.mark.parametrize("condition", ["none", "position", "torque"])
 def test_each_condition_runs_in_torque_control_with_telemetry_and_commands(lab, condition):
-    assert set(phases(lab).values()) == {"coupled"}, phases(lab)
+    assert set(phases(lab).values()) == {"coupled"}, why(lab)
     reply = lab.send(cmd.SetCondition(condition))
     assert reply.ok
     master, slave = lab.reader("master"), lab.reader("slave")
+    before = lab.status()["arms"]
     start = time.monotonic()
     time.sleep(5.0)
     elapsed = time.monotonic() - start
     rows = {"master": master.poll(), "slave": slave.poll()}
     status = lab.status()["arms"]
+    for role in ("master", "slave"):
+        ticks = status[role]["tick"] - before[role]["tick"]
+        robot_ticks = 1000 * (status[role]["robot_time"] - before[role]["robot_time"])
+        assert ticks >= KEEP_UP * robot_ticks, f"{role}: {ticks} ticks for {robot_ticks:.0f}"
     for role, own in (("master", "m"), ("slave", "s")):
         r = rows[role]
         assert len(r) >= MIN_RATE_HZ * elapsed, f"{role}: {len(r) / elapsed:.0f} Hz"
@@ -94,7 +122,16 @@ def test_each_condition_runs_in_torque_control_with_telemetry_and_commands(lab, 
     # The slave follows the master: the coupling runs in both directions over the link.
     assert np.max(np.abs(field(m, "q_m") - field(m, "q_s"))) < 0.05
     rates = {role: status[role]["rate_hz"] for role in ("master", "slave")}
-    print(f"\n{condition}: tick rate {rates} Hz")
+    compute = {
+        role: np.percentile(field(rows[role], "compute_us"), [50, 99]).round(0).tolist()
+        for role in ("master", "slave")
+    }
+    gaps = {role: int(np.sum(field(rows[role], "lateness_us") > 1000)) for role in rows}
+    print(
+        f"\n{condition}: tick rate {rates} Hz, compute p50/p99 {compute} µs, "
+        f"ticks > 2 ms apart {gaps}, success rate "
+        f"{[status[r]['command_success_rate'] for r in ('master', 'slave')]}"
+    )
 
 
 def test_estop_stops_both_arms_shows_in_the_console_and_only_a_reset_recovers(lab):
@@ -122,7 +159,7 @@ def test_estop_stops_both_arms_shows_in_the_console_and_only_a_reset_recovers(la
     assert all("estop" in f for f in faults(lab).values())  # latched, no recovery by itself
     assert client.post("/api/reset", headers=auth).status_code == 200
     assert wait_for(lambda: faults(lab) == {"master": [], "slave": []}, 2.0), faults(lab)
-    assert wait_for(lambda: set(phases(lab).values()) == {"coupled"}, 30), phases(lab)
+    assert wait_for(lambda: set(phases(lab).values()) == {"coupled"}, 30), why(lab)
 
 
 def test_killing_one_arm_process_stops_the_other_safely(lab):

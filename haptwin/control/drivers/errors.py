@@ -11,7 +11,7 @@ class DriverError(HaptwinError):
 
 def connect_message(name: str, robot: str, address: str, exc: BaseException) -> str:
     """What to tell the operator when connecting to ``address`` failed with ``exc``."""
-    text = str(exc) or type(exc).__name__
+    text = (str(exc) or type(exc).__name__).rstrip(". ")
     hint = ""
     lowered = text.lower()
     # libfranka 0.9.2 facing a newer robot protocol fails on the state's size.

@@ -48,6 +48,8 @@ class Fr3Driver:
         self.name = name
         self.address = address
         self.model = ReportedGravity(model)
+        #: The robot's own clock [s] at the last state read.
+        self.robot_time = 0.0
         self._control: Any = None
         self._robot_model: Any = None
         self._control_error = ""
@@ -152,6 +154,7 @@ class Fr3Driver:
         return self._control_error
 
     def _convert(self, state: Any) -> ArmState:
+        self.robot_time = state.time.to_sec()
         arm = to_arm_state(state, self.model._model, time.monotonic())
         if self.model.use_robot and self._robot_model is not None:
             self.model.update(arm.q, np.array(self._robot_model.gravity(state), dtype=float))

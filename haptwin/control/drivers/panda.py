@@ -53,6 +53,8 @@ class PandaDriver:
         self.name = name
         self.address = address
         self.model = ReportedGravity(model)
+        #: The robot's own clock [s] at the last state read.
+        self.robot_time = 0.0
         self._controller: Any = None
         self._robot_model: Any = None
         self._pacer = Pacer(0.001, live=True, spin=0.0003)
@@ -135,6 +137,7 @@ class PandaDriver:
         self.start()
 
     def _convert(self, state: Any) -> ArmState:
+        self.robot_time = state.time.to_sec()
         arm = to_arm_state(state, self.model._model, time.monotonic())
         if self.model.use_robot and self._robot_model is not None:
             self.model.update(arm.q, np.array(self._robot_model.gravity(state), dtype=float))

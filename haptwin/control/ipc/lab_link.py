@@ -12,8 +12,9 @@ The header carries the console's words to both arms: an e-stop count, a reset co
 (an explicit operator recovery), a shutdown flag and the console's heartbeat. The arms
 act on a change of count, so a word is never lost and never acted on twice.
 
-Times are ``time.monotonic()`` [s], one clock for every process on the machine: the
-age of the other side's packet is ``now − record time``.
+Times are ``time.monotonic()`` [s], one clock for every process on the machine. The
+age of the other side's record is counted by the reader in its own ticks (``tick``
+not moving), see ``control.arm_loop``.
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ RECORD_FIELDS: tuple[tuple[str, int], ...] = (
     ("success_rate", 1),  # control_command_success_rate
     ("resets_seen", 1),  # the console's reset count this side has acted on
     ("rate_hz", 1),  # ticks per second over the last second
+    ("robot_time", 1),  # the robot's own clock [s] (libfranka RobotState.time), 0 if none
 )
 RECORD_WIDTH = sum(w for _, w in RECORD_FIELDS)
 _starts = np.cumsum([0] + [w for _, w in RECORD_FIELDS]).tolist()
