@@ -131,7 +131,8 @@ class ArmLoop:
         if self._since is None:
             self._since = now
         if self.watch.check(state):
-            self._fault(Fault.ARM_FAULT, self.watch.reason)
+            detail = getattr(self.driver, "control_error", "")  # libfranka's own words
+            self._fault(Fault.ARM_FAULT, f"{self.watch.reason}{': ' + detail if detail else ''}")
         if peer is not None:
             self._peer_seen = True
             peer_phase = Phase(int(peer[_F_PHASE]))

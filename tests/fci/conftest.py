@@ -44,9 +44,12 @@ def fr3_library() -> None:
         _missing("pylibfranka is not installed")
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def robot(fr3_library):
-    """Two simulated FR3s listening at 127.0.0.1 and 127.0.0.2; yields the process."""
+    """Two simulated FR3s listening at 127.0.0.1 and 127.0.0.2; yields the process.
+
+    One robot for the session: each lab connects anew, as after a restart of haptwin.
+    """
     python = robot_python()
     if not python.exists():
         _missing(f"no franky-sim environment at {python}")
