@@ -44,11 +44,12 @@ def fr3_library() -> None:
         _missing("pylibfranka is not installed")
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def robot(fr3_library):
     """Two simulated FR3s listening at 127.0.0.1 and 127.0.0.2; yields the process.
 
-    One robot for the session: each lab connects anew, as after a restart of haptwin.
+    One robot for the fci tests, each lab connecting anew as after a restart of haptwin;
+    it stops after the last of them (it costs half a core while it serves).
     """
     python = robot_python()
     if not python.exists():
