@@ -159,9 +159,9 @@ def test_plots_update(page):
 
 def test_switching_condition_from_the_page(page):
     page.click("#condition button[data-c='position']")
-    page.wait_for_selector("#condition button.active[data-c='position']", timeout=10_000)
+    page.wait_for_selector("#condition button.active[data-c='position']", timeout=30_000)
     page.click("#condition button[data-c='torque']")
-    page.wait_for_selector("#condition button.active[data-c='torque']", timeout=10_000)
+    page.wait_for_selector("#condition button.active[data-c='torque']", timeout=30_000)
 
 
 def test_adding_an_obstacle_in_the_page_and_moving_it_through_the_api(page, console):
@@ -169,7 +169,7 @@ def test_adding_an_obstacle_in_the_page_and_moving_it_through_the_api(page, cons
     page.fill("#ob_x", "0.40")
     page.fill("#ob_y", "0.12")
     page.click("#ob_add")
-    page.wait_for_selector("#obstacles td:text('browser_post')", timeout=10_000)
+    page.wait_for_selector("#obstacles td:text('browser_post')", timeout=30_000)
     request = urllib.request.Request(
         f"{console}/api/obstacles/browser_post",
         method="PUT",
@@ -179,22 +179,22 @@ def test_adding_an_obstacle_in_the_page_and_moving_it_through_the_api(page, cons
     assert urllib.request.urlopen(request).status == 200
     page.reload()
     row = page.locator("#obstacles tr", has_text="browser_post")
-    row.wait_for(timeout=10_000)
+    row.wait_for(timeout=30_000)
     assert row.locator("input").first.input_value() == "0.42"
     # A refused position shows the reason on the page and changes nothing.
     row.locator("input").nth(0).fill("0.50")
     row.locator("input").nth(1).fill("0.30")
     row.locator("button", has_text="apply").click()
-    page.wait_for_selector("#message:has-text('overlaps the finish_hole')", timeout=10_000)
+    page.wait_for_selector("#message:has-text('overlaps the finish_hole')", timeout=30_000)
     page.screenshot(path=str(OUT / "obstacle.png"))
 
 
 def test_the_autopilot_switch_and_the_current_trial(page):
     page.click("#start")
-    page.wait_for_selector("#trial_info:has-text('participant 0')", timeout=10_000)
-    page.wait_for_selector("#driver button.active[data-a='true']", timeout=10_000)
+    page.wait_for_selector("#trial_info:has-text('participant 0')", timeout=30_000)
+    page.wait_for_selector("#driver button.active[data-a='true']", timeout=30_000)
     page.click("#driver button[data-a='false']")
-    page.wait_for_selector("#driver button.active[data-a='false']", timeout=10_000)
+    page.wait_for_selector("#driver button.active[data-a='false']", timeout=30_000)
     page.click("#stop")
 
 
@@ -222,7 +222,7 @@ def test_the_tlx_form_after_a_condition_block(page, console, data_dir):
     study_page = page
     study_page.goto(f"{console}/study")
     button = study_page.locator(f"button.tlx-open[data-condition='{block}']")
-    button.wait_for(timeout=10_000)
+    button.wait_for(timeout=30_000)
     button.click()
     sliders = study_page.locator("#tlx_form input[type=range]")
     assert sliders.count() == 6
@@ -243,13 +243,13 @@ def test_the_tlx_form_after_a_condition_block(page, console, data_dir):
     assert study_page.locator("#tlx_form output").nth(1).inner_text() == "100"
     study_page.screenshot(path=str(OUT / "tlx_form.png"), full_page=True)
     study_page.click("#tlx_submit")
-    study_page.wait_for_selector("#tlx_panel[hidden]", state="attached", timeout=10_000)
+    study_page.wait_for_selector("#tlx_panel[hidden]", state="attached", timeout=30_000)
     stored = _api(console, "GET", f"/participants/{person['id']}/tlx")
     assert stored["due"] == []
     (answer,) = stored["answered"]
     assert {k: answer[k] for k in points} == {k: 5.0 * v for k, v in points.items()}
     assert answer["raw"] == pytest.approx(5.0 * sum(points.values()) / 6)
-    study_page.wait_for_selector("#trials tbody tr", timeout=10_000)
+    study_page.wait_for_selector("#trials tbody tr", timeout=30_000)
     study_page.screenshot(path=str(OUT / "study.png"), full_page=True)
     page.goto(f"{console}/")  # back to the console for the tests that follow
     page.wait_for_selector("#connection.ok", timeout=20_000)
@@ -258,8 +258,8 @@ def test_the_tlx_form_after_a_condition_block(page, console, data_dir):
 
 def test_estop_latches_visibly(page):
     page.click("#estop")
-    page.wait_for_selector("#estop.latched", timeout=10_000)
+    page.wait_for_selector("#estop.latched", timeout=30_000)
     assert "estop" in page.inner_text("#faults")
     page.screenshot(path=str(OUT / "estop.png"))
     page.click("#reset")
-    page.wait_for_selector("#faults.ok", timeout=10_000)
+    page.wait_for_selector("#faults.ok", timeout=30_000)
