@@ -72,6 +72,14 @@ class LabCommands:
                 self.layout = layout
                 self.layout_version += 1
                 return {"layout_version": self.layout_version}
+            case cmd.GetTrial():
+                return {
+                    "trial_id": 0,
+                    "state": "idle",
+                    "started_at": None,
+                    "ended_at": None,
+                    "reason": "",
+                }
             case cmd.SetHandTarget() | cmd.SetAutopilot() | cmd.StartTrial() | cmd.StopTrial():
                 raise LabCommandRefused(
                     f"{type(command).__name__} drives the simulated operator or task, which "
