@@ -8,7 +8,7 @@ import numpy as np
 
 
 def repulsive_force(
-    x_r: np.ndarray, obstacles: np.ndarray, gain: float, distance: float
+    x_r: np.ndarray, obstacles: np.ndarray | list[list[float]], gain: float, distance: float
 ) -> np.ndarray:
     """Virtual force [N], (3,), on the slave's end effector away from nearby obstacles.
 
@@ -23,7 +23,8 @@ def repulsive_force(
 
     Args:
         x_r: end-effector position [m], (3,), in the slave's base frame.
-        obstacles: obstacle centres o_i [m], (N, 3), same frame; N may be 0.
+        obstacles: obstacle centres o_i [m], (N, 3), same frame; N may be 0. A list of
+            [x, y, z] lists (``ndarray.tolist()``, kept by the caller) saves a conversion.
         gain: k [N]. distance: d [m].
     """
     # A plain loop: a handful of obstacles costs less in Python floats than in numpy calls.
@@ -31,7 +32,9 @@ def repulsive_force(
     reach = distance * distance
     sx = sy = sz = 0.0
     active = False
-    for ox, oy, oz in np.asarray(obstacles, dtype=float).reshape(-1, 3).tolist():
+    if not isinstance(obstacles, list):
+        obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3).tolist()
+    for ox, oy, oz in obstacles:
         dx, dy, dz = x - ox, y - oy, z - oz
         if dx * dx + dy * dy + dz * dz < reach:
             sx, sy, sz = sx + dx, sy + dy, sz + dz

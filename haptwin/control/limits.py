@@ -45,13 +45,24 @@ class TorqueLimits:
         out.setflags(write=False)
         return out
 
+    @functools.cached_property
+    def tau_min_array(self) -> np.ndarray:
+        """``-tau_max`` as a read-only float64 array [N·m], (7,) (the clamp's lower bound)."""
+        out = -self.tau_max_array
+        out.setflags(write=False)
+        return out
+
     def max_step(self, dt: float) -> float:
         """Largest torque change [N·m] allowed in one tick of ``dt`` [s]."""
         return self.rate_max * dt
 
 
 def clamp_and_rate_limit(
-    tau: np.ndarray, tau_last: np.ndarray, tau_max: np.ndarray, max_step: float
+    tau: np.ndarray,
+    tau_last: np.ndarray,
+    tau_max: np.ndarray,
+    max_step: float,
+    tau_min: np.ndarray | None = None,
 ) -> np.ndarray:
     """Clamp ``tau`` to ±``tau_max``, then move at most ``max_step`` from ``tau_last``.
 
@@ -66,9 +77,11 @@ def clamp_and_rate_limit(
         tau_last: torque commanded on the previous tick [N·m], (7,).
         tau_max: symmetric limit [N·m], (7,) (``TorqueLimits.tau_max_array``).
         max_step: largest change per tick [N·m].
+        tau_min: ``-tau_max`` if the caller keeps it (``TorqueLimits.tau_min_array``),
+            which saves a negation per tick.
     """
     out = np.minimum(tau, tau_max)
-    np.maximum(out, -tau_max, out=out)
+    np.maximum(out, -tau_max if tau_min is None else tau_min, out=out)
     np.minimum(out, tau_last + max_step, out=out)
     np.maximum(out, tau_last - max_step, out=out)
     return out

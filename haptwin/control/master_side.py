@@ -84,6 +84,7 @@ class MasterSide:
         self.filter = TorqueKalmanFilter(config.torque.kalman, dt)
         self.fixture = config.fixture
         self.obstacles = check_obstacles(obstacles)
+        self._obstacle_rows = self.obstacles.tolist()
         self.weights = RampedWeights(config.weights, config.weight_rate)
         self.safety = SafetyStage(config.safety, dt)
         self.condition = config.condition
@@ -115,6 +116,7 @@ class MasterSide:
     def set_obstacles(self, centres: np.ndarray) -> None:
         """New obstacle centres [m], (N, 3), slave base frame; refused whole if malformed."""
         self.obstacles = check_obstacles(centres)
+        self._obstacle_rows = self.obstacles.tolist()
 
     # -- per tick -----------------------------------------------------------------------
 
@@ -164,9 +166,12 @@ class MasterSide:
             tau_f = self.filter.state[:7]
 
         force = repulsive_force(
-            packet.ee_position, self.obstacles, self.fixture.gain, self.fixture.distance
+            packet.ee_position, self._obstacle_rows, self.fixture.gain, self.fixture.distance
         )
-        virtual = fixture_torque(self.model.jacobian(state.q), force) if force.any() else _ZERO7
+        if np.count_nonzero(force):
+            virtual = fixture_torque(self.model.jacobian(state.q), force)
+        else:
+            virtual = _ZERO7
         real, virt = self._channels(self.condition, state, packet, tau_f, virtual)
         if self._fade < 1.0:
             self._fade = min(1.0, self._fade + self.dt / self.config.switch_time)

@@ -95,11 +95,17 @@ class ArmModel:
         The last result is kept: a tick asks for the same q's gravity several times
         (driver, sides, recorder).
         """
+        return self.gravity_view(q).copy()
+
+    def gravity_view(self, q: np.ndarray) -> np.ndarray:
+        """``gravity(q)`` [N·m], (7,), as the kept read-only array itself (no copy): for
+        the loop's own arithmetic, valid until a call with another q."""
         key = np.asarray(q, dtype=float).tobytes()
         if key != self._gravity_key:
             self._gravity = pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+            self._gravity.setflags(write=False)
             self._gravity_key = key
-        return self._gravity.copy()
+        return self._gravity
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia M(q) [kg·m²], (7, 7), symmetric (eq. 2)."""

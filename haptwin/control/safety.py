@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from haptwin.control.config import SafetyConfig
+from haptwin.control.finite import all_finite
 from haptwin.control.limits import clamp_and_rate_limit
 
 #: Bound [rad/s] on the velocity the damped stop acts on.
@@ -54,16 +55,18 @@ class SafetyStage:
         self.dt = dt
         self._damping = np.asarray(config.stop_damping, dtype=float)
         self._tau_max = config.limits.tau_max_array
+        self._tau_min = config.limits.tau_min_array
         self._step = config.limits.max_step(dt)
         self._last = np.zeros(7)
         self._faults: list[Fault] = []
+        self._fault_names: tuple[Fault, ...] = ()  # ``faults``, rebuilt only on a change
         #: True while the side has not yet received a packet from the other side.
         self.waiting = True
 
     @property
     def faults(self) -> tuple[Fault, ...]:
         """Latched faults, oldest first; empty when commands pass."""
-        return tuple(self._faults)
+        return self._fault_names
 
     @property
     def stopped(self) -> bool:
@@ -79,6 +82,7 @@ class SafetyStage:
         """Latch ``fault`` (idempotent)."""
         if fault not in self._faults:
             self._faults.append(fault)
+            self._fault_names = tuple(self._faults)
 
     def estop(self) -> None:
         """Latch the e-stop: damped stop until ``reset()``."""
@@ -87,6 +91,7 @@ class SafetyStage:
     def reset(self) -> None:
         """Clear every latched fault; the output ramps from where it is."""
         self._faults.clear()
+        self._fault_names = ()
 
     def apply(self, tau: np.ndarray, dq: np.ndarray, packet_age: float | None) -> np.ndarray:
         """The command [N·m], (7,), that may leave the side this tick.
@@ -103,16 +108,18 @@ class SafetyStage:
             if not (math.isfinite(packet_age) and packet_age <= self.config.watchdog_s):
                 self.latch(Fault.STALE_PACKET)
         tau = np.asarray(tau, dtype=float)
-        if tau.shape != (7,) or not np.isfinite(tau).all():
+        if tau.shape != (7,) or not all_finite(tau):
             self.latch(Fault.NON_FINITE)
         if self._faults or self.waiting:
             dq = np.asarray(dq, dtype=float)
-            if dq.shape == (7,) and np.isfinite(dq).all():
+            if dq.shape == (7,) and all_finite(dq):
                 # Joints move at most ~2.6 rad/s; a larger reading is a sensor fault.
                 target = -self._damping * np.clip(dq, -_DQ_SANE, _DQ_SANE)
             else:
                 target = np.zeros(7)
         else:
             target = tau
-        self._last = clamp_and_rate_limit(target, self._last, self._tau_max, self._step)
+        self._last = clamp_and_rate_limit(
+            target, self._last, self._tau_max, self._step, self._tau_min
+        )
         return self._last

@@ -51,7 +51,7 @@ class SlaveSide:
             time=state.time,
             q=state.q,
             dq=state.dq,
-            tau_ext=state.tau_J - self.model.gravity(state.q),
+            tau_ext=state.tau_J - self.model.gravity_view(state.q),
             ee_position=state.ee_position,
         )
 

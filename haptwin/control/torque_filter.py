@@ -17,6 +17,7 @@ import scipy.linalg
 from filterpy.kalman import KalmanFilter
 
 from haptwin.control.config import KalmanNoise
+from haptwin.control.finite import all_finite
 from haptwin.errors import ConfigError
 
 N_JOINTS = 7
@@ -111,7 +112,8 @@ class TorqueKalmanFilter:
         A non-finite ``z`` is skipped (prediction only), so one bad sample cannot poison
         the state.
         """
-        if np.isfinite(z).all():
+        z = np.asarray(z, dtype=float)
+        if all_finite(z):
             self._x = self._a @ self._x + self.gain @ z
         else:
             self._x = transition(self.dt) @ self._x

@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 
 from haptwin.control.arm_state import ArmMode, ArmState
+from haptwin.control.finite import all_finite
 from haptwin.control.limits import TorqueLimits, clamp_and_rate_limit
 from haptwin.control.model import ArmModel
 from haptwin.control.urdf import ARM_JOINTS
@@ -66,11 +67,20 @@ class SimulatedFranka:
         self.limits = limits
         self._world = world
         self._tau_max = limits.tau_max_array
+        self._tau_min = limits.tau_min_array
         self._max_step = limits.max_step(world.timestep)
         self._sensor = sensor
         self._base = np.asarray(base_position, dtype=float)
-        self._lower_trip = model.q_lower + reflex_margin
-        self._upper_trip = model.q_upper - reflex_margin
+        # Plain floats: the reflex screen runs every tick, and on seven numbers a Python
+        # loop costs less than numpy's calls.
+        self._trips = list(
+            zip(
+                (model.q_lower + reflex_margin).tolist(),
+                (model.q_upper - reflex_margin).tolist(),
+                strict=True,
+            )
+        )
+        self._dq_limit = model.dq_limit.tolist()
         m = world.model
         joint_ids = [
             mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{name}_{j}") for j in ARM_JOINTS
@@ -98,6 +108,7 @@ class SimulatedFranka:
         self._applied = np.zeros(7)
         self._tau_J = np.zeros(7)
         self._errors: list[str] = []
+        self._error_names: tuple[str, ...] = ()
         self._held_q: np.ndarray | None = None
 
     # -- ArmDriver ---------------------------------------------------------------------
@@ -116,7 +127,7 @@ class SimulatedFranka:
             ee_position=position,
             ee_rotation=rotation,
             mode=ArmMode.REFLEX if self._held_q is not None else ArmMode.MOVE,
-            errors=tuple(self._errors),
+            errors=self._error_names,
         )
 
     def write(self, tau: np.ndarray) -> None:
@@ -126,7 +137,7 @@ class SimulatedFranka:
             raise CommandShapeError(
                 f"{self.name}: torque command must have shape (7,), got {tau.shape}"
             )
-        if not np.isfinite(tau).all():
+        if not all_finite(tau):
             self._reflex(COMMAND_NOT_FINITE)
             return
         self._command[:] = tau
@@ -134,6 +145,7 @@ class SimulatedFranka:
     def recover(self) -> None:
         """Release the brakes and clear errors; the command restarts from zero torque."""
         self._errors.clear()
+        self._error_names = ()
         self._held_q = None
         self._command[:] = 0.0
         self._applied = np.zeros(7)
@@ -145,9 +157,9 @@ class SimulatedFranka:
         q = d.qpos[self.qpos_index]
         if self._held_q is None:
             self._applied = clamp_and_rate_limit(
-                self._command, self._applied, self._tau_max, self._max_step
+                self._command, self._applied, self._tau_max, self._max_step, self._tau_min
             )
-        d.ctrl[self.actuator_index] = self._applied + self.model.gravity(q)
+        d.ctrl[self.actuator_index] = self._applied + self.model.gravity_view(q)
 
     def _after_step(self) -> None:
         d = self._world.data
@@ -160,16 +172,22 @@ class SimulatedFranka:
             self._check_reflexes(q, d.qvel[self.dof_index])
 
     def _check_reflexes(self, q: np.ndarray, dq: np.ndarray) -> None:
-        # Cheap screens first: this runs every tick for both arms.
-        low, high = q <= self._lower_trip, q >= self._upper_trip
-        if (low.any() and (low & (dq < 0)).any()) or (high.any() and (high & (dq > 0)).any()):
-            self._reflex(JOINT_POSITION_LIMITS_VIOLATION)
-        elif (np.abs(dq) > self.model.dq_limit).any():
-            self._reflex(JOINT_VELOCITY_VIOLATION)
+        # Runs every tick for both arms: a joint at or past its trip point moving further
+        # out, else any joint faster than its limit.
+        dqs = dq.tolist()
+        for qi, dqi, (low, high) in zip(q.tolist(), dqs, self._trips, strict=True):
+            if (qi <= low and dqi < 0.0) or (qi >= high and dqi > 0.0):
+                self._reflex(JOINT_POSITION_LIMITS_VIOLATION)
+                return
+        for dqi, limit in zip(dqs, self._dq_limit, strict=True):
+            if abs(dqi) > limit:
+                self._reflex(JOINT_VELOCITY_VIOLATION)
+                return
 
     def _reflex(self, error: str) -> None:
         if error not in self._errors:
             self._errors.append(error)
+            self._error_names = tuple(self._errors)
         if self._held_q is None:
             d = self._world.data
             self._held_q = d.qpos[self.qpos_index].copy()
@@ -185,7 +203,7 @@ class SimulatedFranka:
         motor torque that resists them, as on a real arm.
         """
         tau = np.asarray(tau, dtype=float)
-        if tau.shape != (7,) or not np.isfinite(tau).all():
+        if tau.shape != (7,) or not all_finite(tau):
             raise CommandShapeError(f"{self.name}: external torque must be 7 finite numbers")
         self._world.data.qfrc_applied[self.dof_index] = tau
 

@@ -21,6 +21,7 @@ from haptwin.control.ik import ik_step
 from haptwin.control.model import ArmModel
 from haptwin.sim.min_jerk import min_jerk, min_jerk_duration
 from haptwin.sim.neutral import preferred_posture
+from haptwin.sim.normal_blocks import NormalBlocks
 from haptwin.sim.participant import Participant
 
 ELBOW_FRAME = "panda_link4"
@@ -30,27 +31,48 @@ ELBOW_IK_TICKS = 10
 INTERACTIVE_SPEED = 0.15
 
 
+def normal_source(rng: np.random.Generator | NormalBlocks) -> NormalBlocks:
+    """Tremor draws from ``rng``: the given ``NormalBlocks`` (shared), or a new one."""
+    return rng if isinstance(rng, NormalBlocks) else NormalBlocks(rng, 3)
+
+
 class Tremor:
     """Band-limited hand tremor force [N], (3,): an AR(2) resonator per axis driven by
-    white noise, scaled to standard deviation ``std`` around ``hz``."""
+    white noise, scaled to standard deviation ``std`` around ``hz``,
 
-    def __init__(self, std: float, hz: float, dt: float, rng: np.random.Generator) -> None:
+    .. math:: y_k = a_1 y_{k-1} + a_2 y_{k-2} + g \\, n_k, \\quad n_k \\sim N(0, I_3).
+
+    Per axis in plain floats (the same operations as on 3-vectors, in the same order).
+    ``rng`` is a generator or a ``NormalBlocks`` shared with other hands on it.
+    """
+
+    def __init__(
+        self, std: float, hz: float, dt: float, rng: np.random.Generator | NormalBlocks
+    ) -> None:
         r, theta = 0.99, 2 * math.pi * hz * dt
         self._a1, self._a2 = 2 * r * math.cos(theta), -r * r
         c2 = math.cos(theta) ** 2
         variance = (1 + r * r) / ((1 - r * r) * ((1 + r * r) ** 2 - 4 * r * r * c2))
         self._gain = std / math.sqrt(variance) if std > 0 else 0.0
-        self._y1 = np.zeros(3)
-        self._y2 = np.zeros(3)
-        self._rng = rng
+        self._y1 = [0.0, 0.0, 0.0]
+        self._y2 = [0.0, 0.0, 0.0]
+        self._normals = normal_source(rng)
+
+    def sample_floats(self) -> list[float]:
+        """The next tick's tremor force [N], three floats."""
+        if self._gain == 0.0:
+            return self._y1
+        a1, a2, g = self._a1, self._a2, self._gain
+        y = [
+            a1 * y1 + a2 * y2 + g * n
+            for y1, y2, n in zip(self._y1, self._y2, self._normals.next(), strict=True)
+        ]
+        self._y2, self._y1 = self._y1, y
+        return y
 
     def sample(self) -> np.ndarray:
         """The next tick's tremor force [N], (3,)."""
-        if self._gain == 0.0:
-            return self._y1
-        y = self._a1 * self._y1 + self._a2 * self._y2 + self._gain * self._rng.standard_normal(3)
-        self._y2, self._y1 = self._y1, y
-        return y
+        return np.array(self.sample_floats())
 
 
 class ElbowPlanner:
@@ -85,7 +107,11 @@ class Hand:
     """One participant's two hands on the master arm."""
 
     def __init__(
-        self, participant: Participant, model: ArmModel, dt: float, rng: np.random.Generator
+        self,
+        participant: Participant,
+        model: ArmModel,
+        dt: float,
+        rng: np.random.Generator | NormalBlocks,
     ) -> None:
         self.participant = participant
         self.model = model
@@ -103,22 +129,41 @@ class Hand:
         """τ_h [N·m], (7,), pulling the end effector to ``reference`` [m] with orientation
         ``rotation``; the elbow is pulled to ``elbow_reference`` [m] or, if ``None``, only
         steadied (damping)."""
+        # 3-vectors in plain floats, with the operations of the formulas above in their
+        # order (numpy's per-call cost exceeds the arithmetic); products with the
+        # Jacobians stay numpy's.
         p = self.participant
         jac, jac_elbow, elbow = self.model.ee_and_frame(master.q, ELBOW_FRAME)
         jac_elbow = jac_elbow[:3]
-        twist = jac @ master.dq
-        self.force = (
-            p.stiffness * (reference - master.ee_position)
-            - p.damping * twist[:3]
-            + self._tremor.sample()
-        )
-        moment = (
-            p.rot_stiffness * pin.log3(rotation @ master.ee_rotation.T) - p.rot_damping * twist[3:]
-        )
-        elbow_force = -p.elbow_damping * (jac_elbow @ master.dq)
-        if elbow_reference is not None:
-            elbow_force += p.elbow_stiffness * (elbow_reference - elbow)
-        return jac.T @ np.concatenate((self.force, moment)) + jac_elbow.T @ elbow_force
+        dq = master.dq
+        twist = (jac @ dq).tolist()
+        k, d = p.stiffness, p.damping
+        force = [
+            k * (r - x) - d * v + f
+            for r, x, v, f in zip(
+                reference.tolist(),
+                master.ee_position.tolist(),
+                twist[:3],
+                self._tremor.sample_floats(),
+                strict=True,
+            )
+        ]
+        self.force = np.array(force)
+        k, d = p.rot_stiffness, p.rot_damping
+        log = pin.log3(rotation @ master.ee_rotation.T).tolist()
+        wrench = np.array([*force, *(k * e - d * w for e, w in zip(log, twist[3:], strict=True))])
+        d, elbow_velocity = p.elbow_damping, (jac_elbow @ dq).tolist()
+        if elbow_reference is None:
+            elbow_force = [-d * v for v in elbow_velocity]
+        else:
+            k = p.elbow_stiffness
+            elbow_force = [
+                -d * v + k * (r - e)
+                for v, r, e in zip(
+                    elbow_velocity, elbow_reference.tolist(), elbow.tolist(), strict=True
+                )
+            ]
+        return jac.T @ wrench + jac_elbow.T @ np.array(elbow_force)
 
 
 class InteractiveHand:

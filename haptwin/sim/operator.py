@@ -31,6 +31,7 @@ from haptwin.control.arm_state import ArmState
 from haptwin.control.model import ArmModel
 from haptwin.sim.hand import ElbowPlanner, Hand
 from haptwin.sim.min_jerk import min_jerk, min_jerk_duration
+from haptwin.sim.normal_blocks import NormalBlocks
 from haptwin.sim.participant import Participant
 from haptwin.sim.path_planner import NoPath, plan_puck_path
 from haptwin.sim.task_plan import Segment, TaskGeometry, TaskView
@@ -74,7 +75,7 @@ class SimulatedOperator:
         geometry: the task's fixed points.
         model: the master's model (Jacobians for τ_h).
         dt: tick length [s].
-        rng: randomness of this person's tremor.
+        rng: randomness of this person's tremor (a ``NormalBlocks`` when shared).
         segment_timeout: longest time [s] a segment may take.
     """
 
@@ -84,7 +85,7 @@ class SimulatedOperator:
         geometry: TaskGeometry,
         model: ArmModel,
         dt: float,
-        rng: np.random.Generator,
+        rng: np.random.Generator | NormalBlocks,
         segment_timeout: float = 25.0,
     ) -> None:
         self.participant = participant
@@ -246,14 +247,20 @@ class SimulatedOperator:
         if self.status is Status.RUNNING:
             self.reference = self._planned(t)
             self.elbow_reference = self._elbow.update(self.reference)
-        planned = self.reference
-        error = planned - view.peg_tip
-        self.correction += self.dt * (CORRECTION_GAIN * error - self.correction / CORRECTION_LEAK_S)
-        np.clip(self.correction, -CORRECTION_MAX, CORRECTION_MAX, out=self.correction)
-
-        return self.hand.torque(
-            master, planned + self.correction, self._rotation, self.elbow_reference
-        )
+        # c ← clip(c + Δt (k_c (x_plan − x_peg) − c / T_leak), ±c_max), per axis in plain
+        # floats (the vector formula's operations in its order, without numpy's call cost).
+        planned, peg = self.reference.tolist(), view.peg_tip.tolist()
+        dt, bound = self.dt, CORRECTION_MAX
+        correction = [
+            min(
+                max(c + dt * (CORRECTION_GAIN * (p - x) - c / CORRECTION_LEAK_S), -bound),
+                bound,
+            )
+            for c, p, x in zip(self.correction.tolist(), planned, peg, strict=True)
+        ]
+        self.correction[:] = correction
+        target = np.array([p + c for p, c in zip(planned, correction, strict=True)])
+        return self.hand.torque(master, target, self._rotation, self.elbow_reference)
 
     @property
     def force(self) -> np.ndarray:

@@ -71,16 +71,20 @@ class TorqueSensorModel:
         self._w = self._frequency.reshape(7 * _BIAS_TERMS, 7)
         self._phi = self._phase.reshape(-1)
         self._sum = np.kron(np.eye(7), np.ones(_BIAS_TERMS)) * self._amplitude.reshape(-1)
+        self._angle = np.zeros(7 * _BIAS_TERMS)  # w · q + φ, rewritten by each ``bias``
 
     def bias(self, q: np.ndarray) -> np.ndarray:
         """Configuration-dependent bias e(q) [N·m], (7,)."""
-        return self._sum @ np.sin(self._w @ q + self._phi)
+        angle = np.matmul(self._w, q, out=self._angle)
+        angle += self._phi
+        return self._sum @ np.sin(angle, out=angle)
 
     def measure(self, tau_true: np.ndarray, q: np.ndarray) -> np.ndarray:
         """What the sensor reports [N·m], (7,), for the true link-side torque."""
-        out = np.array(tau_true, dtype=float)
         if self.config.bias:
-            out += self.bias(q)
+            out = tau_true + self.bias(q)
+        else:
+            out = np.array(tau_true, dtype=float)
         if self.config.noise:
             if self._next_noise == len(self._noise):  # draw 1000 ticks of noise at once
                 self._noise = self._noise_std * self._rng.standard_normal((1000, 7))

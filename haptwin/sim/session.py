@@ -18,6 +18,7 @@ from haptwin.control.ipc.layout import (
     ERROR_BITS,
     FAULT_BITS,
     FIELDS,
+    INDEX,
     SLICES,
     WIDTH,
     TrialState,
@@ -28,6 +29,7 @@ from haptwin.control.torque_filter import calibrate
 from haptwin.errors import ConfigError, HaptwinError
 from haptwin.sim.hand import Hand, InteractiveHand
 from haptwin.sim.layout import ObstacleConfig, TaskLayout
+from haptwin.sim.normal_blocks import NormalBlocks
 from haptwin.sim.operator import SimulatedOperator, Status
 from haptwin.sim.participant import Participant
 from haptwin.sim.task_plan import TaskGeometry
@@ -37,6 +39,51 @@ from haptwin.sim.world import SimConfig, TwinWorld
 CALIBRATION_S = 0.5
 #: Farthest hand target [m] from the master's base axis.
 HAND_REACH_M = 0.85
+
+#: The row's vector fields from ``q_m`` to ``f_fixture``, in row order: adjacent in the
+#: layout, so that one ``np.concatenate`` into the row writes them all.
+VECTOR_FIELDS = (
+    "q_m",
+    "dq_m",
+    "tau_J_m",
+    "tau_ext_m",
+    "x_m",
+    "q_s",
+    "dq_s",
+    "tau_J_s",
+    "tau_ext_s",
+    "x_s",
+    "tau_cmd_m",
+    "tau_cmd_s",
+    "tau_real",
+    "tau_virtual",
+    "tau_mixed",
+    "tau_h",
+    "f_h",
+    "x_ref",
+    "f_fixture",
+)
+_CONDITION_CODE = {c: CONDITION_CODES.index(c.value) for c in Condition}
+
+
+def _adjacent(names: tuple[str, ...]) -> slice:
+    """The row columns of ``names``, which must follow each other in ``FIELDS``."""
+    order = [name for name, _ in FIELDS]
+    first = order.index(names[0])
+    if tuple(order[first : first + len(names)]) != names:
+        raise ValueError(f"fields {names} are not adjacent in the row layout")
+    return slice(SLICES[first][0], SLICES[first + len(names) - 1][1])
+
+
+_VECTORS = _adjacent(VECTOR_FIELDS)
+_T, _SEGMENT, _FINE = INDEX["t"], INDEX["segment"], INDEX["fine"]
+_W_REAL, _W_VIRTUAL, _PUCK = INDEX["w_real"], INDEX["w_virtual"], INDEX["puck"]
+_CONTACT, _TICK, _CONDITION = INDEX["contact_force"], INDEX["tick"], INDEX["condition"]
+_TRIAL_STATE, _AUTOPILOT = INDEX["trial_state"], INDEX["autopilot"]
+_FAULTS_M, _FAULTS_S = INDEX["faults_m"], INDEX["faults_s"]
+_ERRORS_M, _ERRORS_S = INDEX["errors_m"], INDEX["errors_s"]
+_FIXTURE_GAIN, _FIXTURE_DISTANCE = INDEX["fixture_gain"], INDEX["fixture_distance"]
+_LAYOUT_VERSION = INDEX["layout_version"]
 
 
 class CommandRefused(HaptwinError):
@@ -87,7 +134,8 @@ class SimSession:
         self.layout: TaskLayout = self.world.layout
         self.layout_version = 0
         self.row = np.zeros(WIDTH)
-        self._slices = {name: slice(a, b) for (name, _), (a, b) in zip(FIELDS, SLICES, strict=True)}
+        self._vectors = self.row[_VECTORS]
+        self._masks: dict[tuple[tuple[str, ...], tuple[str, ...]], int] = {}
         self.tick_count = 0
         self.trial_state = TrialState.IDLE
         self.trial_reason = ""
@@ -107,7 +155,8 @@ class SimSession:
         )
         self.participant_seed = participant_seed
         participant = Participant.draw(participant_seed)
-        rng = np.random.default_rng([w.config.seed, participant_seed, 7])
+        # Both hands draw their tremor from one stream, in tick order, as before blocks.
+        rng = NormalBlocks(np.random.default_rng([w.config.seed, participant_seed, 7]), 3)
         self.operator = SimulatedOperator(
             participant, self.geometry, w.master.model, w.timestep, rng, self.segment_timeout
         )
@@ -237,7 +286,7 @@ class SimSession:
         Returns the telemetry row of this tick (a view, rewritten next tick); the loop
         fills its health fields.
         """
-        w, sl, row = self.world, self._slices, self.row
+        w, row = self.world, self.row
         m, s = w.master.read(), w.slave.read()
         t = m.time
         view = w.task_view()
@@ -250,48 +299,62 @@ class SimSession:
         o = out.master
         self._update_trial(t, view)
 
-        row[0] = t
-        row[1] = float(self.operator.segment) if self.autopilot else -1.0
-        row[2] = 1.0 if self.geometry.is_fine(view.peg_tip) else 0.0
-        row[sl["q_m"]] = m.q
-        row[sl["dq_m"]] = m.dq
-        row[sl["tau_J_m"]] = m.tau_J
-        row[sl["tau_ext_m"]] = m.tau_J - w.master.model.gravity(m.q)
-        row[sl["x_m"]] = m.ee_position
-        row[sl["q_s"]] = s.q
-        row[sl["dq_s"]] = s.dq
-        row[sl["tau_J_s"]] = s.tau_J
-        row[sl["tau_ext_s"]] = s.tau_J - w.slave.model.gravity(s.q)
-        row[sl["x_s"]] = s.ee_position
-        row[sl["tau_cmd_m"]] = o.tau
-        row[sl["tau_cmd_s"]] = out.slave.tau
-        row[sl["tau_real"]] = o.real
-        row[sl["tau_virtual"]] = o.virtual
-        row[sl["tau_mixed"]] = o.mixed
-        row[sl["tau_h"]] = tau_h
-        row[sl["f_h"]] = hand.force
-        row[sl["x_ref"]] = hand.reference
-        row[sl["f_fixture"]] = o.fixture_force
-        row[sl["w_real"]] = o.w_real
-        row[sl["w_virtual"]] = o.w_virtual
-        row[sl["puck"]] = view.puck
-        row[sl["contact_force"]] = w.slave_contact_force()
-        row[sl["tick"]] = self.tick_count
-        row[sl["condition"]] = CONDITION_CODES.index(o.condition.value)
-        row[sl["trial_state"]] = int(self.trial_state)
-        row[sl["autopilot"]] = 1.0 if self.autopilot else 0.0
-        row[sl["faults_m"]] = bits(o.faults, FAULT_BITS)
-        row[sl["faults_s"]] = bits(out.slave.faults, FAULT_BITS)
-        row[sl["errors_m"]] = bits(m.errors, ERROR_BITS)
-        row[sl["errors_s"]] = bits(s.errors, ERROR_BITS)
-        row[sl["fixture_gain"]] = self.teleop.master.fixture.gain
-        row[sl["fixture_distance"]] = self.teleop.master.fixture.distance
-        row[sl["layout_version"]] = self.layout_version
+        np.concatenate(
+            (
+                m.q,
+                m.dq,
+                m.tau_J,
+                m.tau_J - w.master.model.gravity_view(m.q),
+                m.ee_position,
+                s.q,
+                s.dq,
+                s.tau_J,
+                s.tau_J - w.slave.model.gravity_view(s.q),
+                s.ee_position,
+                o.tau,
+                out.slave.tau,
+                o.real,
+                o.virtual,
+                o.mixed,
+                tau_h,
+                hand.force,
+                hand.reference,
+                o.fixture_force,
+            ),
+            out=self._vectors,
+        )
+        fixture = self.teleop.master.fixture
+        row[_T] = t
+        row[_SEGMENT] = float(self.operator.segment) if self.autopilot else -1.0
+        row[_FINE] = 1.0 if self.geometry.is_fine(view.peg_tip) else 0.0
+        row[_W_REAL] = o.w_real
+        row[_W_VIRTUAL] = o.w_virtual
+        row[_PUCK : _PUCK + 3] = view.puck
+        row[_CONTACT] = w.slave_contact_force()
+        row[_TICK] = self.tick_count
+        row[_CONDITION] = _CONDITION_CODE[o.condition]
+        row[_TRIAL_STATE] = int(self.trial_state)
+        row[_AUTOPILOT] = 1.0 if self.autopilot else 0.0
+        row[_FAULTS_M] = self._mask(o.faults, FAULT_BITS)
+        row[_FAULTS_S] = self._mask(out.slave.faults, FAULT_BITS)
+        row[_ERRORS_M] = self._mask(m.errors, ERROR_BITS)
+        row[_ERRORS_S] = self._mask(s.errors, ERROR_BITS)
+        row[_FIXTURE_GAIN] = fixture.gain
+        row[_FIXTURE_DISTANCE] = fixture.distance
+        row[_LAYOUT_VERSION] = self.layout_version
         self.last_states = (m, s)
         self.last_view = view
         w.step()
         self.tick_count += 1
         return row
+
+    def _mask(self, names: tuple[str, ...], table: tuple[str, ...]) -> int:
+        """``bits(names, table)``, remembered: the same few tuples come back every tick."""
+        key = (names, table)
+        mask = self._masks.get(key)
+        if mask is None:
+            mask = self._masks[key] = bits(names, table)
+        return mask
 
     def _update_trial(self, t: float, view) -> None:
         state = self.trial_state

@@ -55,6 +55,14 @@ class TaskView:
     puck_bottom: np.ndarray
 
 
+def horizontal_distance(a: np.ndarray, b: np.ndarray | tuple[float, float]) -> float:
+    """Distance [m] between the (x, y) of ``a`` and of ``b``: ``np.hypot`` of the two
+    differences, on plain floats (the rounding of ``np.hypot(*(a[:2] - b[:2]))``)."""
+    ax, ay = a.tolist()[:2]
+    bx, by = (b.tolist() if isinstance(b, np.ndarray) else list(b))[:2]
+    return float(np.hypot(ax - bx, ay - by))
+
+
 class TaskGeometry:
     """Fixed points of the task derived from a ``TaskLayout`` (slave base frame, metres)."""
 
@@ -85,17 +93,17 @@ class TaskGeometry:
 
     def peg_over(self, view: TaskView, xy: np.ndarray, tolerance: float) -> bool:
         """The peg tip is within ``tolerance`` [m] of ``xy`` horizontally."""
-        return bool(np.hypot(*(view.peg_tip[:2] - xy)) < tolerance)
+        return horizontal_distance(view.peg_tip, xy) < tolerance
 
     def peg_in_puck(self, view: TaskView) -> bool:
         """The peg is down in the puck's hole (below its top, inside its walls)."""
-        inside = np.hypot(*(view.peg_tip[:2] - view.puck[:2])) < self.hole_half_width + 0.004
+        inside = horizontal_distance(view.peg_tip, view.puck) < self.hole_half_width + 0.004
         return bool(inside and view.peg_tip[2] < view.puck[2] + self.layout.puck.height)
 
     def puck_at_goal(self, view: TaskView, fraction: float = 1.0) -> bool:
         """The puck's centre is within ``fraction`` of the goal tolerance of its goal."""
         tolerance = fraction * self.layout.puck.goal_tolerance
-        return bool(np.hypot(*(view.puck[:2] - self.goal_xy)) < tolerance)
+        return horizontal_distance(view.puck, self.goal_xy) < tolerance
 
     def peg_at_finish_bottom(self, view: TaskView) -> bool:
         """The trial's end: the peg tip at the bottom of the finish hole."""

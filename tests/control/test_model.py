@@ -110,3 +110,14 @@ def test_gravity_is_recomputed_when_the_configuration_changes(loaded, rng):
         pin.computeGeneralizedGravity(loaded.model, loaded.model.createData(), q1),
     )
     assert not np.allclose(loaded.gravity(q2), loaded.gravity(q1))
+
+
+def test_gravity_view_is_the_kept_result_read_only():
+    model = ArmModel()
+    q = np.array([0.1, -0.5, 0.2, -2.0, 0.1, 1.6, 0.7])
+    view = model.gravity_view(q)
+    np.testing.assert_array_equal(view, model.gravity(q))
+    assert not view.flags.writeable
+    copy = model.gravity(q)
+    copy += 1.0  # a copy may be changed; the kept result is not
+    np.testing.assert_array_equal(model.gravity_view(q), view)
