@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pinocchio as pin
 
@@ -16,6 +18,14 @@ class IKDidNotConverge(HaptwinError):
         self.q = q
         self.error = error
         super().__init__(f"inverse kinematics stopped at error {error:.2e}")
+
+
+@functools.lru_cache(maxsize=8)
+def _identity(n: int, scale: float = 1.0) -> np.ndarray:
+    """``scale · I_n``, read-only, made once per (n, scale)."""
+    out = scale * np.eye(n)
+    out.setflags(write=False)
+    return out
 
 
 def ik_step(
@@ -34,19 +44,21 @@ def ik_step(
     error before the step, largest null-space step).
     """
     m, d = model.model, model.data
-    pin.framesForwardKinematics(m, d, q)
-    offset = d.oMf[model.ee_frame_id].actInv(target)
+    pin.forwardKinematics(m, d, q)
+    offset = pin.updateFramePlacement(m, d, model.ee_frame_id).actInv(target)
     error = pin.log6(offset).vector
     jac = pin.computeFrameJacobian(m, d, q, model.ee_frame_id, pin.ReferenceFrame.LOCAL)
     jac = -pin.Jlog6(offset) @ jac
-    pinv = jac.T @ np.linalg.inv(jac @ jac.T + damping * np.eye(6))
+    pinv = jac.T @ np.linalg.inv(jac @ jac.T + _identity(6, damping))
     step = -pinv @ error
     null_step = 0.0
     if posture is not None:
-        null = (np.eye(model.dof) - pinv @ jac) @ (posture_gain * (posture - q))
+        null = (_identity(model.dof) - pinv @ jac) @ (posture_gain * (posture - q))
         null_step = float(np.abs(null).max())
         step += null
-    return np.clip(q + step, model.q_lower, model.q_upper), float(error @ error), null_step
+    # np.clip's minimum(maximum(x, lower), upper), without its wrapper's cost.
+    q_next = np.minimum(np.maximum(q + step, model.q_lower), model.q_upper)
+    return q_next, float(error @ error), null_step
 
 
 def solve_ik(

@@ -70,6 +70,7 @@ class ArmModel:
             model.appendBodyToJoint(flange, inertia, tcp.placement)
 
         model.armature[:] = armature
+        self._frame_ids: dict[str, int] = {}
         self._gravity_key = b""
         self._gravity = np.zeros(self.dof)
         self.model = model
@@ -129,12 +130,19 @@ class ArmModel:
             self.model, self.data, q, self.ee_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         ).copy()
 
+    def frame_id(self, frame: str) -> int:
+        """Pinocchio index of a named URDF frame (looked up once per name)."""
+        index = self._frame_ids.get(frame)
+        if index is None:
+            index = self._frame_ids[frame] = self.model.getFrameId(frame)
+        return index
+
     def ee_and_frame(self, q: np.ndarray, frame: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """End-effector Jacobian (6, 7), a frame's Jacobian (6, 7) and its position [m],
         (3,), from one kinematics pass (cheaper than three separate calls)."""
         m, d = self.model, self.data
         pin.computeJointJacobians(m, d, q)
-        frame_id = self.model.getFrameId(frame)
+        frame_id = self.frame_id(frame)
         world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         return (
             pin.getFrameJacobian(m, d, self.ee_frame_id, world),
@@ -148,11 +156,14 @@ class ArmModel:
             self.model,
             self.data,
             q,
-            self.model.getFrameId(frame),
+            self.frame_id(frame),
             pin.ReferenceFrame.LOCAL_WORLD_ALIGNED,
         ).copy()
 
     def frame_position(self, q: np.ndarray, frame: str) -> np.ndarray:
-        """Position [m], (3,), of a named URDF frame in the base frame."""
-        pin.framesForwardKinematics(self.model, self.data, q)
-        return self.data.oMf[self.model.getFrameId(frame)].translation.copy()
+        """Position [m], (3,), of a named URDF frame in the base frame (kinematics of the
+        joints and of that one frame only)."""
+        pin.forwardKinematics(self.model, self.data, q)
+        return pin.updateFramePlacement(
+            self.model, self.data, self.frame_id(frame)
+        ).translation.copy()

@@ -12,8 +12,12 @@ def negotiate(real: np.ndarray, virtual: np.ndarray, w_real: float, w_virtual: f
 
     .. math:: \\tau_{cm} = w_r \\tau_{real} + w_v \\tau_{virtual}
 
-    With the paper's equal weights (1, 1) this is the plain sum of §IV-C.
+    With the paper's equal weights (1, 1) this is the plain sum of §IV-C, and is
+    computed as one (1.0 · x is exactly x in floating point: the same bits, one numpy
+    call instead of three).
     """
+    if w_real == 1.0 and w_virtual == 1.0:
+        return real + virtual
     return w_real * real + w_virtual * virtual
 
 

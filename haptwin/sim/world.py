@@ -100,7 +100,9 @@ class TwinWorld:
         self._puck_bottom = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "puck_bottom")
         m = self.model
         slave_bodies = {b for b in range(m.nbody) if m.body(b).name.startswith("slave_")}
-        self._slave_geom = np.array([m.geom_bodyid[g] in slave_bodies for g in range(m.ngeom)])
+        self._slave_geoms = frozenset(
+            g for g in range(m.ngeom) if int(m.geom_bodyid[g]) in slave_bodies
+        )
         self._force = np.zeros(6)
         self._peg_tip = mujoco.mj_name2id(
             self.model, mujoco.mjtObj.mjOBJ_SITE, f"slave_{PEG_TIP_SITE}"
@@ -192,14 +194,12 @@ class TwinWorld:
         d = self.data
         if d.ncon == 0:
             return 0.0
-        mine = self._slave_geom[d.contact.geom[: d.ncon]]
-        if not mine.any():  # the usual case: only the puck rests on the table
-            return 0.0
-        touching = np.flatnonzero(mine.any(axis=1))
+        slave = self._slave_geoms
         worst = 0.0
-        for i in touching:
-            mujoco.mj_contactForce(self.model, d, int(i), self._force)
-            worst = max(worst, float(self._force[0]))
+        for i, (g1, g2) in enumerate(d.contact.geom[: d.ncon].tolist()):
+            if g1 in slave or g2 in slave:  # usually none: only the puck rests on the table
+                mujoco.mj_contactForce(self.model, d, i, self._force)
+                worst = max(worst, float(self._force[0]))
         return worst
 
     def site_position(self, name: str) -> np.ndarray:
