@@ -24,6 +24,7 @@ from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import INDEX
 from haptwin.control.ipc.ring import ProcessState, TelemetryRing
 from haptwin.control.pacing import Pacer
+from haptwin.control.realtime import CpuLatencyRequest, fifo_priority, lock_memory
 from haptwin.control.safety import Fault
 from haptwin.errors import ConfigError, HaptwinError
 from haptwin.sim.world import SimConfig
@@ -50,6 +51,9 @@ class ProcessConfig:
             whole wait (``control.pacing``). A SCHED_FIFO task that never sleeps is
             throttled by the kernel for 50 ms of every second (sched_rt_runtime_us):
             sleeping until 300 µs before each deadline keeps it under that budget.
+        lock_memory: lock the process's memory (``control.realtime.lock_memory``).
+        cpu_latency_qos: hold a 0 µs CPU wake-up latency request while the loop runs
+            (``control.realtime.CpuLatencyRequest``).
     """
 
     sim: SimConfig = field(default_factory=SimConfig)
@@ -62,18 +66,12 @@ class ProcessConfig:
     exit_after_s: float = 2.0
     max_ticks: int | None = None
     spin_s: float | None = 0.0003
+    lock_memory: bool = True
+    cpu_latency_qos: bool = False
 
     def __post_init__(self) -> None:
         if self.server_timeout_s is not None and not self.server_timeout_s > 0:
             raise ConfigError("server_timeout_s", "must be positive or None")
-
-
-def _try_realtime() -> bool:
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
-        return True
-    except (AttributeError, PermissionError, OSError):
-        return False
 
 
 def control_main(
@@ -87,7 +85,9 @@ def control_main(
     session = SimSession(
         config.sim, config.coupling, config.participant_seed, autopilot=config.autopilot
     )
-    realtime = _try_realtime() if config.realtime_priority else False
+    realtime = fifo_priority(50) if config.realtime_priority else False
+    locked = lock_memory() if config.lock_memory and config.live else False
+    latency = CpuLatencyRequest(0) if config.cpu_latency_qos and config.live else None
     pacer = Pacer(session.world.timestep, live=config.live, spin=config.spin_s)
     row_health = (
         INDEX["compute_us"],
@@ -98,7 +98,18 @@ def control_main(
     stop_at: int | None = None
     lost_at: float | None = None
     ring.state = ProcessState.RUNNING
-    replies.send(cmd.Reply(0, True, data={"pid": os.getpid(), "realtime_priority": realtime}))
+    replies.send(
+        cmd.Reply(
+            0,
+            True,
+            data={
+                "pid": os.getpid(),
+                "realtime_priority": realtime,
+                "memory_locked": locked,
+                "cpu_latency_qos": latency is not None and latency.active,
+            },
+        )
+    )
     gc.collect()
     gc.disable()  # no collector pauses inside the loop; per-tick objects form no cycles
     clock = time.perf_counter
@@ -142,6 +153,8 @@ def control_main(
             if config.max_ticks is not None and session.tick_count >= config.max_ticks:
                 break
     finally:
+        if latency is not None:
+            latency.close()
         gc.enable()
         ring.state = ProcessState.EXITED
         ring.close()

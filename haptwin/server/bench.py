@@ -12,6 +12,7 @@ import argparse
 import gc
 import json
 import multiprocessing as mp
+import os
 import time
 from typing import Any
 
@@ -124,6 +125,31 @@ def telemetry_write(writes: int) -> dict:
     return percentiles(durations * 1e6, ("p50", "p99"))
 
 
+def _fifo_cpu_ticks(exclude_pid: int | None) -> dict[int, int]:
+    """CPU time [clock ticks] of every SCHED_FIFO/RR thread of other processes, by tid."""
+    out: dict[int, int] = {}
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        if int(pid) == exclude_pid:
+            continue
+        try:
+            for tid in os.listdir(f"/proc/{pid}/task"):
+                with open(f"/proc/{pid}/task/{tid}/stat") as f:
+                    stat = f.read()
+                fields = stat[stat.rindex(")") + 2 :].split()
+                if int(fields[38]) in (1, 2):  # policy: SCHED_FIFO, SCHED_RR
+                    out[int(tid)] = int(fields[11]) + int(fields[12])  # utime + stime
+        except (OSError, IndexError, ValueError):
+            continue
+    return out
+
+
+def _steal_ticks() -> int:
+    """Clock ticks the hypervisor took from this machine's CPUs (``steal`` in /proc/stat)."""
+    with open("/proc/stat") as f:
+        fields = f.readline().split()
+    return int(fields[8]) if len(fields) > 8 else 0
+
+
 def _poll_at_60hz(ring_name: str, seconds: float, out) -> None:
     ring = TelemetryRing.attach(ring_name)
     reader = TelemetryReader(ring)
@@ -149,10 +175,14 @@ def live(seconds: float) -> dict:
         sup.send(cmd.StartTrial(participant_seed=0))
         recv, send = ctx.Pipe(duplex=False)
         reader = ctx.Process(target=_poll_at_60hz, args=(sup.ring.name, seconds, send), daemon=True)
+        others, steal = _fifo_cpu_ticks(sup.info.get("pid")), _steal_ticks()
         reader.start()
         lateness, missed, lost = recv.recv()
+        others_after, steal = _fifo_cpu_ticks(sup.info.get("pid")), _steal_ticks() - steal
         reader.join(5)
         status = sup.status()
+    hz = os.sysconf("SC_CLK_TCK")
+    other_fifo = sum(t - others.get(tid, 0) for tid, t in others_after.items())
     late = int(np.sum(lateness > 500.0))
     return {
         "seconds": seconds,
@@ -163,6 +193,14 @@ def live(seconds: float) -> dict:
         "reader_lost_rows": int(lost),
         "lateness_histogram": status["lateness_histogram"],
         "realtime_priority": status["realtime_priority"],
+        "memory_locked": sup.info.get("memory_locked", False),
+        # What else the machine ran meanwhile: SCHED_FIFO/RR threads of other processes
+        # compete with the loop for the CPUs; steal is time the hypervisor took.
+        "machine": {
+            "other_fifo_cpu_s": round(other_fifo / hz, 2),
+            "steal_s": round(steal / hz, 2),
+            "cpus": os.cpu_count(),
+        },
     }
 
 

@@ -22,4 +22,5 @@ def test_bench_quick_prints_every_figure_as_json():
     assert live["seconds"] == 10.0 and live["ticks"] > 5000
     assert set(live["lateness_us"]) == {"p50", "p99", "max"}
     assert live["late_ticks_per_100k"] >= 0 and live["missed_ticks"] >= 0
+    assert live["machine"]["other_fifo_cpu_s"] >= 0 and live["machine"]["steal_s"] >= 0
     assert set(result["telemetry_write_us"]) == {"p50", "p99"}

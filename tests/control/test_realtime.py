@@ -1,0 +1,36 @@
+import struct
+import subprocess
+import sys
+
+from haptwin.control import realtime
+from haptwin.control.realtime import CpuLatencyRequest
+
+
+def test_lock_memory_locks_pages_or_says_it_could_not():
+    # In a child process: a lock would otherwise stay on the test runner.
+    code = (
+        "from haptwin.control.realtime import lock_memory; ok = lock_memory(); "
+        "lck = [l for l in open('/proc/self/status') if l.startswith('VmLck')][0].split()[1]; "
+        "print(ok, int(lck))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    ok, locked_kb = out.stdout.split()
+    assert ok in ("True", "False")
+    assert (int(locked_kb) > 0) == (ok == "True")
+
+
+def test_latency_request_writes_the_value_and_withdraws_on_close(tmp_path, monkeypatch):
+    device = tmp_path / "cpu_dma_latency"
+    device.write_bytes(b"")
+    monkeypatch.setattr(realtime, "CPU_LATENCY_DEVICE", str(device))
+    request = CpuLatencyRequest(0)
+    assert request.active
+    assert struct.unpack("i", device.read_bytes()) == (0,)
+    request.close()
+    assert not request.active
+    request.close()  # idempotent
+
+
+def test_latency_request_without_the_device_is_inactive(tmp_path, monkeypatch):
+    monkeypatch.setattr(realtime, "CPU_LATENCY_DEVICE", str(tmp_path / "missing"))
+    assert not CpuLatencyRequest(0).active
