@@ -2,8 +2,8 @@
 
 ``live``: wall-clock ticks. Sleep until ``spin`` before the deadline, then spin on
 the clock to it. The default spins the whole wait: measured here, a tick that follows
-a sleep computes about twice as slowly (≈ 300-400 µs instead of ≈ 180 µs: the idle
-core loses its caches and clock), which leaves too little of the 1 ms period on a
+a sleep computes about twice as slowly (≈ 300-350 µs instead of ≈ 150 µs in batch: the
+idle core loses its caches and clock), which leaves too little of the 1 ms period on a
 shared 2-core machine; spinning costs one core. ``spin=0.0003`` sleeps, then spins
 the last 300 µs (PLATFORM-NOTES): the control process uses it, because at SCHED_FIFO
 priority a task that never sleeps is throttled by the kernel for 50 ms a second. Each deadline

@@ -6,7 +6,9 @@ that the loop also runs where it is not permitted (no root, no such device).
 - ``fifo_priority``: ``SCHED_FIFO`` so that ordinary processes cannot preempt the loop.
 - ``lock_memory``: ``mlockall(MCL_CURRENT | MCL_FUTURE)``, and glibc's ``mallopt`` told
   neither to return freed memory to the kernel nor to serve large blocks with fresh
-  ``mmap`` s, so that the loop takes no page faults once running.
+  ``mmap`` s, so that the loop takes no page faults once running (measured: about 75
+  minor faults a second without it, none with it). It makes the whole mapping resident:
+  the control process then holds about 0.6 GB instead of 0.2 GB.
 - ``CpuLatencyRequest``: a PM QoS request of 0 µs on ``/dev/cpu_dma_latency`` while the
   process holds it open: idle CPUs poll instead of halting, so a timer wake-up does not
   wait for a halted (virtual) CPU to be resumed. Idle CPUs then spin: it costs power (on

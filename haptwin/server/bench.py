@@ -3,7 +3,8 @@
 Measured in one run: per-condition compute of both sides' tick, the simulated
 world's step, a whole batch trial, a live control process for ``seconds`` with a
 reader process polling its telemetry at 60 Hz, and the telemetry ring's write.
-Numbers are wall-clock on whatever machine runs it; tests never assert them.
+Numbers are wall-clock on whatever machine runs it (the batch trial also per CPU
+second, and the live part says what else the machine ran); tests never assert them.
 """
 
 from __future__ import annotations
@@ -89,7 +90,7 @@ def batch_trial(max_seconds: float | None) -> dict:
     clock = time.perf_counter
     gc.collect()
     gc.disable()
-    wall = clock()
+    wall, cpu = clock(), time.process_time()
     try:
         while session.operator.status is Status.RUNNING and (
             limit is None or len(durations) < limit
@@ -99,11 +100,14 @@ def batch_trial(max_seconds: float | None) -> dict:
             durations.append(clock() - start)
     finally:
         gc.enable()
-    wall = clock() - wall
+    wall, cpu = clock() - wall, time.process_time() - cpu
     sim = len(durations) * session.world.timestep
     return {
         "tick_us": percentiles(np.array(durations) * 1e6, ("p50", "p99")),
         "realtime_factor": round(sim / wall, 2),
+        # Per CPU second of this process: what the code achieves when other processes
+        # take turns on the CPUs (the wall-clock figure above counts their time too).
+        "cpu_realtime_factor": round(sim / cpu, 2) if cpu > 0 else None,
         "sim_s": round(sim, 3),
         "completed": session.operator.status is Status.COMPLETED,
     }
@@ -213,7 +217,7 @@ def run_bench(quick: bool) -> dict[str, Any]:
     batch = batch_trial(5.0 if quick else None)
     result["batch_tick_us"] = batch["tick_us"]
     result["batch_realtime_factor"] = batch["realtime_factor"]
-    result["batch_trial"] = {k: batch[k] for k in ("sim_s", "completed")}
+    result["batch_trial"] = {k: batch[k] for k in ("sim_s", "completed", "cpu_realtime_factor")}
     result["live"] = live(10.0 if quick else 60.0)
     result["telemetry_write_us"] = telemetry_write(20_000 if quick else 100_000)
     result["targets"] = {
