@@ -3,7 +3,8 @@
 Measured in one run: per-condition compute of both sides' tick, the simulated
 world's step, a whole batch trial, a live control process for ``seconds`` with a
 reader process polling its telemetry at 60 Hz, and the telemetry ring's write.
-Numbers are wall-clock on whatever machine runs it; tests never assert them.
+Numbers are wall-clock on whatever machine runs it (the batch trial also per CPU
+second, and the live part says what else the machine ran); tests never assert them.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import argparse
 import gc
 import json
 import multiprocessing as mp
+import os
 import time
 from typing import Any
 
@@ -88,7 +90,7 @@ def batch_trial(max_seconds: float | None) -> dict:
     clock = time.perf_counter
     gc.collect()
     gc.disable()
-    wall = clock()
+    wall, cpu = clock(), time.process_time()
     try:
         while session.operator.status is Status.RUNNING and (
             limit is None or len(durations) < limit
@@ -98,11 +100,14 @@ def batch_trial(max_seconds: float | None) -> dict:
             durations.append(clock() - start)
     finally:
         gc.enable()
-    wall = clock() - wall
+    wall, cpu = clock() - wall, time.process_time() - cpu
     sim = len(durations) * session.world.timestep
     return {
         "tick_us": percentiles(np.array(durations) * 1e6, ("p50", "p99")),
         "realtime_factor": round(sim / wall, 2),
+        # Per CPU second of this process: what the code achieves when other processes
+        # take turns on the CPUs (the wall-clock figure above counts their time too).
+        "cpu_realtime_factor": round(sim / cpu, 2) if cpu > 0 else None,
         "sim_s": round(sim, 3),
         "completed": session.operator.status is Status.COMPLETED,
     }
@@ -122,6 +127,31 @@ def telemetry_write(writes: int) -> dict:
     finally:
         ring.close()
     return percentiles(durations * 1e6, ("p50", "p99"))
+
+
+def _fifo_cpu_ticks(exclude_pid: int | None) -> dict[int, int]:
+    """CPU time [clock ticks] of every SCHED_FIFO/RR thread of other processes, by tid."""
+    out: dict[int, int] = {}
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        if int(pid) == exclude_pid:
+            continue
+        try:
+            for tid in os.listdir(f"/proc/{pid}/task"):
+                with open(f"/proc/{pid}/task/{tid}/stat") as f:
+                    stat = f.read()
+                fields = stat[stat.rindex(")") + 2 :].split()
+                if int(fields[38]) in (1, 2):  # policy: SCHED_FIFO, SCHED_RR
+                    out[int(tid)] = int(fields[11]) + int(fields[12])  # utime + stime
+        except (OSError, IndexError, ValueError):
+            continue
+    return out
+
+
+def _steal_ticks() -> int:
+    """Clock ticks the hypervisor took from this machine's CPUs (``steal`` in /proc/stat)."""
+    with open("/proc/stat") as f:
+        fields = f.readline().split()
+    return int(fields[8]) if len(fields) > 8 else 0
 
 
 def _poll_at_60hz(ring_name: str, seconds: float, out) -> None:
@@ -149,10 +179,14 @@ def live(seconds: float) -> dict:
         sup.send(cmd.StartTrial(participant_seed=0))
         recv, send = ctx.Pipe(duplex=False)
         reader = ctx.Process(target=_poll_at_60hz, args=(sup.ring.name, seconds, send), daemon=True)
+        others, steal = _fifo_cpu_ticks(sup.info.get("pid")), _steal_ticks()
         reader.start()
         lateness, missed, lost = recv.recv()
+        others_after, steal = _fifo_cpu_ticks(sup.info.get("pid")), _steal_ticks() - steal
         reader.join(5)
         status = sup.status()
+    hz = os.sysconf("SC_CLK_TCK")
+    other_fifo = sum(t - others.get(tid, 0) for tid, t in others_after.items())
     late = int(np.sum(lateness > 500.0))
     return {
         "seconds": seconds,
@@ -163,6 +197,14 @@ def live(seconds: float) -> dict:
         "reader_lost_rows": int(lost),
         "lateness_histogram": status["lateness_histogram"],
         "realtime_priority": status["realtime_priority"],
+        "memory_locked": sup.info.get("memory_locked", False),
+        # What else the machine ran meanwhile: SCHED_FIFO/RR threads of other processes
+        # compete with the loop for the CPUs; steal is time the hypervisor took.
+        "machine": {
+            "other_fifo_cpu_s": round(other_fifo / hz, 2),
+            "steal_s": round(steal / hz, 2),
+            "cpus": os.cpu_count(),
+        },
     }
 
 
@@ -175,7 +217,7 @@ def run_bench(quick: bool) -> dict[str, Any]:
     batch = batch_trial(5.0 if quick else None)
     result["batch_tick_us"] = batch["tick_us"]
     result["batch_realtime_factor"] = batch["realtime_factor"]
-    result["batch_trial"] = {k: batch[k] for k in ("sim_s", "completed")}
+    result["batch_trial"] = {k: batch[k] for k in ("sim_s", "completed", "cpu_realtime_factor")}
     result["live"] = live(10.0 if quick else 60.0)
     result["telemetry_write_us"] = telemetry_write(20_000 if quick else 100_000)
     result["targets"] = {
