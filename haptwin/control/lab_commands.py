@@ -9,44 +9,16 @@ simulated task) is refused with a reason.
 
 from __future__ import annotations
 
-import dataclasses
-
 from haptwin.control.config import ChannelWeights, Condition, FixtureConfig
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.master_side import MasterSide
 from haptwin.errors import HaptwinError
-from haptwin.sim.layout import ObstacleConfig, TaskLayout
+from haptwin.sim.layout import TaskLayout
+from haptwin.sim.layout_edit import edited_layout
 
 
 class LabCommandRefused(HaptwinError):
     """A command that real arms do not take, or that the layout refuses; nothing changed."""
-
-
-def edited_layout(layout: TaskLayout, command: object) -> TaskLayout:
-    """``layout`` with an obstacle added, moved or removed (validated by ``TaskLayout``)."""
-    obstacles = list(layout.obstacles)
-    names = [o.name for o in obstacles]
-    if isinstance(command, cmd.AddObstacle):
-        if command.name in names:
-            raise LabCommandRefused(f"an obstacle named {command.name!r} exists already")
-        obstacles.append(
-            ObstacleConfig(command.name, (command.x, command.y), command.radius, command.height)
-        )
-    else:
-        if command.name not in names:
-            raise LabCommandRefused(f"no obstacle named {command.name!r}; there are {names}")
-        i = names.index(command.name)
-        if isinstance(command, cmd.RemoveObstacle):
-            obstacles.pop(i)
-        else:
-            old = obstacles[i]
-            obstacles[i] = ObstacleConfig(
-                old.name,
-                (command.x, command.y),
-                old.radius if command.radius is None else command.radius,
-                old.height if command.height is None else command.height,
-            )
-    return dataclasses.replace(layout, obstacles=tuple(obstacles))
 
 
 class LabCommands:

@@ -28,7 +28,8 @@ from haptwin.control.teleop import Teleoperation
 from haptwin.control.torque_filter import calibrate
 from haptwin.errors import ConfigError, HaptwinError
 from haptwin.sim.hand import Hand, InteractiveHand
-from haptwin.sim.layout import ObstacleConfig, TaskLayout
+from haptwin.sim.layout import TaskLayout
+from haptwin.sim.layout_edit import edited_layout
 from haptwin.sim.normal_blocks import NormalBlocks
 from haptwin.sim.operator import SimulatedOperator, Status
 from haptwin.sim.participant import Participant
@@ -221,7 +222,7 @@ class SimSession:
             case cmd.SetFixture(gain=g, distance=d):
                 master.set_fixture(FixtureConfig(g, d))
             case cmd.AddObstacle() | cmd.MoveObstacle() | cmd.RemoveObstacle():
-                self._set_layout(self._edited_layout(command))
+                self._set_layout(edited_layout(self.layout, command))
                 return {"layout_version": self.layout_version}
             case cmd.SetHandTarget(x=x, y=y, z=z):
                 self._set_hand_target(np.array([x, y, z]))
@@ -251,31 +252,6 @@ class SimSession:
             case _:
                 raise CommandRefused(f"unknown command {type(command).__name__}")
         return {}
-
-    def _edited_layout(self, command: object) -> TaskLayout:
-        obstacles = list(self.layout.obstacles)
-        names = [o.name for o in obstacles]
-        if isinstance(command, cmd.AddObstacle):
-            if command.name in names:
-                raise CommandRefused(f"an obstacle named {command.name!r} exists already")
-            obstacles.append(
-                ObstacleConfig(command.name, (command.x, command.y), command.radius, command.height)
-            )
-        else:
-            if command.name not in names:
-                raise CommandRefused(f"no obstacle named {command.name!r}; there are {names}")
-            i = names.index(command.name)
-            if isinstance(command, cmd.RemoveObstacle):
-                obstacles.pop(i)
-            else:
-                old = obstacles[i]
-                obstacles[i] = ObstacleConfig(
-                    old.name,
-                    (command.x, command.y),
-                    old.radius if command.radius is None else command.radius,
-                    old.height if command.height is None else command.height,
-                )
-        return dataclasses.replace(self.layout, obstacles=tuple(obstacles))
 
     def _set_layout(self, layout: TaskLayout) -> None:
         self.world.set_obstacles(layout)

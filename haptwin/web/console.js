@@ -1,25 +1,8 @@
 // haptwin console: controls call the REST API, the stream feeds the status and plots.
 "use strict";
-const $ = (id) => document.getElementById(id);
 const history = [];  // [t, torque_error, master tau_cmd[7]]
 const HISTORY_S = 10;
 const COLORS = ["#2563eb", "#dc2626", "#16a34a", "#9333ea", "#ea580c", "#0891b2", "#4b5563"];
-
-async function api(method, path, body) {
-  const response = await fetch("/api" + path, {
-    method, credentials: "same-origin",
-    headers: body ? { "Content-Type": "application/json" } : {},
-    body: body ? JSON.stringify(body) : undefined,
-  });
-  const data = await response.json().catch(() => ({}));
-  if (!response.ok) {
-    const detail = typeof data.detail === "string" ? data.detail : JSON.stringify(data.detail);
-    $("message").textContent = `${method} ${path}: ${detail}`;
-    throw new Error(detail);
-  }
-  $("message").textContent = "";
-  return data;
-}
 
 function plot(canvas, series, lo, hi) {
   const g = canvas.getContext("2d"), w = canvas.width, h = canvas.height;

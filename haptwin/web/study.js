@@ -1,23 +1,6 @@
 // haptwin study page: studies, participants, trials with downloads, NASA-TLX, report.
 "use strict";
-const $ = (id) => document.getElementById(id);
 let studyId = null, tlxFor = null, subscales = [];
-
-async function api(method, path, body) {
-  const response = await fetch("/api" + path, {
-    method, credentials: "same-origin",
-    headers: body ? { "Content-Type": "application/json" } : {},
-    body: body ? JSON.stringify(body) : undefined,
-  });
-  const data = await response.json().catch(() => ({}));
-  if (!response.ok) {
-    const detail = typeof data.detail === "string" ? data.detail : JSON.stringify(data.detail);
-    $("message").textContent = `${method} ${path}: ${detail}`;
-    throw new Error(detail);
-  }
-  $("message").textContent = "";
-  return data;
-}
 
 const cell = (text) => { const td = document.createElement("td"); td.textContent = text ?? "–"; return td; };
 const num = (v, d = 3) => (v === null || v === undefined ? "–" : Number(v).toFixed(d));

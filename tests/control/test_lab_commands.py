@@ -6,6 +6,7 @@ from haptwin.control.config import CouplingConfig
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.lab_commands import LabCommandRefused, LabCommands
 from haptwin.control.teleop import Teleoperation
+from haptwin.errors import HaptwinError
 
 
 @pytest.fixture
@@ -30,7 +31,7 @@ def test_condition_and_obstacles_act_on_the_master_side(lab):
 
 def test_refused_commands_change_nothing(lab):
     before = (lab.layout, lab.layout_version)
-    with pytest.raises(LabCommandRefused, match="exists already"):
+    with pytest.raises(HaptwinError, match="exists already"):
         lab.apply(cmd.AddObstacle(lab.layout.obstacles[0].name, 0.4, 0.1))
     with pytest.raises(LabCommandRefused, match="real arms do not have"):
         lab.apply(cmd.StartTrial())

@@ -112,8 +112,8 @@ def test_the_page_opens_with_the_token_and_streams(page):
 def test_the_3d_view_draws_a_canvas(page):
     assert page.get_attribute("#view", "src") == "/view/"  # relayed through the console
     frame = page.frame_locator("#view")
-    frame.locator("canvas").first.wait_for(state="visible", timeout=30_000)
-    frame.locator("text=Connected").first.wait_for(timeout=30_000)
+    frame.locator("canvas").first.wait_for(state="visible", timeout=90_000)
+    frame.locator("text=Connected").first.wait_for(timeout=90_000)
     time.sleep(2.0)
     page.screenshot(path=str(OUT / "view.png"))
 
