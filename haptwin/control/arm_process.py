@@ -36,7 +36,8 @@ from haptwin.control.lab_commands import LabCommands
 from haptwin.control.lab_config import LabConfig
 from haptwin.control.lab_telemetry import fill_record, fill_row
 from haptwin.control.model import ArmModel
-from haptwin.control.process import STOP_TICKS, ProcessConfig, _try_realtime
+from haptwin.control.process import STOP_TICKS, ProcessConfig
+from haptwin.control.realtime import fifo_priority
 from haptwin.control.safety import Fault
 from haptwin.errors import HaptwinError
 
@@ -152,7 +153,7 @@ def arm_main(
     row = np.zeros(WIDTH)
     # SCHED_FIFO when permitted: the loop blocks in the driver's read between ticks, so it
     # never starves the machine, and nothing at normal priority delays its tick.
-    realtime = _try_realtime() if pc.realtime_priority else False
+    realtime = fifo_priority(50) if pc.realtime_priority else False
     ring.state = ProcessState.RUNNING
     status.send(
         {"ok": True, "role": role, "pid": os.getpid(), "realtime_priority": realtime, **info}
