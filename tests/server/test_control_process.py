@@ -101,7 +101,9 @@ def test_estop_latches_and_reset_clears_it(sup):
     reader = sup.reader()
     sup.send(cmd.EStop())
     last = wait_rows(reader, 0.3)[-1]
-    assert "estop" in unbits(field(last, "faults_m"), FAULT_BITS)
+    assert "estop" in unbits(field(last, "faults_m"), FAULT_BITS), unbits(
+        field(last, "faults_m"), FAULT_BITS
+    )
     assert "estop" in unbits(field(last, "faults_s"), FAULT_BITS)
     sup.send(cmd.Reset())
     last = wait_rows(reader)[-1]
@@ -114,7 +116,7 @@ def test_a_trial_with_the_autopilot_starts_and_runs(sup):
     assert reply.data["trial_id"] >= 1
     rows = wait_rows(reader, 3.0)
     states = set(field(rows, "trial_state").astype(int))
-    assert TrialState.RUNNING in states  # the peg left the start hole
+    assert TrialState.RUNNING in states, sup.send(cmd.GetTrial()).data  # peg left the hole
     sup.send(cmd.StopTrial())
     assert field(wait_rows(reader)[-1], "trial_state") == TrialState.ABORTED
     sup.send(cmd.Reset())
