@@ -130,11 +130,16 @@ def _view_pixels(page):
 
 def test_the_3d_scene_follows_an_obstacle_moved_through_the_api(page, console):
     page.locator("#view").scroll_into_view_if_needed()
-    page.wait_for_timeout(2000)
+    # Pixels that changed clearly in 1 s: few once the scene has loaded and settled, when
+    # nothing but the hand's tremor moves (a slow machine may still be streaming meshes).
     first = _view_pixels(page)
-    page.wait_for_timeout(1000)
-    # Pixels that changed clearly: few while nothing but the hand's tremor moves.
-    idle = int((np.abs(_view_pixels(page) - first) > 40).sum())
+    for _ in range(20):
+        page.wait_for_timeout(1000)
+        latest = _view_pixels(page)
+        idle = int((np.abs(latest - first) > 40).sum())
+        first = latest
+        if idle < 60:
+            break
     request = urllib.request.Request(
         f"{console}/api/obstacles/obstacle_2",
         method="PUT",
