@@ -112,11 +112,18 @@ def test_estop_latches_and_reset_clears_it(sup):
 
 def test_a_trial_with_the_autopilot_starts_and_runs(sup):
     reader = sup.reader()
-    reply = sup.send(cmd.StartTrial(participant_seed=1))
-    assert reply.data["trial_id"] >= 1
-    rows = wait_rows(reader, 3.0)
-    states = set(field(rows, "trial_state").astype(int))
-    assert TrialState.RUNNING in states, sup.send(cmd.GetTrial()).data  # peg left the hole
+    for _ in range(3):
+        reply = sup.send(cmd.StartTrial(participant_seed=1))
+        assert reply.data["trial_id"] >= 1
+        rows = wait_rows(reader, 3.0)
+        states = set(field(rows, "trial_state").astype(int))
+        info = sup.send(cmd.GetTrial()).data
+        # A shared CI machine can stall the loop into a (correct) overrun stop; that is
+        # the bench's business: start again. Any other end fails the test.
+        if TrialState.RUNNING in states or "overrun" not in info["reason"]:
+            break
+        sup.send(cmd.Reset())
+    assert TrialState.RUNNING in states, info  # the peg left the start hole
     sup.send(cmd.StopTrial())
     assert field(wait_rows(reader)[-1], "trial_state") == TrialState.ABORTED
     sup.send(cmd.Reset())
