@@ -137,9 +137,18 @@ def test_obstacles_add_move_refuse_and_delete(client):
 
 
 def test_trial_start_stop_and_list(client):
-    trial = client.post("/api/trials", json={"participant_seed": 2}, headers=AUTH).json()
-    state = settle(client, 3.0)
-    assert state["trial_state"] in ("armed", "running")
+    for _ in range(3):
+        trial = client.post("/api/trials", json={"participant_seed": 2}, headers=AUTH).json()
+        state = settle(client, 3.0)
+        # A shared CI machine can stall the loop into a (correct) overrun stop, which ends
+        # the trial: that is the bench's business, so start again; any other end fails.
+        if (
+            state["trial_state"] in ("armed", "running")
+            or "overrun" not in state["faults"]["master"]
+        ):
+            break
+        client.post("/api/reset", headers=AUTH)
+    assert state["trial_state"] in ("armed", "running"), state["faults"]
     assert client.get(f"/api/trials/{trial['id']}", headers=AUTH).json()["participant_seed"] == 2
     assert client.post("/api/trials/current/stop", headers=AUTH).status_code == 200
     assert settle(client)["trial_state"] == "aborted"
