@@ -200,8 +200,8 @@ class ArmLoop:
 
     def confirm(self, motion: Motion) -> bool:
         """The console's word for ``motion``: start it if this arm waits for it (True);
-        a word for another motion, or none awaited, changes nothing (False)."""
-        if motion is Motion.NONE or motion is not self.awaiting:
+        a word for another motion, none awaited or a latched stop changes nothing (False)."""
+        if motion is Motion.NONE or motion is not self.awaiting or self.safety.faults:
             return False
         self._confirmed = True
         return True

@@ -289,11 +289,17 @@ class LabSupervisor:
 
     def _confirm(self, motion: Motion) -> cmd.Reply:
         """The operator's word for ``motion``, to both arms through the link; refused
-        (nothing sent) when no arm waits for it."""
-        waiting = {}
+        (nothing sent) while a stop is latched (``StopLatched``) or when no arm waits for it."""
+        waiting, latched, where = {}, [], []
         for role in ROLES:
             record = self.link.read(role)
             waiting[role] = Motion(int(record[RECORD["awaiting"]])) if record is not None else None
+            names = unbits(record[RECORD["faults"]], FAULT_BITS) if record is not None else []
+            latched += names
+            where += [f"{role}: {name}" for name in names]
+        if latched:
+            error = f"a stop is latched ({', '.join(where)}): reset before confirming a motion"
+            raise rejected(cmd.Reply(0, False, error, {"latched": latched}))
         if motion not in waiting.values():
             now = ", ".join(
                 f"the {role} waits for {m.label if m else 'nothing'}" for role, m in waiting.items()

@@ -327,3 +327,18 @@ def test_the_master_s_filter_takes_the_noise_the_slave_calibrated_at_rest(model)
     master.step(state(NEUTRAL, t + 0.001), peer, t + 0.001)
     assert master.phase is Phase.COUPLED and master.filter_noise == "slave at rest"
     assert master.side.filter.noise == slave_noise
+
+
+def test_a_confirmation_during_a_latched_stop_is_not_kept_for_after_the_reset(model):
+    slave = ArmLoop("slave", FakeDriver(model), CouplingConfig(), StartupConfig(), NEUTRAL)
+    slave.phase, slave.reached_neutral = Phase.ALIGN, True
+    slave.step(state(NEUTRAL, 0.001), record(NEUTRAL + 0.05, 0.001, Phase.ALIGN), 0.001)
+    assert slave.awaiting is Motion.ALIGN
+    slave.estop()
+    assert not slave.confirm(Motion.ALIGN)
+    slave.reset(state(NEUTRAL, 0.002), 0.002, 1)
+    for k in range(3, 200):
+        slave.step(
+            state(NEUTRAL, k * 1e-3), record(NEUTRAL + 0.05, k * 1e-3, Phase.ALIGN), k * 1e-3
+        )
+    assert slave.awaiting is Motion.ALIGN and slave._align is None  # waits for a new word

@@ -73,3 +73,22 @@ def test_a_confirmation_reaches_only_an_arm_that_waits_for_that_motion(link):
     reply = supervisor.send(cmd.ConfirmMotion("descend"))
     assert reply.ok and reply.data == {"confirmed": "descend"}
     assert (link.confirms, link.confirmed) == (1, Motion.DESCEND)
+
+
+def test_a_confirmation_is_refused_while_a_stop_is_latched(link):
+    from haptwin.control.ipc import commands as cmd
+    from haptwin.control.ipc.lab_link import Motion
+    from haptwin.control.ipc.layout import FAULT_BITS, bits
+    from haptwin.control.latched import StopLatched
+    from haptwin.server.lab_supervisor import LabSupervisor
+
+    supervisor = LabSupervisor.__new__(LabSupervisor)
+    supervisor.link = link
+    slave = np.zeros(RECORD_WIDTH)
+    slave[RECORD["awaiting"]] = Motion.ALIGN
+    slave[RECORD["faults"]] = bits(["estop"], FAULT_BITS)
+    link.publish("master", np.zeros(RECORD_WIDTH))
+    link.publish("slave", slave)
+    with pytest.raises(StopLatched, match="slave: estop"):
+        supervisor.send(cmd.ConfirmMotion("align"))
+    assert link.confirms == 0
