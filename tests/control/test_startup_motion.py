@@ -170,3 +170,14 @@ def test_a_master_does_not_time_out_while_the_slave_waits_for_the_operator(slave
         master.step(state(neutral, t), record(neutral, t, Phase.ALIGN), t)
     assert master.safety.faults == (Fault.STARTUP,)
     assert master.reason == "the slave arm did not get ready in time"
+
+
+@pytest.mark.parametrize(
+    "name, value",
+    [("approach_height", 0.0), ("descent_speed", 0.5), ("descent_step", -0.01), ("clearance", 0.2)],
+)
+def test_the_start_up_motion_settings_are_checked(name, value):
+    from haptwin.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=f"startup.{name}"):
+        StartupConfig(**{name: value})
