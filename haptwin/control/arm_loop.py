@@ -4,13 +4,27 @@ Each arm process (``runtime.arm_process``) owns one ``ArmLoop``. Per tick it get
 arm's state and the other arm's latest record from the shared-memory link
 (``control.ipc.lab_link``) and returns the torque to command. Every torque, in every
 phase, leaves through the side's one ``SafetyStage``: finite, clamped to 87/12 N·m and
-rate-limited from the previous tick's output, damped stop while a fault is latched.
+rate-limited from the command the robot last received, damped stop while a fault is
+latched; the stage also stops a joint that nears its limit, with the limits of the robot
+this arm is (an FR3's differ from a Panda's, ``limits.JOINT_POSITION_LIMITS``).
 
 Phases (``Phase``): TO_NEUTRAL (minimum-jerk move, joint PD) → AT_NEUTRAL (hold, wait for
 the other arm) → ALIGN (the slave's reference walks slowly to the master, the master
 holds) → COUPLED (``MasterSide``/``SlaveSide`` as in simulation). A latched fault freezes
 the phase; only ``reset()`` (an explicit operator command) clears it, and coupling then
 engages again only after a new ALIGN.
+
+No motion starts without the console's word (``confirm``, ``lab_link.Motion``): the arm
+holds where it stands and shows the motion it waits for (``awaiting``) until the
+operator, hands off the master and standing by the stop, confirms it. Given the task
+``layout`` (the slave) and a neutral pose with the peg in the start hole, TO_NEUTRAL is
+two motions: APPROACH, a joint move to the pose with the peg ``approach_height`` above
+the start block, then DESCEND, the peg straight down into the hole
+(``startup.VerticalDescent``, checked by IK at its points). The approach and, after
+every reset, the align walk toward the master are checked against the table, the blocks
+and the obstacles before the arm waits for their word (``path_check``, a sample per
+tick); a path that would hit something latches ``startup`` with a reason naming it.
+An arm already at the neutral pose skips the motions to it.
 
 Every timeout runs on this arm's robot clock: each state adds the robot time since the
 previous one (``driver.elapsed``, libfranka's ``readOnce`` duration; ``dt`` for a
@@ -34,26 +48,32 @@ import numpy as np
 
 from haptwin.control.arm_state import ArmState
 from haptwin.control.arm_watch import ArmWatch
-from haptwin.control.config import CouplingConfig
+from haptwin.control.config import CouplingConfig, KalmanNoise
 from haptwin.control.drivers.base import ArmDriver
 from haptwin.control.drivers.errors import DriverError
-from haptwin.control.ipc.lab_link import RECORD, Phase
+from haptwin.control.ipc.lab_link import RECORD, Motion, Phase
 from haptwin.control.ipc.layout import FAULT_BITS, bits
 from haptwin.control.lab_config import StartupConfig
+from haptwin.control.limits import JointLimits
 from haptwin.control.master_side import MasterOutput, MasterSide
 from haptwin.control.packets import MasterPacket, SlavePacket
-from haptwin.control.safety import Fault
+from haptwin.control.path_check import Keepout, PathCheck, align_walk, joint_line
+from haptwin.control.safety import JOINT_MARGIN, Fault
 from haptwin.control.slave_side import SlaveOutput, SlaveSide
-from haptwin.control.startup import AlignReference, JointMove, hold_torque
+from haptwin.control.startup import AlignReference, JointMove, VerticalDescent, hold_torque
+from haptwin.control.torque_filter import TorqueKalmanFilter
+from haptwin.task.layout import TaskLayout
 
 _F_TIME, _F_PHASE, _F_TICK = RECORD["time"], RECORD["phase"], RECORD["tick"]
 _F_FAULTS, _F_RESETS = RECORD["faults"], RECORD["resets_seen"]
-_F_RECOVERING = RECORD["recovering"]
+_F_RECOVERING, _F_AWAITING = RECORD["recovering"], RECORD["awaiting"]
 
 #: Longest robot time [s] the other arm's record may stand still while it recovers.
 RECOVERY_MAX_S = 10.0
 #: Longest robot time [s] one state may add to the align reference's step.
 _MAX_STEP_S = 0.005
+#: Path samples checked per tick (each costs a forward-kinematics pass).
+_CHECKS_PER_TICK = 1
 #: Reasons of faults latched without one of their own.
 _REASONS = {
     Fault.ESTOP: "stopped by the console (e-stop or shutdown)",
@@ -74,6 +94,11 @@ class ArmLoop:
         neutral_q: the neutral pose [rad], (7,).
         dt: the nominal tick [s] (the robot's clock paces the real one).
         obstacles: obstacle centres [m], (N, 3), slave base frame (master only).
+        layout: the task's layout (slave only): its start hole and what its start-up
+            motions keep clear of; ``None``: one joint move to the neutral pose, unchecked.
+        noise: this arm's torque sensor noise, calibrated at rest before control
+            (``startup.calibrate_at_rest``), published in its record; the master's filter
+            of the slave's torque takes the slave's when coupling engages.
     """
 
     def __init__(
@@ -85,8 +110,15 @@ class ArmLoop:
         neutral_q: np.ndarray,
         dt: float = 0.001,
         obstacles: np.ndarray = (),
+        layout: TaskLayout | None = None,
+        noise: KalmanNoise | None = None,
     ) -> None:
         self.role = role
+        #: This arm's calibrated sensor noise (``None``: not calibrated).
+        self.noise = noise
+        #: Where the master's torque filter took its noise from ("configured" until the
+        #: slave's calibration is taken when coupling engages).
+        self.filter_noise = "configured"
         self.driver = driver
         self.side: MasterSide | SlaveSide
         if role == "master":
@@ -96,6 +128,39 @@ class ArmLoop:
         self.safety = self.side.safety
         self.startup = startup
         self.neutral_q = np.asarray(neutral_q, dtype=float)
+        #: The joint position limits of the robot this arm is (``driver.robot_type``).
+        self.joint_limits = JointLimits.of(getattr(driver, "robot_type", "panda"))
+        self.safety.set_joint_limits(self.joint_limits)
+        self.joint_limits.check_pose(self.neutral_q, JOINT_MARGIN, f"{role}'s neutral pose")
+        #: The start-up motion waiting for the console's confirmation (``NONE``: none).
+        self.awaiting = Motion.NONE
+        self._confirmed = False
+        self._stage = ""
+        self._check: PathCheck | None = None
+        self._goal: np.ndarray | None = None
+        self._keepout: Keepout | None = None
+        self._descent: VerticalDescent | None = None
+        if layout is not None and role == "slave":
+            self._keepout = Keepout.of(layout, startup.clearance)
+            tip = driver.model.ee_pose(self.neutral_q)[0]
+            hole = layout.start_hole
+            top = layout.table_height + hole.height + startup.approach_height
+            off_axis = float(np.hypot(tip[0] - hole.xy[0], tip[1] - hole.xy[1]))
+            in_hole = off_axis < layout.hole_half_width and tip[2] < top
+            # a neutral pose elsewhere (a lab file's own) is reached by the approach alone
+            self._descent = (
+                None
+                if not in_hole
+                else VerticalDescent(
+                    driver.model,
+                    self.neutral_q,
+                    top - tip[2],
+                    startup.descent_step,
+                    startup.descent_speed,
+                    self.joint_limits,
+                    JOINT_MARGIN,
+                )
+            )
         self._kp = np.asarray(startup.hold_kp, dtype=float)
         self._kd = np.asarray(startup.hold_kd, dtype=float)
         self._align_kp = np.asarray(coupling.slave.kp, dtype=float)
@@ -133,6 +198,14 @@ class ArmLoop:
         """Latch the e-stop: damped stop until ``reset``."""
         self.safety.estop()
 
+    def confirm(self, motion: Motion) -> bool:
+        """The console's word for ``motion``: start it if this arm waits for it (True);
+        a word for another motion, none awaited or a latched stop changes nothing (False)."""
+        if motion is Motion.NONE or motion is not self.awaiting or self.safety.faults:
+            return False
+        self._confirmed = True
+        return True
+
     def reset(self, state: ArmState, now: float, resets: int) -> None:
         """The operator's explicit recovery: clear the robot's errors if it has any, clear
         the latched faults and start again from the neutral move or the align phase."""
@@ -150,6 +223,9 @@ class ArmLoop:
         self._move = None
         self._align = None
         self._sent = None
+        self._stage = ""
+        self._check = None
+        self._await(Motion.NONE)
 
     # -- per tick ----------------------------------------------------------------------
 
@@ -171,6 +247,9 @@ class ArmLoop:
         if self.watch.check(state, sent, elapsed):
             detail = getattr(self.driver, "control_error", "")  # libfranka's own words
             self._fault(Fault.ARM_FAULT, f"{self.watch.reason}{': ' + detail if detail else ''}")
+        near_limit = self.safety.check_joints(state.q, state.dq)
+        if near_limit and not self.reason:
+            self.reason = near_limit
         if peer is not None:
             self._peer_seen = True
             peer_phase = Phase(int(peer[_F_PHASE]))
@@ -202,24 +281,11 @@ class ArmLoop:
     ) -> np.ndarray:
         stopped = bool(self.safety.faults)
         now = self.clock
-        elapsed = now - (self._since if self._since is not None else now)
         if self.phase is Phase.TO_NEUTRAL:
-            if self._move is None:
-                self._move = JointMove(state.q, self.neutral_q, self.startup.neutral_speed)
-            q_ref, dq_ref = self._move.reference(elapsed)
-            tau = hold_torque(state.q, state.dq, q_ref, dq_ref, self._kp, self._kd)
-            error = float(np.max(np.abs(state.q - self.neutral_q)))
-            if stopped:
-                return tau
-            if self._move.done(elapsed) and error < self.startup.neutral_tolerance:
-                self.reached_neutral = True
-                self._hold_q = self.neutral_q
-                self._enter(Phase.AT_NEUTRAL, now)
-            elif elapsed > self._move.duration + self.startup.phase_timeout_s:
-                self._fault(Fault.STARTUP, f"neutral pose not reached (error {error:.3f} rad)")
-            return tau
+            return self._to_neutral(state, stopped, now)
+        elapsed = now - (self._since if self._since is not None else now)
         if self.phase is Phase.AT_NEUTRAL or self.role == "master":
-            tau = hold_torque(state.q, state.dq, self._hold_q, np.zeros(7), self._kp, self._kd)
+            tau = self._hold(state)
             if stopped:
                 return tau
             if self.phase is Phase.AT_NEUTRAL:
@@ -227,23 +293,162 @@ class ArmLoop:
                     self._hold_q = state.q.copy() if self.role == "master" else self._hold_q
                     self._enter(Phase.ALIGN, now)
             elif peer_phase is Phase.COUPLED:  # the master follows the slave into coupling
+                self._take_peer_noise(peer)
                 self._enter(Phase.COUPLED, now)
-            if elapsed > self.startup.phase_timeout_s and self.phase is not Phase.COUPLED:
+            if peer is not None and peer[_F_AWAITING] != Motion.NONE:
+                self._since = now  # the other arm waits for the operator: no timeout runs
+            elif elapsed > self.startup.phase_timeout_s and self.phase is not Phase.COUPLED:
                 self._fault(Fault.STARTUP, f"the {self._peer_role} arm did not get ready in time")
             return tau
-        # The slave in ALIGN: its reference walks toward the master's joint angles.
+        # The slave in ALIGN: checked, confirmed, then its reference walks to the master.
         q_master = peer[RECORD["q"]] if peer is not None else self._hold_q
         if self._align is None:
-            self._align = AlignReference(state.q, self.startup.align_speed)
-        q_ref = self._align.step(q_master, dt) if not stopped else self._align.q
+            return self._before_align(state, q_master, stopped, now)
+        goal = self._goal if self._goal is not None else q_master
+        moved = float(np.max(np.abs(q_master - goal)))
+        if not stopped and moved > self.startup.align_tolerance:
+            self._fault(
+                Fault.STARTUP,
+                f"the master moved {moved:.3f} rad while the slave aligned to it; reset to "
+                "align again",
+            )
+            stopped = True
+        q_ref = self._align.step(goal, dt) if not stopped else self._align.q
         tau = hold_torque(state.q, state.dq, q_ref, self._align.dq, self._align_kp, self._align_kd)
         if stopped:
             return tau
         gap = float(np.max(np.abs(state.q - q_master)))
-        if self._align.reached(q_master) and gap < self.startup.align_tolerance:
+        if self._align.reached(goal) and gap < self.startup.align_tolerance:
             self._enter(Phase.COUPLED, now)
         elif elapsed > self.startup.phase_timeout_s:
             self._fault(Fault.STARTUP, f"alignment did not converge (gap {gap:.3f} rad)")
+        return tau
+
+    def _take_peer_noise(self, peer: np.ndarray | None) -> None:
+        """The master's filter of the slave's torque (eqs. 4-5) with the noise the slave
+        calibrated at rest, when its record carries one."""
+        filter_ = getattr(self.side, "filter", None)
+        if peer is None or filter_ is None:
+            return
+        r, q = peer[RECORD["noise_r"]], peer[RECORD["noise_q"]]
+        if np.all(r > 0) and np.all(np.isfinite(r)) and np.all(np.isfinite(q)):
+            noise = KalmanNoise(process=tuple(q.tolist()), measurement=tuple(r.tolist()))
+            self.side.filter = TorqueKalmanFilter(noise, self.dt)
+            self.filter_noise = "slave at rest"
+
+    def _hold(self, state: ArmState) -> np.ndarray:
+        """The joint PD holding ``_hold_q`` at rest."""
+        return hold_torque(state.q, state.dq, self._hold_q, np.zeros(7), self._kp, self._kd)
+
+    def _await(self, motion: Motion) -> None:
+        self.awaiting = motion
+        self._confirmed = False
+
+    def _checking(self, what: str, motion: Motion) -> bool:
+        """Advance the path check of ``what``; once it passes, wait for ``motion``'s word.
+        True while the check still runs or refused (then ``startup`` is latched)."""
+        check = self._check
+        if check is None or check.passed:
+            if self.awaiting is not motion and not self._confirmed:
+                self._await(motion)
+            return False
+        check.advance(_CHECKS_PER_TICK)
+        if check.reason:
+            self._fault(Fault.STARTUP, check.reason)
+            return True
+        return not check.passed
+
+    def _to_neutral(self, state: ArmState, stopped: bool, now: float) -> np.ndarray:
+        """TO_NEUTRAL: the checked, confirmed motions to the neutral pose."""
+        elapsed = now - (self._since if self._since is not None else now)
+        tol = self.startup.neutral_tolerance
+        if not self._stage:
+            if float(np.max(np.abs(state.q - self.neutral_q))) < tol:
+                return self._at_neutral(state, now)  # nothing to move
+            self._hold_q = state.q.copy()
+            goal = self._descent.q_top if self._descent is not None else self.neutral_q
+            self._goal = goal
+            self._check = None
+            if self._keepout is not None:
+                path = joint_line(state.q, goal)
+                what = "approach above the start hole"
+                self._check = PathCheck(
+                    self.driver.model, self._keepout, path, self.joint_limits, JOINT_MARGIN, what
+                )
+            self._stage = "approach?"
+        if stopped:
+            return self._stage_torque(state, elapsed)
+        if self._stage == "approach?":
+            if not self._checking("approach", Motion.APPROACH) and self._confirmed:
+                self._await(Motion.NONE)
+                self._move = JointMove(state.q, self._goal, self.startup.neutral_speed)
+                self._stage, self._since, elapsed = "approach", now, 0.0
+        elif self._stage == "descend?" and self._confirmed:
+            self._await(Motion.NONE)
+            self._stage, self._since, elapsed = "descend", now, 0.0
+        tau = self._stage_torque(state, elapsed)
+        motion = self._move if self._stage == "approach" else self._descent
+        if self._stage in ("approach", "descend") and motion is not None:
+            goal = self._goal if self._stage == "approach" else self.neutral_q
+            error = float(np.max(np.abs(state.q - goal)))
+            if motion.done(elapsed) and error < tol:
+                if self._stage == "approach" and self._descent is not None:
+                    self._hold_q = self._goal
+                    self._stage = "descend?"
+                    self._await(Motion.DESCEND)
+                else:
+                    return self._at_neutral(state, now, tau)
+            elif elapsed > motion.duration + self.startup.phase_timeout_s:
+                where = "above the start hole" if self._stage == "approach" else "neutral pose"
+                self._fault(Fault.STARTUP, f"{where} not reached (error {error:.3f} rad)")
+        return tau
+
+    def _stage_torque(self, state: ArmState, elapsed: float) -> np.ndarray:
+        """The PD toward the current stage's reference (a hold while waiting)."""
+        if self._stage == "approach" and self._move is not None:
+            q_ref, dq_ref = self._move.reference(elapsed)
+        elif self._stage == "descend" and self._descent is not None:
+            q_ref, dq_ref = self._descent.reference(elapsed)
+        else:
+            return self._hold(state)
+        return hold_torque(state.q, state.dq, q_ref, dq_ref, self._kp, self._kd)
+
+    def _at_neutral(self, state: ArmState, now: float, tau: np.ndarray | None = None) -> np.ndarray:
+        self.reached_neutral = True
+        self._hold_q = self.neutral_q
+        self._stage = ""
+        self._await(Motion.NONE)
+        self._enter(Phase.AT_NEUTRAL, now)
+        return self._hold(state) if tau is None else tau
+
+    def _before_align(
+        self, state: ArmState, q_master: np.ndarray, stopped: bool, now: float
+    ) -> np.ndarray:
+        """The slave in ALIGN before its walk: the path to the master's pose is checked,
+        then the slave holds and waits for the console's word."""
+        if not self._stage:
+            self._goal = np.array(q_master, dtype=float)
+            self._hold_q = state.q.copy()
+            self._check = None
+            if self._keepout is not None:
+                path = align_walk(state.q, self._goal)
+                what = "align walk to the master's pose"
+                self._check = PathCheck(
+                    self.driver.model, self._keepout, path, self.joint_limits, JOINT_MARGIN, what
+                )
+            self._stage = "align?"
+        tau = self._hold(state)
+        if stopped:
+            return tau
+        if self._checking("align", Motion.ALIGN):
+            return tau
+        if float(np.max(np.abs(q_master - self._goal))) > self.startup.align_tolerance:
+            self._stage = ""  # the master moved meanwhile: check the path to where it is
+            self._await(Motion.NONE)
+        elif self._confirmed:
+            self._await(Motion.NONE)
+            self._align = AlignReference(state.q, self.startup.align_speed)
+            self._stage, self._since = "align", now
         return tau
 
     # -- helpers -----------------------------------------------------------------------

@@ -9,9 +9,11 @@ pipe, and runs the trial state machine on the slave's measured joint angles.
 
 Start-up, in order: connect (a clear message if the robot's and the library's versions
 differ), check mode and errors, set the collision thresholds and the payload, compare
-the robot's gravity with ours, start torque control; then the ``ArmLoop`` phases
-(neutral pose, wait, align, coupling). The process reports the outcome to the console
-on ``status`` before its first tick, and later the cause of each fault when it
+the robot's gravity with ours, calibrate the torque filter from the arm at rest, start
+torque control; then the ``ArmLoop`` phases
+(neutral pose, wait, align, coupling), each motion waiting for the console's word
+(``ConfirmMotion``, the lab link's confirmation count). The process reports the outcome
+to the console on ``status`` before its first tick, and later the cause of each fault when it
 latches. Nothing here writes to disk or logs per tick.
 
 Every way out ramps the arm into the damped stop (e-stop latched, ``STOP_TICKS`` ticks)
@@ -41,10 +43,12 @@ from haptwin.control.ipc.layout import FAULT_BITS, INDEX, WIDTH, unbits
 from haptwin.control.ipc.ring import ProcessState, TelemetryRing
 from haptwin.control.lab_config import LabConfig
 from haptwin.control.latched import StopLatched
+from haptwin.control.limits import JointLimits
 from haptwin.control.model import ArmModel
 from haptwin.control.realtime import fifo_priority
-from haptwin.control.safety import Fault
+from haptwin.control.safety import JOINT_MARGIN, Fault
 from haptwin.control.scripted_hand import ScriptedHandDriver, script_from_env
+from haptwin.control.startup import calibrate_at_rest
 from haptwin.errors import HaptwinError
 from haptwin.runtime.lab_commands import LabCommands
 from haptwin.runtime.lab_telemetry import fill_record, fill_row
@@ -110,16 +114,21 @@ def _connect(config: ArmProcessConfig):
     # TEST ONLY: a scripted hand on the master (refused outside a test run).
     hand = script_from_env(os.environ) if role == "master" else None
     models = lab_models(config)
+    for name, model in models.items():  # each robot type's own joint limits
+        JointLimits.of(config.lab.arm(name).robot).apply_to(model)
     neutral = neutral_pose(config, models["slave"])
+    JointLimits.of(config.lab.arm(role).robot).check_pose(neutral, JOINT_MARGIN, "neutral pose")
     driver = make_driver(role, config.lab.arm(role), models[role])
     if hand is not None:
         driver = ScriptedHandDriver(driver, hand)
     check_ready(role, driver.first_state())
     payload = models["slave"].payload if role == "slave" else None
     diff = driver.configure(config.lab.collision, payload)
+    noise = calibrate_at_rest(driver)  # the sensor at rest, before control starts
     driver.start()
     info = {**driver.info(), "gravity_diff_nm": round(diff, 3)}
-    return driver, neutral, info, models
+    info["noise_std_nm"] = [round(float(v) ** 0.5, 4) for v in noise.measurement]
+    return driver, neutral, info, models, noise
 
 
 def _tell(pipe: Connection, message: object) -> None:
@@ -156,8 +165,20 @@ def arm_main(
     record = np.zeros(RECORD_WIDTH)
     record[RECORD["phase"]] = Phase.CONNECTING
     link.publish(role, record)
+    pc = config.process
+    layout = pc.sim.scene.layout
     try:
-        driver, neutral, info, models = _connect(config)
+        driver, neutral, info, models, noise = _connect(config)
+        loop = ArmLoop(  # a descent the IK cannot follow is refused here
+            role,
+            driver,
+            pc.coupling,
+            config.lab.startup,
+            neutral,
+            obstacles=layout.obstacle_centres() if role == "master" else (),
+            layout=layout if role == "slave" else None,
+            noise=noise,
+        )
     except HaptwinError as exc:
         record[RECORD["phase"]] = Phase.FAILED
         link.publish(role, record)
@@ -166,16 +187,6 @@ def arm_main(
         ring.close()
         link.close()
         os._exit(EXIT_STARTUP_FAILED)
-    pc = config.process
-    layout = pc.sim.scene.layout
-    loop = ArmLoop(
-        role,
-        driver,
-        pc.coupling,
-        config.lab.startup,
-        neutral,
-        obstacles=layout.obstacle_centres() if role == "master" else (),
-    )
     peer_buf = np.zeros(RECORD_WIDTH)
     lab_commands = (
         LabCommands(
@@ -192,7 +203,7 @@ def arm_main(
     if isinstance(driver, ScriptedHandDriver) and lab_commands is not None:  # TEST ONLY
         driver.trial = lambda: lab_commands.trial.state
         driver.enabled = lambda: loop.phase is Phase.COUPLED and not loop.safety.faults
-    estops, resets = link.estops, link.resets
+    estops, resets, confirms = link.estops, link.resets, link.confirms
     loop.resets_seen = resets
     row = np.zeros(WIDTH)
     # SCHED_FIFO when permitted: the loop blocks in the driver's read between ticks, so it
@@ -240,6 +251,9 @@ def arm_main(
                             reply = cmd.Reply(envelope.id, False, error=str(exc))
                     if replies is not None:
                         _tell(replies, reply)
+            if link.confirms != confirms:  # the console's word for a start-up motion
+                confirms = link.confirms
+                loop.confirm(link.confirmed)
             if link.estops != estops:
                 estops = link.estops
                 loop.estop()

@@ -6,7 +6,7 @@ import pytest
 from haptwin.control.arm_loop import ArmLoop
 from haptwin.control.arm_state import ArmState
 from haptwin.control.config import CouplingConfig
-from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH, Phase
+from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH, Motion, Phase
 from haptwin.control.ipc.layout import FAULT_BITS, bits
 from haptwin.control.lab_config import StartupConfig
 from haptwin.control.model import ArmModel
@@ -52,9 +52,13 @@ def record(q, t, phase, faults=0, resets=0):
     return r
 
 
-def run_to(loop, q, phase, peer_phase, t=0.0, limit=20000):
+def run_to(loop, q, phase, peer_phase, t=0.0, limit=20000, confirm=True):
+    """Step until ``loop`` is in ``phase``, giving the console's word to each motion it
+    waits for (unless ``confirm`` is False)."""
     for _ in range(limit):
         t += 0.001
+        if confirm and loop.awaiting is not Motion.NONE:
+            assert loop.confirm(loop.awaiting)
         loop.step(state(q, t), record(q, t, peer_phase), t)
         if loop.phase is phase:
             return t
@@ -78,13 +82,19 @@ def test_the_slave_aligns_slowly_to_a_master_that_stands_elsewhere(model):
     slave = ArmLoop("slave", FakeDriver(model), CouplingConfig(), cfg, NEUTRAL)
     slave.phase, slave.reached_neutral = Phase.ALIGN, True
     master_q = NEUTRAL + 0.05
-    for k in range(1, 200):
+    for k in range(1, 100):  # no walk before the console's word: the slave holds
+        slave.step(state(NEUTRAL, k * 1e-3), record(master_q, k * 1e-3, Phase.ALIGN), k * 1e-3)
+    assert slave.awaiting is Motion.ALIGN and slave._align is None
+    assert not slave.confirm(Motion.DESCEND)  # a word for another motion changes nothing
+    assert slave.confirm(Motion.ALIGN)
+    for k in range(100, 299):
         tau = slave.step(
             state(NEUTRAL, k * 1e-3), record(master_q, k * 1e-3, Phase.ALIGN), k * 1e-3
         )
         assert np.all(np.abs(tau) <= np.array(CouplingConfig().safety.limits.tau_max))
     # after 0.2 s the reference has moved at most 0.02 rad: no jump toward the master
     assert np.max(np.abs(slave._align.q - NEUTRAL)) <= 0.1 * 0.2 + 1e-9
+    assert slave.awaiting is Motion.NONE
     assert slave.phase is Phase.ALIGN
 
 
@@ -214,7 +224,9 @@ def test_lost_commands_seen_in_tau_J_d_latch_before_the_robot_gives_up(model):
     slave.phase, slave.reached_neutral = Phase.ALIGN, True
     q = NEUTRAL + 0.01  # the reference walks: the commands change every tick
     received = np.zeros(7)
-    t = 0.0
+    t = 0.001
+    slave.step(state(q, t, tau_J_d=received), record(NEUTRAL, t, Phase.AT_NEUTRAL), t)
+    assert slave.confirm(Motion.ALIGN)
     for _ in range(20):  # every command arrives: tau_J_d is the last one sent
         t += 0.001
         sent = slave.step(state(q, t, tau_J_d=received), record(NEUTRAL, t, Phase.AT_NEUTRAL), t)
@@ -281,3 +293,52 @@ def test_a_recovery_that_never_ends_trips_the_watchdog_with_its_reason(model):
         slave.step(state(NEUTRAL, k * 1e-3), frozen, k * 1e-3)
     assert Fault.STALE_PACKET in slave.safety.faults
     assert "error recovery took longer than 10 s" in slave.reason
+
+
+def test_an_fr3_arm_uses_the_fr3_s_joint_limits(model):
+    from haptwin.errors import ConfigError
+
+    driver = FakeDriver(model)
+    driver.robot_type = "fr3"
+    low_wrist = NEUTRAL.copy()
+    low_wrist[5] = 0.3  # fine for a Panda (q6 ≥ -0.0175), past an FR3's 0.5445
+    with pytest.raises(ConfigError, match="slave's neutral pose.*joint 6 .*FR3's limit 0.5445"):
+        ArmLoop("slave", driver, CouplingConfig(), StartupConfig(), low_wrist)
+    ArmLoop("slave", FakeDriver(model), CouplingConfig(), StartupConfig(), low_wrist)  # a Panda
+    loop = ArmLoop("slave", driver, CouplingConfig(), StartupConfig(), NEUTRAL)
+    near = NEUTRAL.copy()
+    near[5] = 0.56
+    moving = state(near, 0.001)
+    moving.dq[5] = -0.3
+    loop.step(moving, None, 0.001)
+    assert Fault.ARM_FAULT in loop.safety.faults
+    assert loop.reason.startswith("joint 6 at 0.5600 rad is within 0.050 rad of the FR3's")
+
+
+def test_the_master_s_filter_takes_the_noise_the_slave_calibrated_at_rest(model):
+    from haptwin.control.config import KalmanNoise
+
+    slave_noise = KalmanNoise(process=(50.0,) * 7, measurement=(0.0004,) * 7)
+    master = ArmLoop("master", FakeDriver(model), CouplingConfig(), StartupConfig(), NEUTRAL)
+    assert master.side.filter.noise == CouplingConfig().torque.kalman
+    t = run_to(master, NEUTRAL, Phase.ALIGN, Phase.AT_NEUTRAL)
+    peer = record(NEUTRAL, t + 0.001, Phase.COUPLED)
+    peer[RECORD["noise_r"]], peer[RECORD["noise_q"]] = 0.0004, 50.0
+    master.step(state(NEUTRAL, t + 0.001), peer, t + 0.001)
+    assert master.phase is Phase.COUPLED and master.filter_noise == "slave at rest"
+    assert master.side.filter.noise == slave_noise
+
+
+def test_a_confirmation_during_a_latched_stop_is_not_kept_for_after_the_reset(model):
+    slave = ArmLoop("slave", FakeDriver(model), CouplingConfig(), StartupConfig(), NEUTRAL)
+    slave.phase, slave.reached_neutral = Phase.ALIGN, True
+    slave.step(state(NEUTRAL, 0.001), record(NEUTRAL + 0.05, 0.001, Phase.ALIGN), 0.001)
+    assert slave.awaiting is Motion.ALIGN
+    slave.estop()
+    assert not slave.confirm(Motion.ALIGN)
+    slave.reset(state(NEUTRAL, 0.002), 0.002, 1)
+    for k in range(3, 200):
+        slave.step(
+            state(NEUTRAL, k * 1e-3), record(NEUTRAL + 0.05, k * 1e-3, Phase.ALIGN), k * 1e-3
+        )
+    assert slave.awaiting is Motion.ALIGN and slave._align is None  # waits for a new word

@@ -101,3 +101,49 @@ def test_a_lost_link_outside_control_gives_the_last_state_with_its_clock_stopped
     assert "Net Exception" in driver.control_error
     watch = ArmWatch(0.8, 50)
     assert watch.check(state) and CLOCK_STOPPED in watch.reason
+
+
+def test_coriolis_is_added_within_the_rate_limit_of_what_the_robot_received(robot):
+    from haptwin.control.arm_watch import ArmWatch
+
+    driver = make_driver()
+    driver._robot_model = driver._robot.load_model()  # as configure loads it
+    driver.model.use_robot = True  # its gravity agreed with ours
+    robot.dq = [0.5, -0.5, 0.2, 0.0, 1.0, 0.0, 0.1]  # c = 2 q̇²: 0.5, 0.5, 0.08, 0, 2, 0, 0.02
+    driver.start()
+    watch = ArmWatch(0.8, 50)
+    ours = [np.full(7, 0.5 * k) for k in range(4)]  # 0, 0.5, 1, 1.5 N·m
+    totals = []
+    for k, tau in enumerate(ours):
+        state = driver.read()
+        if k:  # tau_J_d reads as haptwin's last command, not the total: it arrived
+            np.testing.assert_allclose(state.tau_J_d, ours[k - 1])
+            assert not watch.check(state, ours[k - 1])
+        driver.write(tau)
+        totals.append(robot.received[-1].tau_J)
+    driver.stop()
+    totals = np.array(totals)
+    # joint 1: c = 0.5 added in full; joint 5: c = 2 would step by 2 N·m at once, so the
+    # total ramps at 0.999999 N·m per tick from what the robot received until it is 1.5 + 2
+    np.testing.assert_allclose(totals[:, 0], [0.5, 1.0, 1.5, 2.0])
+    np.testing.assert_allclose(totals[:, 4], [0.999999, 1.999998, 2.999997, 3.5])
+    np.testing.assert_allclose(totals[:, 3], [0.0, 0.5, 1.0, 1.5])  # c = 0
+    assert driver.info()["coriolis"] == "robot"
+
+
+def test_the_filter_is_calibrated_from_the_sensor_at_rest_and_refused_when_the_arm_moves(robot):
+    from haptwin.control.startup import calibrate_at_rest
+    from haptwin.errors import ConfigError
+
+    driver = make_driver()
+    robot.noise_std = 0.05  # N·m of white noise on every joint
+    noise = calibrate_at_rest(driver)
+    # R is the sensor's variance, 0.0025 (N·m)², within the spread of 500 samples
+    np.testing.assert_allclose(noise.measurement, 0.05**2, rtol=0.2)
+    # Q gives the filter its 20 Hz natural frequency: s = R dt (2π 20)⁴
+    expected_q = np.array(noise.measurement) * 0.001 * (2 * np.pi * 20) ** 4
+    np.testing.assert_allclose(noise.process, expected_q, rtol=1e-9)
+    assert robot.controls_started == 0  # all before torque control
+    robot.dq = [0.0, 0.0, 0.05, 0.0, 0.0, 0.0, 0.0]
+    with pytest.raises(ConfigError, match="joint 3 moved at 0.050 rad/s"):
+        calibrate_at_rest(driver)

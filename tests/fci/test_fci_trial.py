@@ -33,6 +33,7 @@ from haptwin.runtime.process import ProcessConfig
 from haptwin.sim.scene import SceneConfig
 from haptwin.sim.world import SimConfig
 from haptwin.task.layout import HoleBlockConfig, PuckConfig, TaskLayout
+from tests.fci.lab_steps import couple
 from tests.fci.test_fci import NEUTRAL_Q, phases, wait_for, why
 
 pytestmark = pytest.mark.fci
@@ -137,7 +138,7 @@ def test_a_trial_on_real_arm_processes_runs_armed_to_completed_and_is_recorded(
     from haptwin.study.trial_log import read_log
 
     lab, layout = lab_and_layout
-    assert wait_for(lambda: set(phases(lab).values()) == {"coupled"}, 90), why(lab)
+    assert couple(lab, 90), why(lab)  # each start-up motion confirmed, as the console does
     app = create_app(lab, TOKEN, data_dir=tmp_path)
     with TestClient(app) as client:
         wait_back_in_start_hole(lab, layout)

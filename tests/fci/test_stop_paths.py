@@ -16,7 +16,8 @@ import pytest
 from haptwin.control.lab_config import ArmSpec, LabConfig, StartupConfig
 from haptwin.runtime.lab_supervisor import LabSupervisor
 from haptwin.runtime.process import ProcessConfig
-from tests.fci.test_fci import NEUTRAL_Q, faults, phases, wait_for, why
+from tests.fci.lab_steps import couple
+from tests.fci.test_fci import NEUTRAL_Q, faults, wait_for, why
 from tests.server.stop_paths import assert_damped_stop_ramp
 
 pytestmark = pytest.mark.fci
@@ -40,7 +41,7 @@ def test_a_latched_stop_refuses_what_could_move_an_arm_until_reset(lab):
 
     from haptwin.server.app import create_app
 
-    assert wait_for(lambda: set(phases(lab).values()) == {"coupled"}, 60), why(lab)
+    assert couple(lab, 60), why(lab)
     client = TestClient(create_app(lab, "tok"))
     auth = {"Authorization": "Bearer tok"}
     assert client.post("/api/estop", headers=auth).status_code == 200
@@ -61,14 +62,14 @@ def test_a_latched_stop_refuses_what_could_move_an_arm_until_reset(lab):
     assert all("estop" in f for f in faults(lab).values())  # still latched
     assert client.post("/api/reset", headers=auth).status_code == 200
     assert wait_for(lambda: faults(lab) == {"master": [], "slave": []}, 2.0), faults(lab)
-    assert wait_for(lambda: set(phases(lab).values()) == {"coupled"}, 30), why(lab)
+    assert couple(lab, 30), why(lab)  # the align walk after the reset, confirmed
     r = client.post("/api/trials", json={}, headers=auth)  # no stop latched: it arms
     assert r.status_code == 201, r.text
     assert client.post("/api/trials/current/stop", headers=auth).status_code == 200
 
 
 def test_sigint_and_sigterm_each_ramp_an_arm_to_the_damped_stop_before_exit(lab, capfd):
-    assert wait_for(lambda: set(phases(lab).values()) == {"coupled"}, 30), why(lab)
+    assert couple(lab, 30), why(lab)
     readers = {role: lab.reader(role) for role in ("master", "slave")}
     time.sleep(0.5)
     os.kill(lab.processes["master"].pid, signal.SIGINT)  # what Ctrl-C sends each of them
