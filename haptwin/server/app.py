@@ -4,7 +4,9 @@ Every ``/api`` route and the stream need the access token: ``Authorization: Bear
 <token>``, or the cookie the page sets when opened as ``/?token=<token>``. Without it
 they answer 401 before any body is read, and writes from another origin are refused
 (``server.guard``). The 3D view's websocket at ``/view`` is relayed to viser's loopback
-port with a per-run secret viser's own port demands (``server.scene_view``). Invalid
+port with a per-run secret viser's own port demands (``server.scene_view``); it needs
+the token or the view key derived from it (``GET /api/view`` gives it), because the page
+frames the view from its partner loopback name, where the cookie does not go. Invalid
 input is a 422 with a message, and a command the control process refuses is a 422 too;
 in both cases nothing changed. While a stop is latched, what could move an arm (a
 trial's start, the autopilot, the hand) is a 409 naming what latched (``{"detail": ...,
@@ -45,7 +47,13 @@ from haptwin.server.guard import ConsoleGuard
 from haptwin.server.recording.data_lock import DataLock, lock_data
 from haptwin.server.recording.reconcile import recover_all
 from haptwin.server.recording.recorder import TrialRecorder
-from haptwin.server.scene_view import SECRET_HEADER, SceneView
+from haptwin.server.scene_view import (
+    SECRET_HEADER,
+    SceneView,
+    partner_origin,
+    view_key,
+    view_key_matches,
+)
 from haptwin.server.state_view import row_state
 from haptwin.server.study.db import DB_NAME, Database
 from haptwin.server.study.db import resolve as resolve_db
@@ -66,9 +74,13 @@ STREAM_HZ = 30.0
 
 @functools.cache
 def _viser_page() -> str:
-    """viser's client page with the console's frame cap (web/view-throttle.js) run first."""
-    throttle = (WEB_DIR / "view-throttle.js").read_text()
-    return VISER_CLIENT.read_text().replace("<head>", f"<head>\n<script>{throttle}</script>", 1)
+    """viser's client page with the console's frame cap (web/view-throttle.js) and its
+    bridge to the page (web/view-bridge.js: the key, the panel, the connection) run first."""
+    scripts = "".join(
+        f"<script>{(WEB_DIR / name).read_text()}</script>"
+        for name in ("view-throttle.js", "view-bridge.js")
+    )
+    return VISER_CLIENT.read_text().replace("<head>", f"<head>\n{scripts}", 1)
 
 
 class Console:
@@ -226,6 +238,10 @@ class Console:
         """Whether ``given`` is the access token (a malformed value is simply not)."""
         return token_matches(given, self.token)
 
+    def check_view(self, given: str | None) -> bool:
+        """Whether ``given`` is the 3D view's key (``scene_view.view_key``)."""
+        return view_key_matches(given, self.token)
+
     def send(self, command: object) -> dict:
         try:
             return self.supervisor.send(command).data
@@ -269,7 +285,7 @@ def create_app(
         console.refresh_view()
     app = FastAPI(title="haptwin console", version="0.1.0", description=__doc__)
     app.state.console = console
-    app.add_middleware(ConsoleGuard, check=console.check)
+    app.add_middleware(ConsoleGuard, check=console.check, view_check=console.check_view)
 
     api = APIRouter(prefix="/api")
 
@@ -376,7 +392,7 @@ def create_app(
     def view_info(c: Auth) -> dict:
         if c.view is None:
             raise HTTPException(404, detail="this console runs without a 3D view")
-        return {"port": c.view.port}
+        return {"port": c.view.port, "key": view_key(c.token)}
 
     @api.put("/autopilot")
     def set_autopilot(body: s.AutopilotIn, c: Auth) -> s.Ack:
@@ -502,22 +518,33 @@ def create_app(
 
     @app.get("/view/", response_model=None)
     def view_page(request: Request) -> object:
-        """viser's own client page, behind the token like everything else."""
-        if not console.check(request.cookies.get(COOKIE)):
-            return HTMLResponse("<p>missing or wrong access token</p>", status_code=401)
+        """viser's own client page. It holds nothing of the run and changes nothing: what
+        it shows comes over the websocket, which needs the token or the view key. Only
+        the console's page (same origin, or the partner loopback name) may frame it."""
         if console.view is None:
             raise HTTPException(404, detail="this console runs without a 3D view")
-        return HTMLResponse(_viser_page())
+        framer = partner_origin(request.headers.get("host"), request.url.scheme)
+        return HTMLResponse(
+            _viser_page(),
+            headers={
+                "Content-Security-Policy": f"frame-ancestors 'self' {framer or ''}".strip(),
+                "Referrer-Policy": "no-referrer",
+                "Cache-Control": "no-store",
+            },
+        )
 
     @app.websocket("/view")
     @app.websocket("/view/")
     async def view_socket(ws: WebSocket) -> None:
         """Relay between the browser and viser's loopback-only websocket server.
 
-        ``server.guard`` has checked the token and the ``Origin``; viser accepts the
-        relay's connection only because it presents the view's per-run secret.
+        ``server.guard`` has checked the token (or the view key) and the ``Origin``; viser
+        accepts the relay's connection only because it presents the view's per-run secret.
         """
-        if not console.check(presented(ws, query=True)[0]) or console.view is None:
+        admitted = console.check(presented(ws, query=True)[0]) or console.check_view(
+            ws.query_params.get("key")
+        )
+        if not admitted or console.view is None:
             await ws.close(code=4401)
             return
         offered = ws.scope.get("subprotocols") or []

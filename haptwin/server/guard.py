@@ -12,9 +12,12 @@ A pure ASGI middleware, so its answers come before FastAPI reads or parses a bod
   or, chunked, as soon as what was read passes the limit;
 - a websocket (``/api/stream``, ``/view``) from another origin is refused, and so is one
   that presents the cookie without any ``Origin`` (browsers always send one); the token
-  is checked as for ``/api``;
+  is checked as for ``/api``, except that ``/view`` also admits the view key
+  (``?key=``, ``view_check``);
 - every response forbids framing by another origin (``frame-ancestors 'self'``), so a
-  page on another port cannot overlay the console's buttons (clickjacking).
+  page on another port cannot overlay the console's buttons (clickjacking); a route
+  that sets its own ``Content-Security-Policy`` (the 3D view's page, framed from the
+  partner loopback name) keeps its own.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from haptwin.server.auth import CLIENT_HEADER, CLIENT_VALUE, presented
 MAX_BODY = 1 << 20
 WRITES = frozenset({"POST", "PUT", "PATCH", "DELETE"})
 _PROTECTED = ("/api/", "/reports/")
+_VIEW_SOCKETS = frozenset({"/view", "/view/"})
 _NO_FOREIGN_FRAMES = [
     (b"content-security-policy", b"frame-ancestors 'self'"),
     (b"x-frame-options", b"SAMEORIGIN"),
@@ -62,9 +66,15 @@ def protected(path: str) -> bool:
 class ConsoleGuard:
     """ASGI middleware around the console app; ``check(token)`` says if a token is right."""
 
-    def __init__(self, app: ASGIApp, check: Callable[[str | None], bool]) -> None:
+    def __init__(
+        self,
+        app: ASGIApp,
+        check: Callable[[str | None], bool],
+        view_check: Callable[[str | None], bool] | None = None,
+    ) -> None:
         self.app = app
         self.check = check
+        self.view_check = view_check
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] == "http":
@@ -77,7 +87,9 @@ class ConsoleGuard:
     async def _http(self, scope: Scope, receive: Receive, original_send: Send) -> None:
         async def send(message: Message) -> None:
             if message["type"] == "http.response.start":
-                message = {**message, "headers": [*message.get("headers", []), *_NO_FOREIGN_FRAMES]}
+                headers = list(message.get("headers", []))
+                if not any(k.lower() == b"content-security-policy" for k, _ in headers):
+                    message = {**message, "headers": [*headers, *_NO_FOREIGN_FRAMES]}
             await original_send(message)
 
         conn = HTTPConnection(scope)
@@ -122,10 +134,16 @@ class ConsoleGuard:
             return await _close(receive, send, 4403)
         if origin is None and kind == "cookie":
             return await _close(receive, send, 4403)
-        if not self.check(token):
+        if not self.check(token) and not self._view_key(conn, scope["path"]):
             return await _close(receive, send, 4401)
         await self.app(scope, receive, send)
         return None
+
+    def _view_key(self, conn: HTTPConnection, path: str) -> bool:
+        """Whether a websocket to the 3D view presents its key (``?key=``)."""
+        if self.view_check is None or path not in _VIEW_SOCKETS:
+            return False
+        return self.view_check(conn.query_params.get("key"))
 
 
 def _replay(body: bytes, receive: Receive) -> Receive:

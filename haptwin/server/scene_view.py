@@ -14,10 +14,17 @@ connection must present this run's random secret in the ``X-Haptwin-View-Secret`
 handshake header, which only the relay adds. Any other connection is closed before a
 single message of it is handled, its messages are dropped, and the gizmo callbacks act
 only for clients that came through the relay.
+
+The page frames the view from its partner loopback name (``127.0.0.1`` <-> ``localhost``,
+``PARTNER_HOSTS``): another site, so Chromium draws it in a process of its own and the
+software-rendered scene cannot stall the page. The console's cookie does not reach that
+site; the view's websocket presents ``view_key(token)`` instead, which the page gets
+from ``GET /api/view`` and hands to the view in the address's fragment.
 """
 
 from __future__ import annotations
 
+import hashlib
 import hmac
 import secrets
 import threading
@@ -42,6 +49,36 @@ FRAME_HZ = 15.0
 GIZMO_SCALE = 0.2
 TRAIL_POINTS = 600
 _ARM_COLORS = {"master": (236, 164, 92), "slave": (120, 160, 220)}
+#: Each loopback name's partner: the view is served from the one the page is not on.
+PARTNER_HOSTS = {"127.0.0.1": "localhost", "localhost": "127.0.0.1"}
+
+
+def view_key(token: str) -> str:
+    """The key the view's websocket presents (``?key=``): derived from the access token
+    (HMAC-SHA256), so a console restarted with the same token admits a view that
+    reconnects by itself, and it opens the view's relay only, not the API."""
+    return hmac.new(token.encode("utf-8"), b"haptwin 3D view", hashlib.sha256).hexdigest()
+
+
+def view_key_matches(given: str | None, token: str) -> bool:
+    """Whether ``given`` is ``view_key(token)``, in constant time."""
+    if not given:
+        return False
+    return hmac.compare_digest(given.encode("utf-8", "surrogatepass"), view_key(token).encode())
+
+
+def partner_origin(host: str | None, scheme: str = "http") -> str | None:
+    """The origin of the page that frames a view served at ``host`` (``name[:port]``):
+    the same port on the partner loopback name; ``None`` for any other host."""
+    if not host:
+        return None
+    name, sep, port = host.strip().lower().rpartition(":")
+    if not sep or not port.isdigit():
+        name, port = host.strip().lower(), ""
+    other = PARTNER_HOSTS.get(name)
+    if other is None:
+        return None
+    return f"{scheme}://{other}{':' + port if port else ''}"
 
 
 def _color(rgba: np.ndarray) -> tuple[int, int, int]:

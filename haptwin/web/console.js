@@ -177,7 +177,7 @@ function connect() {
     live.connected = true;
     live.everConnected = true;
     badge("connection", "connected", "ok");
-    if (wasLost) { reloadView(); refreshObstacles(); say("Connection to the console server is back", "info"); }
+    if (wasLost) { viewAfterReconnect(); refreshObstacles(); say("Connection to the console server is back", "info"); }
   };
   ws.onmessage = (ev) => show(JSON.parse(ev.data));
   ws.onclose = () => {
@@ -228,29 +228,42 @@ async function pollHealth() {
 setInterval(pollHealth, HEALTH_MS);
 
 // -- the 3D view ---------------------------------------------------------------------------
-let viewAvailable = false;
+// viser's client, framed from the partner loopback name (127.0.0.1 <-> localhost): another
+// site, so Chromium runs it in its own process and the software-rendered scene cannot
+// stall this page. On any other host it is framed from this origin. The view key (from
+// GET /api/view) goes in the fragment; web/view-bridge.js adds it to viser's websocket.
+const PARTNER = { "127.0.0.1": "localhost", localhost: "127.0.0.1" };
+const VIEW_REOPEN_MS = 15000;  // after the server is back: viser reconnects by itself first
+const view = { info: null, origin: location.origin, open: false, opens: 0 };
+function viewOrigin() {
+  const other = PARTNER[location.hostname];
+  return other ? `${location.protocol}//${other}${location.port ? ":" + location.port : ""}` : location.origin;
+}
 function reloadView() {
-  const on = $("view_on").checked && viewAvailable;
+  const on = $("view_on").checked && !!view.info;
   $("view").hidden = !on;
-  $("view").src = on ? "/view/" : "about:blank";
-  $("view_note").textContent = viewAvailable ? (on ? "" : "3D view switched off") : "3D view not available";
+  view.origin = viewOrigin();
+  view.open = false;
+  const given = view.info && new URLSearchParams({ key: view.info.key, parent: location.origin, panel: $("viser_panel").checked ? "1" : "0" });
+  $("view").src = on ? `${view.origin}/view/#${given}` : "about:blank";
+  $("view_note").textContent = view.info ? (on ? "" : "3D view switched off") : "3D view not available";
+}
+window.addEventListener("message", (event) => {
+  if (event.origin !== view.origin || event.source !== $("view").contentWindow) return;
+  if (event.data && event.data.haptwin === "view") { view.open = !!event.data.open; view.opens = event.data.opens; }
+});
+// After the server comes back, viser's client reconnects by itself (the view key is the
+// same for the same token); only if it has not within VIEW_REOPEN_MS is the frame, never
+// the page, loaded again.
+function viewAfterReconnect() {
+  setTimeout(() => { if ($("view_on").checked && view.info && !view.open) reloadView(); }, VIEW_REOPEN_MS);
 }
 // viser's own panel (scene tree, Save Canvas, websocket address) and its software-WebGL
-// notice cover the scene: hidden unless asked for. The view is served from this origin.
-const VISER_HIDE = '[data-dock-region="right"], [data-dock-region-resize="right"], #webgl-software-rendering { display: none !important; }';
-function styleView() {
-  const doc = $("view").contentDocument;
-  if (!doc || !doc.head || $("view").src.endsWith("about:blank")) return;
-  let style = doc.getElementById("haptwin-style");
-  if (!style) {
-    style = doc.createElement("style");
-    style.id = "haptwin-style";
-    doc.head.appendChild(style);
-  }
-  style.textContent = $("viser_panel").checked ? "" : VISER_HIDE;
-}
-$("view").addEventListener("load", styleView);
-$("viser_panel").onchange = styleView;
+// notice cover the scene: hidden unless asked for (the frame applies it).
+$("viser_panel").onchange = () => {
+  const frame = $("view").contentWindow;
+  if (frame && view.info) frame.postMessage({ haptwin: "panel", show: $("viser_panel").checked }, view.origin);
+};
 $("view_on").checked = localStorage.getItem("haptwin.view") !== "off";
 $("view_on").onchange = () => { localStorage.setItem("haptwin.view", $("view_on").checked ? "on" : "off"); reloadView(); };
 
@@ -290,7 +303,7 @@ $("plots_csv").onclick = () => plots.csvSnapshot();
 document.addEventListener("visibilitychange", () => plots.draw(true));
 
 plots.init($("plots"));
-api("GET", "/view", undefined, { quiet: true }).then(() => { viewAvailable = true; reloadView(); }, () => reloadView());
+api("GET", "/view", undefined, { quiet: true }).then((info) => { view.info = info; reloadView(); }, () => reloadView());
 refreshObstacles();
 pollHealth();
 connect();

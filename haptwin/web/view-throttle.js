@@ -1,6 +1,6 @@
 // Runs first in viser's client page (inserted by the console's /view/ route): caps the
 // 3D view's drawing at the rate given by ?fps= (default 10 frames per second). The view
-// shares the console page's thread, and software WebGL cannot draw much more.
+// draws in its own process, but software WebGL shares the machine's cores with the page.
 "use strict";
 (function capFrames() {
   const fps = Math.max(1, Math.min(60, +new URLSearchParams(location.search).get("fps") || 10));

@@ -257,12 +257,14 @@ def test_dragging_in_the_3d_view_moves_obstacles_or_says_why(client):
     console = app.state.console
     try:
         with TestClient(app) as c:
-            assert c.get("/api/view", headers=AUTH).json()["port"] == console.view.port
-            # viser's page is relayed behind the token.
-            assert c.get("/view/").status_code == 401
-            c.get(f"/?token={TOKEN}")  # sets the cookie
+            info = c.get("/api/view", headers=AUTH).json()
+            assert info["port"] == console.view.port and info["key"] not in ("", TOKEN)
+            # viser's page holds nothing of the run (its websocket needs the token or the
+            # key), and only the console's own page may frame it.
             page = c.get("/view/")
             assert page.status_code == 200 and "<html" in page.text[:2000].lower()
+            assert info["key"] not in page.text and TOKEN not in page.text
+            assert page.headers["content-security-policy"] == "frame-ancestors 'self'"
             gizmos = console.view._gizmos
             assert set(gizmos) == set(console.obstacles)
             # What a drag ending on the start hole does: refused, with the reason.

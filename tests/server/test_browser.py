@@ -195,8 +195,22 @@ def test_the_page_opens_with_the_token_and_streams(page):
     page.screenshot(path=str(OUT / "console.png"), timeout=SHOT_MS)
 
 
-def test_the_3d_view_draws_a_canvas_without_viser_panel(page):
-    assert page.get_attribute("#view", "src") == "/view/"  # relayed through the console
+def _oopif_urls(browser) -> list[str]:
+    """The addresses of the frames Chromium runs out of process (its own renderer)."""
+    cdp = browser.new_browser_cdp_session()
+    try:
+        targets = cdp.send("Target.getTargets")["targetInfos"]
+    finally:
+        cdp.detach()
+    return [t["url"] for t in targets if t["type"] == "iframe"]
+
+
+def test_the_3d_view_draws_a_canvas_in_its_own_process_without_viser_panel(page, browser):
+    # Framed from the partner loopback name, with the view key (not the token) in the
+    # fragment, which the frame takes out of its address at once.
+    port = page.url.split(":")[2].split("/")[0]
+    src = page.get_attribute("#view", "src")
+    assert src.startswith(f"http://localhost:{port}/view/#key=") and TOKEN not in src
     frame = page.frame_locator("#view")
     frame.locator("canvas").first.wait_for(state="visible", timeout=120_000)
     # viser's own panel (scene tree, Save Canvas) is hidden until asked for.
@@ -207,6 +221,11 @@ def test_the_3d_view_draws_a_canvas_without_viser_panel(page):
     frame.locator("text=Connected").first.wait_for(timeout=120_000)
     page.uncheck("#viser_panel")
     panel.wait_for(state="hidden")
+    # Another site: Chromium's site isolation draws it in a renderer of its own.
+    isolated = _oopif_urls(browser)
+    print(f"out-of-process frames: {isolated}")
+    assert any(u.startswith(f"http://localhost:{port}/view/") for u in isolated)
+    assert all(TOKEN not in u for u in isolated)
     time.sleep(2.0)
     page.screenshot(path=str(OUT / "view.png"), timeout=SHOT_MS)
 

@@ -196,3 +196,41 @@ def test_the_relay_checks_token_and_origin(console, headers):
     with pytest.raises(websockets.InvalidStatus) as refused:
         session(relay, [], headers)
     assert refused.value.response.status_code == 403
+
+
+def test_the_view_key_opens_the_relay_from_the_partner_name_and_nothing_else(console):
+    """The page frames the view from ``localhost`` (another site than ``127.0.0.1``),
+    where the cookie does not go: its websocket presents the view key instead."""
+    from haptwin.server.scene_view import view_key
+
+    key = get(console, "/view")["key"]
+    assert key == view_key(TOKEN) and TOKEN not in key
+    before = obstacles(console)
+    x2, y2 = before["obstacle_2"]
+    partner = f"http://localhost:{console['port']}"
+    relay = f"ws://localhost:{console['port']}/view?key={key}"
+    code = session(relay, drags("/gizmos/obstacle_2", (x2, y2 - 0.02, 0.0)), {"Origin": partner})
+    assert code is None
+    assert wait_for(lambda: obstacles(console)["obstacle_2"][1] == pytest.approx(y2 - 0.02))
+    # A wrong key, or the right one from a foreign page, is refused before viser sees it.
+    wrong = key[:-1] + ("1" if key[-1] != "1" else "2")
+    for url, origin in [
+        (f"ws://localhost:{console['port']}/view?key={wrong}", partner),
+        (relay, "http://evil.example"),
+    ]:
+        with pytest.raises(websockets.InvalidStatus) as refused:
+            session(url, [], {"Origin": origin})
+        assert refused.value.response.status_code == 403
+    # The key is not the token: the API refuses it.
+    request = urllib.request.Request(
+        console["url"] + "/api/state", headers={"Authorization": f"Bearer {key}"}
+    )
+    with pytest.raises(urllib.error.HTTPError) as refused:
+        urllib.request.urlopen(request, timeout=10)
+    assert refused.value.code == 401
+    # viser's page itself holds nothing and may be framed only by the console's page.
+    with urllib.request.urlopen(f"{partner}/view/", timeout=30) as response:
+        policy = response.headers["content-security-policy"]
+        assert response.headers.get("x-frame-options") is None
+        assert key not in response.read().decode()
+    assert policy == f"frame-ancestors 'self' http://127.0.0.1:{console['port']}"
