@@ -142,6 +142,7 @@ class Console:
             person = self.study.service.participant(row["participant_id"])
             self._study_trials[trial_id] = {
                 "id": trial_id,
+                "max_time_s": None,
                 "study": {
                     "trial_id": study_id,
                     "participant": person["code"],
@@ -149,7 +150,15 @@ class Console:
                     "repetition": row["repetition"],
                 },
             }
-        return self._study_trials[trial_id]
+        info = self._study_trials[trial_id]
+        if info["max_time_s"] is None:  # the limit the control process runs it with
+            try:
+                status = self.supervisor.send(cmd.GetTrial()).data
+            except HaptwinError:
+                status = {}
+            if status.get("trial_id") == trial_id:
+                info["max_time_s"] = status.get("max_time_s") or 0.0  # 0: not known
+        return info
 
     def move_obstacle(self, name: str, x: float, y: float) -> str | None:
         """Move obstacle ``name`` (from the 3D view); the reason if refused."""

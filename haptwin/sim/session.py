@@ -242,14 +242,16 @@ class SimSession:
         return self.trial_id
 
     def trial_status(self) -> dict:
-        """The current (or last) trial: id, state, start and end time [s], reason, and
-        the stops latched on either arm (a new trial waits for a reset)."""
+        """The current (or last) trial: id, state, start and end time [s], reason, its
+        time limit [s], and the stops latched on either arm (a new trial waits for a
+        reset)."""
         return {
             "trial_id": self.trial_id,
             "state": self.trial_state.label,
             "started_at": self.trial_started_at,
             "ended_at": self.trial_ended_at,
             "reason": self.trial_reason,
+            "max_time_s": self.trial_max_time_s,
             "latched": self.latched,
         }
 

@@ -235,8 +235,10 @@ setInterval(pollHealth, HEALTH_MS);
 const PARTNER = { "127.0.0.1": "localhost", localhost: "127.0.0.1" };
 const VIEW_REOPEN_MS = 15000;  // after the server is back: viser reconnects by itself first
 const view = { info: null, origin: location.origin, open: false, opens: 0 };
+// localStorage "haptwin.view-site" = "same" frames it from this origin instead (to compare,
+// or where the partner name does not reach this server).
 function viewOrigin() {
-  const other = PARTNER[location.hostname];
+  const other = localStorage.getItem("haptwin.view-site") === "same" ? null : PARTNER[location.hostname];
   return other ? `${location.protocol}//${other}${location.port ? ":" + location.port : ""}` : location.origin;
 }
 function reloadView() {

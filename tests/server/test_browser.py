@@ -69,11 +69,8 @@ def data_dir(tmp_path_factory):
     return tmp_path_factory.mktemp("console-data")
 
 
-@pytest.fixture(scope="module")
-def console(data_dir, chromium):
-    log_path = data_dir / "haptwin-up.log"
-    log = log_path.open("w")
-    port, view_port = free_port(), free_port()
+def _start_console(data_dir: Path, port: int, view_port: int, log) -> subprocess.Popen:
+    """``haptwin up`` on ``port`` (its 3D view on ``view_port``), once it answers."""
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -93,19 +90,25 @@ def console(data_dir, chromium):
         stderr=subprocess.STDOUT,
         text=True,
     )
-    url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 300  # generous: the machine is shared and loaded
     while True:
         try:
-            urllib.request.urlopen(f"{url}/", timeout=5)
+            urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=5)
         except urllib.error.HTTPError:
-            break  # 401 without the token: the server is up
+            return proc  # 401 without the token: the server is up
         except OSError:
             if proc.poll() is not None or time.monotonic() > deadline:
                 proc.kill()
-                raise RuntimeError(f"haptwin up did not start: {log_path.read_text()}") from None
+                raise RuntimeError(f"haptwin up did not start: see {log.name}") from None
             time.sleep(0.3)
-    yield url
+
+
+@pytest.fixture(scope="module")
+def console(data_dir, chromium):
+    log = (data_dir / "haptwin-up.log").open("w")
+    port = free_port()
+    proc = _start_console(data_dir, port, free_port(), log)
+    yield f"http://127.0.0.1:{port}"
     proc.terminate()
     proc.wait(15)
     log.close()
@@ -239,6 +242,45 @@ def _view_pixels(page):
     return np.asarray(Image.open(io.BytesIO(png)).convert("L"), dtype=float)
 
 
+def test_the_3d_view_reconnects_by_itself_after_a_console_restart(browser, tmp_path):
+    """A console restarted with the same token: viser's client reconnects through the
+    relay by itself (the view key is the same), without loading the page or the frame
+    again."""
+    log = (tmp_path / "haptwin-up.log").open("w")
+    port, view_port = free_port(), free_port()
+    proc = _start_console(tmp_path / "data", port, view_port, log)
+    page = browser.new_page(viewport=SIZE)
+    page.set_default_timeout(240_000)  # software WebGL on a loaded machine: slow input
+    try:
+        page.goto(f"http://127.0.0.1:{port}/?token={TOKEN}", wait_until="domcontentloaded")
+        page.wait_for_selector("#connection.ok")
+        deadline = time.monotonic() + 120
+        while not (frames := [f for f in page.frames if "/view/" in f.url]):
+            assert time.monotonic() < deadline, "the 3D view's frame never appeared"
+            page.wait_for_timeout(500)
+        frame = frames[0]
+        frame.wait_for_function("window.haptwinView && window.haptwinView.opens === 1")
+        loaded = frame.evaluate("window.haptwinView.loadedAt")
+        page.evaluate("window.haptwinMarker = 42")
+        proc.terminate()
+        proc.wait(30)
+        frame.wait_for_function("window.haptwinView.closes >= 1 && !window.haptwinView.open")
+        page.wait_for_selector("#connection.bad")
+        proc = _start_console(tmp_path / "data", port, view_port, log)
+        frame.wait_for_function("window.haptwinView.open && window.haptwinView.opens >= 2")
+        assert frame.evaluate("window.haptwinView.loadedAt") == loaded  # the same frame
+        assert page.evaluate("window.haptwinMarker") == 42  # and the same page
+        page.wait_for_selector("#connection.ok")
+        page.frame_locator("#view").locator("canvas").first.wait_for(state="visible")
+        page.wait_for_timeout(3000)
+        page.screenshot(path=str(OUT / "view_reconnected.png"), timeout=SHOT_MS)
+    finally:
+        page.close()
+        proc.terminate()
+        proc.wait(30)
+        log.close()
+
+
 def test_the_3d_scene_follows_an_obstacle_moved_through_the_api(page, console):
     page.locator("#view").scroll_into_view_if_needed()
     # Pixels that changed clearly in 1 s: few once the scene has loaded and settled, when
@@ -271,33 +313,52 @@ def _rates(page, seconds: float) -> tuple[float, float]:
     )
 
 
-def _click_latency_ms(page) -> float:
-    """From a click on a condition button to the stream showing it active [ms]."""
+def _click_latency_ms(page, timeout_ms: float = 120_000) -> float | None:
+    """From a click on a condition button to the stream showing it active [ms]; ``None``
+    if the page did not take the click within ``timeout_ms``."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
     now = page.evaluate("document.querySelector('#condition button.active').dataset.c")
     other = "position" if now != "position" else "torque"
     start = time.monotonic()
-    page.click(f"#condition button[data-c='{other}']")
-    page.wait_for_selector(f"#condition button.active[data-c='{other}']")
-    return 1000 * (time.monotonic() - start)
+    try:
+        page.click(f"#condition button[data-c='{other}']", timeout=timeout_ms)
+        page.wait_for_selector(f"#condition button.active[data-c='{other}']", timeout=timeout_ms)
+    except PlaywrightTimeout:
+        return None
+    return round(1000 * (time.monotonic() - start))
 
 
 def test_frame_and_stream_rates_with_the_view_on_and_off(page):
     """Prints the page's frame rate, the stream rate it receives and a click's latency,
-    with the 3D view on and off (printed, not asserted: the machine is shared)."""
+    with the 3D view in its own process (framed from the partner loopback name), the
+    same view framed from the page's own origin (sharing its renderer), and off; the
+    three one after the other on the same machine state (printed, not asserted: the
+    machine is shared)."""
     page.wait_for_selector("#connection.ok")
     out = {}
-    for state in ("on", "off"):
-        page.set_checked("#view_on", state == "on")
+    for state in ("off", "own_process", "same_origin"):
+        site = "same" if state == "same_origin" else ""
+        page.evaluate(f"localStorage.setItem('haptwin.view-site', '{site}')")
+        page.set_checked("#view_on", False)
+        if state != "off":
+            page.set_checked("#view_on", True)
+            same = state == "same_origin"
+            assert page.get_attribute("#view", "src").startswith(
+                "http://127.0.0.1" if same else "http://localhost"
+            )
         page.wait_for_timeout(3000 if state == "off" else 15_000)
         fps, hz = _rates(page, 10.0)
         out[state] = {
             "frames_per_s": round(fps, 1),
             "stream_per_s": round(hz, 1),
-            "click_to_shown_ms": round(_click_latency_ms(page), 0),
+            "click_to_shown_ms": _click_latency_ms(page),
         }
+        print(f"BROWSER_RATES {state} {json.dumps(out[state])}", flush=True)
+    page.evaluate("localStorage.removeItem('haptwin.view-site')")
     page.set_checked("#view_on", True)
     print("BROWSER_RATES " + json.dumps(out))
-    assert out["off"]["stream_per_s"] > 0 and out["on"]["stream_per_s"] > 0
+    assert all(out[s]["stream_per_s"] > 0 for s in out)
 
 
 def test_plots_update_with_axes_and_units(page):
@@ -590,8 +651,15 @@ def test_a_study_trial_shows_who_and_what_and_locks_its_design(bare, console):
     _clear_stop(page)
     study = _api(console, "POST", "/studies", {"name": "panel", "trials_per_condition": 2})
     person = _api(console, "POST", f"/studies/{study['id']}/participants", {"code": "P07"})
-    trial = _api(console, "POST", f"/participants/{person['id']}/next-trial", {"autopilot": True})
+    trial = _api(
+        console,
+        "POST",
+        f"/participants/{person['id']}/next-trial",
+        {"autopilot": True, "max_time_s": 95.0},
+    )
     page.wait_for_selector("#trial_study:has-text('P07')")
+    # The limit this trial runs with, from the control process's trial status.
+    page.wait_for_selector("#trial_limit:text-is('95')")
     shown = page.inner_text("#trial_study")
     assert f"{trial['condition']} · repetition {trial['repetition']}" in shown
     assert page.inner_text("#trial_no") == str(trial["control_trial_id"])

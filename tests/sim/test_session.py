@@ -90,9 +90,12 @@ def state_of(row):
 
 
 def test_a_trial_arms_then_runs_when_the_peg_leaves_the_start_hole(session):
-    trial = session.apply(cmd.StartTrial(participant_seed=0, autopilot=True))["trial_id"]
+    trial = session.apply(cmd.StartTrial(participant_seed=0, autopilot=True, max_time_s=95.0))[
+        "trial_id"
+    ]
     row = session.tick()
     assert state_of(row) is TrialState.ARMED and field(row, "trial_id") == trial
+    assert session.apply(cmd.GetTrial())["max_time_s"] == 95.0  # the page shows this limit
     with pytest.raises(HaptwinError, match="stop it first"):
         session.apply(cmd.StartTrial(participant_seed=1))
     row = run_until(session, lambda r: state_of(r) is not TrialState.ARMED)
