@@ -233,7 +233,7 @@ setInterval(pollHealth, HEALTH_MS);
 // stall this page. On any other host it is framed from this origin. The view key (from
 // GET /api/view) goes in the fragment; web/view-bridge.js adds it to viser's websocket.
 const PARTNER = { "127.0.0.1": "localhost", localhost: "127.0.0.1" };
-const VIEW_REOPEN_MS = 15000;  // after the server is back: viser reconnects by itself first
+const VIEW_REOPEN_MS = 3000;  // after the server is back: time for viser to reconnect itself
 const view = { info: null, origin: location.origin, open: false, opens: 0 };
 // localStorage "haptwin.view-site" = "same" frames it from this origin instead (to compare,
 // or where the partner name does not reach this server).
@@ -254,9 +254,9 @@ window.addEventListener("message", (event) => {
   if (event.origin !== view.origin || event.source !== $("view").contentWindow) return;
   if (event.data && event.data.haptwin === "view") { view.open = !!event.data.open; view.opens = event.data.opens; }
 });
-// After the server comes back, viser's client reconnects by itself (the view key is the
-// same for the same token); only if it has not within VIEW_REOPEN_MS is the frame, never
-// the page, loaded again.
+// After the server comes back: viser's client (1.1.1) tries to reconnect only once, so
+// unless it is connected again within VIEW_REOPEN_MS the frame, never the page, is loaded
+// again (the view key is the same for the same token).
 function viewAfterReconnect() {
   setTimeout(() => { if ($("view_on").checked && view.info && !view.open) reloadView(); }, VIEW_REOPEN_MS);
 }

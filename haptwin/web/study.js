@@ -77,10 +77,13 @@ async function refresh() {
       a.href = `/api/study-trials/${t.id}/files/${kind}`; a.textContent = kind; a.style.marginRight = "6px";
       files.appendChild(a);
     }
+    // Replay: the command, not a link. Rerun's web viewer (rerun --serve-web) is its own
+    // server, with HTTP and gRPC ports that ask for no token; the console does not start
+    // one for a participant's recording.
     if (t.files && t.files.rrd) {
       const cmd = document.createElement("code");
       cmd.textContent = `rerun ${t.files.rrd}`;
-      cmd.title = "replay this trial in the Rerun viewer";
+      cmd.title = `replay this trial in the Rerun viewer; in a browser, offline: rerun --serve-web --bind 127.0.0.1 ${t.files.rrd}`;
       files.appendChild(cmd);
     }
     if (["armed", "running"].includes(t.status)) {

@@ -242,10 +242,10 @@ def _view_pixels(page):
     return np.asarray(Image.open(io.BytesIO(png)).convert("L"), dtype=float)
 
 
-def test_the_3d_view_reconnects_by_itself_after_a_console_restart(browser, tmp_path):
-    """A console restarted with the same token: viser's client reconnects through the
-    relay by itself (the view key is the same), without loading the page or the frame
-    again."""
+def test_the_3d_view_comes_back_after_a_console_restart_without_a_page_reload(browser, tmp_path):
+    """A console restarted with the same token: viser's client does not reconnect by
+    itself (viser 1.1.1 tries once), so the page loads the 3D view's frame again, and
+    only the frame: the page itself keeps its state."""
     log = (tmp_path / "haptwin-up.log").open("w")
     port, view_port = free_port(), free_port()
     proc = _start_console(tmp_path / "data", port, view_port, log)
@@ -267,9 +267,9 @@ def test_the_3d_view_reconnects_by_itself_after_a_console_restart(browser, tmp_p
         frame.wait_for_function("window.haptwinView.closes >= 1 && !window.haptwinView.open")
         page.wait_for_selector("#connection.bad")
         proc = _start_console(tmp_path / "data", port, view_port, log)
-        frame.wait_for_function("window.haptwinView.open && window.haptwinView.opens >= 2")
-        assert frame.evaluate("window.haptwinView.loadedAt") == loaded  # the same frame
-        assert page.evaluate("window.haptwinMarker") == 42  # and the same page
+        again = f"(v => v && v.open && v.loadedAt > {loaded})(window.haptwinView)"
+        frame.wait_for_function(again)
+        assert page.evaluate("window.haptwinMarker") == 42  # the same page
         page.wait_for_selector("#connection.ok")
         page.frame_locator("#view").locator("canvas").first.wait_for(state="visible")
         page.wait_for_timeout(3000)
