@@ -21,7 +21,7 @@ from haptwin.runtime.supervisor import (
 from haptwin.server import obstacle_store
 from haptwin.server import schemas as s
 from haptwin.server.auth import token_matches
-from haptwin.server.scene_view import SceneView
+from haptwin.server.scene_view import SceneView, view_key_matches
 from haptwin.server.state_view import row_state
 from haptwin.server.study_desk import StudyDesk
 from haptwin.study.db import DB_NAME, Database
@@ -92,6 +92,7 @@ class Console:
             person = self.study.service.participant(row["participant_id"])
             self._study_trials[trial_id] = {
                 "id": trial_id,
+                "max_time_s": None,
                 "study": {
                     "trial_id": study_id,
                     "participant": person["code"],
@@ -99,7 +100,15 @@ class Console:
                     "repetition": row["repetition"],
                 },
             }
-        return self._study_trials[trial_id]
+        info = self._study_trials[trial_id]
+        if info["max_time_s"] is None:  # the limit the control process runs it with
+            try:
+                status = self.supervisor.send(cmd.GetTrial()).data
+            except HaptwinError:
+                status = {}
+            if status.get("trial_id") == trial_id:
+                info["max_time_s"] = status.get("max_time_s") or 0.0  # 0: not known
+        return info
 
     def move_obstacle(self, name: str, x: float, y: float) -> str | None:
         """Move obstacle ``name`` (from the 3D view); the reason if refused."""
@@ -187,6 +196,10 @@ class Console:
     def check(self, given: str | None) -> bool:
         """Whether ``given`` is the access token (a malformed value is simply not)."""
         return token_matches(given, self.token)
+
+    def check_view(self, given: str | None) -> bool:
+        """Whether ``given`` is the 3D view's key (``scene_view.view_key``)."""
+        return view_key_matches(given, self.token)
 
     def send(self, command: object) -> dict:
         try:

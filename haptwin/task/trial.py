@@ -105,14 +105,16 @@ class Trial:
         self._start_top = float(layout.at(start.xy, start.height)[2])
 
     def status(self, latched: Sequence[str] = ()) -> dict:
-        """The current (or last) trial: id, state, start and end time [s], reason, and
-        ``latched``, the stops held on either arm (a new trial waits for a reset)."""
+        """The current (or last) trial: id, state, start and end time [s], reason, its
+        time limit [s], and ``latched``, the stops held on either arm (a new trial waits
+        for a reset)."""
         return {
             "trial_id": self.id,
             "state": self.state.label,
             "started_at": self.started_at,
             "ended_at": self.ended_at,
             "reason": self.reason,
+            "max_time_s": self.max_time_s,
             "latched": list(latched),
         }
 
