@@ -58,6 +58,12 @@ def _scalar(name: str, value: float, low: float, high: float, *, closed_low: boo
         raise ConfigError(name, f"must lie in {bracket}{low}, {high}], got {value!r}")
 
 
+#: Largest joint gains [N·m/rad], [N·m·s/rad] a config file may set, for the coupling
+#: and for the start-up hold (``control.lab_config.StartupConfig``) alike.
+JOINT_KP = Range(0.0, 1000.0, unit="N·m/rad")
+JOINT_KD = Range(0.0, 100.0, unit="N·m·s/rad")
+
+
 @dataclass(frozen=True)
 class JointGains:
     """Per-joint proportional [N·m/rad] and derivative [N·m·s/rad] gains, (7,) each."""
@@ -102,6 +108,12 @@ class KalmanNoise:
             raise ConfigError("kalman.measurement", "variances must be positive")
 
 
+#: The feedback scale of each joint (above 1 the master would amplify the slave's
+#: torques) and eq. 6's squash threshold [N·m], for the config file and the type alike.
+K_TAU = Range(0.0, 1.0)
+SQUASH_THRESHOLD_NM = Range(0.0, 10.0, unit="N·m")
+
+
 @dataclass(frozen=True)
 class TorqueCouplingConfig:
     """Joint torque coupling (§IV-D/E).
@@ -119,9 +131,9 @@ class TorqueCouplingConfig:
 
     def __post_init__(self) -> None:
         _vector("k_tau", self.k_tau)
-        if np.any(np.asarray(self.k_tau) > 1.0):
+        if np.any(np.asarray(self.k_tau) > K_TAU.high):
             raise ConfigError("k_tau", "scales above 1 amplify the slave's torques; refused")
-        _scalar("squash_threshold", self.squash_threshold, 0.0, 10.0)
+        _within("squash_threshold", self.squash_threshold, SQUASH_THRESHOLD_NM)
 
 
 #: Default fixture gain [N]: felt clearly at the hand, of the order of the forces people

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from haptwin.control.config import JOINT_KD, JOINT_KP
 from haptwin.control.payload import Payload
 from haptwin.errors import ConfigError
 
@@ -142,8 +143,8 @@ class StartupConfig:
         ticks = self.success_rate_ticks
         if not isinstance(ticks, int) or isinstance(ticks, bool) or not 1 <= ticks <= 1000:
             raise ConfigError("startup.success_rate_ticks", "must be an integer in [1, 1000]")
-        _seven("startup.hold_kp", self.hold_kp, 0.0, 1000.0)
-        _seven("startup.hold_kd", self.hold_kd, 0.0, 100.0)
+        _seven("startup.hold_kp", self.hold_kp, JOINT_KP.low, JOINT_KP.high)
+        _seven("startup.hold_kd", self.hold_kd, JOINT_KD.low, JOINT_KD.high)
 
 
 @dataclass(frozen=True)

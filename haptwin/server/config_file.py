@@ -60,6 +60,10 @@ from haptwin.control import robot_bounds as bounds
 from haptwin.control.config import (
     FIXTURE_DISTANCE_M,
     FIXTURE_GAIN_N,
+    JOINT_KD,
+    JOINT_KP,
+    K_TAU,
+    SQUASH_THRESHOLD_NM,
     WEIGHT,
     ChannelWeights,
     CouplingConfig,
@@ -89,8 +93,6 @@ _TOP = {"seed", "autopilot", "coupling", "obstacles", "limits", "layout"} | _LAB
 _COUPLING = {"condition", "weights", "fixture", "slave", "position", "torque", "master_cap"}
 _LIMITS = {"tau_max", "rate_max", "watchdog_s", "stop_damping"}
 _OBSTACLE = {"name", "x", "y", "radius", "height"}
-#: Largest joint gains a file may set: as for the start-up hold (``StartupConfig``).
-KP_MAX, KD_MAX = 1000.0, 100.0
 #: Heaviest payload either robot may carry [kg] (FR3 and Panda: 3 kg).
 PAYLOAD_MAX_KG = 3.0
 _INF = math.inf
@@ -156,8 +158,8 @@ def _replace(obj: object, table: object, where: str) -> object:
 
 def _joint_gains(current: JointGains, table: object, where: str) -> JointGains:
     table = _only(table, {"kp", "kd"}, where)
-    kp = v.numbers(f"{where}.kp", table.get("kp", current.kp), 7, 0.0, KP_MAX, unit="N·m/rad")
-    kd = v.numbers(f"{where}.kd", table.get("kd", current.kd), 7, 0.0, KD_MAX, unit="N·m·s/rad")
+    kp = v.numbers_within(f"{where}.kp", table.get("kp", current.kp), 7, JOINT_KP)
+    kd = v.numbers_within(f"{where}.kd", table.get("kd", current.kd), 7, JOINT_KD)
     return JointGains(kp=kp, kd=kd)
 
 
@@ -166,10 +168,10 @@ def _torque(current: TorqueCouplingConfig, table: object) -> TorqueCouplingConfi
     table = _only(table, {"k_tau", "squash_threshold", "kalman", "calibrated"}, where)
     changes: dict[str, object] = {}
     if "k_tau" in table:
-        changes["k_tau"] = v.numbers(f"{where}.k_tau", table["k_tau"], 7, 0.0, 1.0)
+        changes["k_tau"] = v.numbers_within(f"{where}.k_tau", table["k_tau"], 7, K_TAU)
     if "squash_threshold" in table:
-        changes["squash_threshold"] = v.number(
-            f"{where}.squash_threshold", table["squash_threshold"], 0.0, 10.0, unit="N·m"
+        changes["squash_threshold"] = v.within(
+            f"{where}.squash_threshold", table["squash_threshold"], SQUASH_THRESHOLD_NM
         )
     if "calibrated" in table:
         changes["calibrated"] = v.boolean(f"{where}.calibrated", table["calibrated"])

@@ -99,6 +99,13 @@ def numbers(
     return tuple(float(v) for v in value)
 
 
+def numbers_within(where: str, value: object, n: int, allowed: Range) -> tuple[float, ...]:
+    """``value`` as ``n`` floats if it is a flat array of ``n`` numbers, each in ``allowed``."""
+    return numbers(
+        where, value, n, allowed.low, allowed.high, low_open=allowed.low_open, unit=allowed.unit
+    )
+
+
 def matrix(where: str, value: object, rows: int, cols: int) -> tuple[tuple[float, ...], ...]:
     """``value`` as a ``rows`` × ``cols`` tuple of finite floats."""
     if not isinstance(value, list | tuple) or len(value) != rows:
