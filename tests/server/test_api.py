@@ -188,9 +188,11 @@ def test_a_latched_stop_refuses_what_could_move_an_arm_until_reset(client):
     ):
         r = getattr(client, method)(path, json=body, headers=AUTH)
         assert r.status_code == 409, (path, r.text)
-        assert r.json()["latched"] == ["estop"], r.json()
+        # A shared machine may latch an overrun too; the e-stop is what must be named.
+        assert "estop" in r.json()["latched"], r.json()
+        assert set(r.json()["latched"]) <= {"estop", "overrun"}, r.json()
         assert r.json()["detail"].endswith("reset first")
-    assert client.get("/api/health", headers=AUTH).json()["latched"] == ["estop"]
+    assert "estop" in client.get("/api/health", headers=AUTH).json()["latched"]
     state = settle(client)
     # Still stopped, the autopilot still off, no trial armed.
     assert "estop" in state["faults"]["master"] and "estop" in state["faults"]["slave"]

@@ -11,7 +11,7 @@ from pydantic import ValidationError
 from haptwin.control.ipc import commands as cmd
 from haptwin.errors import ConfigError
 from haptwin.server import schemas as s
-from haptwin.server.study_routes import StudyDesk
+from haptwin.server.study_desk import StudyDesk
 from haptwin.study import tlx
 from haptwin.study.analysis.report import spreadsheet_safe, write_report
 from haptwin.study.db import SCHEMA_VERSION, Database, StorageError, StudyDatabaseError

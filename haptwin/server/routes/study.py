@@ -40,7 +40,7 @@ def _guard(fn, *args, **kwargs):
         raise HTTPException(503, detail=str(exc)) from None
 
 
-def study_router() -> APIRouter:
+def _study_router() -> APIRouter:
     """The ``/api`` study routes, behind the console's token."""
     api = APIRouter(prefix="/api")
 
@@ -216,3 +216,6 @@ def study_router() -> APIRouter:
         }
 
     return api
+
+
+router = _study_router()

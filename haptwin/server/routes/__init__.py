@@ -1,0 +1,1 @@
+"""The console's routes, one module per resource; ``server.app`` puts them together."""

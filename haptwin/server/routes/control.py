@@ -1,0 +1,93 @@
+"""The control routes: health, the control process, the state, the coupling's
+condition, weights and fixture, the operator's hand and autopilot, e-stop, reset and
+the start-up motions of real arms."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, HTTPException
+
+from haptwin.control.ipc import commands as cmd
+from haptwin.runtime.supervisor import ControlProcessDown, StillRunning
+from haptwin.server import schemas as s
+from haptwin.server.auth import Auth
+
+router = APIRouter(prefix="/api")
+
+
+@router.get("/health")
+def health(c: Auth) -> dict:
+    status = c.supervisor.status()
+    storage = c.storage()
+    return {
+        "ok": status["alive"] and storage["ok"],
+        "control": status,
+        "latched": c.supervisor.latched(),
+        "storage": storage,
+    }
+
+
+@router.post("/control/restart")
+def restart_control(c: Auth) -> dict:
+    """A new control process after the last one was lost: arms in the damped stop,
+    reset required. 409 while one runs."""
+    try:
+        status = c.supervisor.restart()
+    except StillRunning as exc:
+        raise HTTPException(409, detail=str(exc)) from None
+    except ControlProcessDown as exc:
+        raise HTTPException(503, detail=str(exc)) from None
+    return {"control": status, "latched": c.supervisor.latched()}
+
+
+@router.get("/state")
+def state(c: Auth) -> dict:
+    out = c.latest()
+    out["obstacles"] = [o.model_dump() for o in c.obstacles.values()]
+    out["control_alive"] = c.supervisor.alive
+    out["trial"] = c.trials[max(c.trials)] if c.trials else None
+    return out
+
+
+@router.put("/condition")
+def set_condition(body: s.ConditionIn, c: Auth) -> s.Ack:
+    return s.Ack(data=c.send(cmd.SetCondition(body.condition)))
+
+
+@router.put("/weights")
+def set_weights(body: s.WeightsIn, c: Auth) -> s.Ack:
+    return s.Ack(data=c.send(cmd.SetWeights(body.real, body.virtual)))
+
+
+@router.put("/fixture")
+def set_fixture(body: s.FixtureIn, c: Auth) -> s.Ack:
+    data = c.send(cmd.SetFixture(body.gain, body.distance))
+    c.fixture_distance = body.distance
+    c.refresh_view()
+    return s.Ack(data=data)
+
+
+@router.put("/autopilot")
+def set_autopilot(body: s.AutopilotIn, c: Auth) -> s.Ack:
+    return s.Ack(data=c.send(cmd.SetAutopilot(body.on)))
+
+
+@router.put("/hand")
+def set_hand(body: s.HandTargetIn, c: Auth) -> s.Ack:
+    return s.Ack(data=c.send(cmd.SetHandTarget(body.x, body.y, body.z)))
+
+
+@router.post("/estop")
+def estop(c: Auth) -> s.Ack:
+    return s.Ack(data=c.send(cmd.EStop()))
+
+
+@router.post("/reset")
+def reset(c: Auth) -> s.Ack:
+    return s.Ack(data=c.send(cmd.Reset()))
+
+
+@router.post("/confirm/{phase}")
+def confirm_motion(phase: str, c: Auth) -> s.Ack:
+    """Real arms: start the start-up motion ``phase`` an arm waits for (see /health,
+    ``control.arms.<role>.awaiting``); the operator's hands are off the master."""
+    return s.Ack(data=c.send(cmd.ConfirmMotion(phase)))

@@ -1,0 +1,35 @@
+"""How refusals reach a client: invalid input and a refused configuration are 422s
+with a message, a latched stop a 409 naming what latched."""
+
+from __future__ import annotations
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+
+from haptwin.control.latched import StopLatched
+from haptwin.errors import ConfigError
+
+
+async def invalid_request(_: Request, exc: RequestValidationError) -> JSONResponse:
+    # Without the offending input: it may be NaN, which JSON cannot carry.
+    errors = [
+        {"loc": list(e.get("loc", ())), "msg": e.get("msg", ""), "type": e.get("type", "")}
+        for e in exc.errors()
+    ]
+    return JSONResponse(status_code=422, content={"detail": errors})
+
+
+async def config_error(_: Request, exc: ConfigError) -> JSONResponse:
+    return JSONResponse(status_code=422, content={"detail": str(exc)})
+
+
+async def stop_latched(_: Request, exc: StopLatched) -> JSONResponse:
+    return JSONResponse(status_code=409, content={"detail": str(exc), "latched": exc.latched})
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    """Register the console's answers to invalid input, bad values and latched stops."""
+    app.add_exception_handler(RequestValidationError, invalid_request)
+    app.add_exception_handler(ConfigError, config_error)
+    app.add_exception_handler(StopLatched, stop_latched)
