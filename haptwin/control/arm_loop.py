@@ -265,8 +265,16 @@ class ArmLoop:
             return self._sending(self.output.tau, peer_phase, age)
         self.output = None
         tau = self._startup_torque(state, peer, peer_phase, min(elapsed, _MAX_STEP_S))
-        if not self._peer_seen or self.phase is Phase.TO_NEUTRAL:
-            age = 0.0  # the move and the wait need no other arm; the watchdog starts later
+        peer_starting = peer_phase in (Phase.CONNECTING, Phase.TO_NEUTRAL)
+        if (
+            not self._peer_seen
+            or self.phase is Phase.TO_NEUTRAL
+            or (self.phase is Phase.AT_NEUTRAL and peer_starting)
+        ):
+            # The move and the wait at the neutral pose need no other arm, and one still
+            # starting (connecting, sampling its sensor at rest) publishes no news: the
+            # watchdog starts once both arms are at the neutral pose.
+            age = 0.0
         out = self.safety.apply(tau, state.dq, age, state.tau_J_d)
         return self._sending(out, peer_phase, age)
 

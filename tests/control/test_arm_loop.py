@@ -191,9 +191,22 @@ def test_the_watchdog_counts_the_robots_milliseconds_not_this_loops_passes(model
     assert master.reason == "no news from the slave arm for 23 ms of this robot's clock"
 
 
-def test_a_stale_record_of_an_arm_still_connecting_says_so(model):
+def test_an_arm_at_neutral_waits_for_one_still_connecting_without_a_stop(model):
+    # The other arm samples its sensor at rest before it takes control and publishes
+    # nothing meanwhile; holding the neutral pose needs nothing of it (the start-up
+    # timeout still bounds the wait).
     slave = ArmLoop("slave", FakeDriver(model), CouplingConfig(), StartupConfig(), NEUTRAL)
     slave.phase, slave.reached_neutral = Phase.AT_NEUTRAL, True
+    connecting = record(NEUTRAL, 0.0, Phase.CONNECTING)
+    for k in range(30):
+        slave.step(state(NEUTRAL, k * 1e-3), connecting, k * 1e-3)
+    assert slave.safety.faults == ()
+    assert slave.phase is Phase.AT_NEUTRAL
+
+
+def test_a_stale_record_of_an_arm_still_connecting_says_so(model):
+    slave = ArmLoop("slave", FakeDriver(model), CouplingConfig(), StartupConfig(), NEUTRAL)
+    slave.phase, slave.reached_neutral = Phase.ALIGN, True  # it follows the master now
     connecting = record(NEUTRAL, 0.0, Phase.CONNECTING)
     for k in range(30):
         slave.step(state(NEUTRAL, k * 1e-3), connecting, k * 1e-3)

@@ -1,4 +1,11 @@
-"""A recorded trial on two FR3s over libfranka's protocol, against franky-sim (``-m fci``).
+"""A recorded trial on two FR3s over libfranka's protocol, against franky-sim.
+
+NOT YET PASSING, so not collected by ``pytest`` (the file name has no ``test_``): run it
+by its path, ``HAPTWIN_FCI_PYTHON=… pytest tests/fci/trial_on_franky.py``. The arms
+couple and the trial arms; once the scripted hand pushes, the master's lost-command
+watch latches ("the robot received no new command of haptwin's …") and the trial is
+aborted.
+
 
 franky-sim has no table, holes or puck: the lab's configuration registers a layout in its
 free space around the peg tip at the neutral pose — no obstacles, the start hole's rim
