@@ -28,7 +28,18 @@ contact):
     peg is inside, (clearance + f_wall / K) toward the participant's lean),
     p → −(f_slide / K) ẑ on the puck's floor while sliding, p → 0 elsewhere,
 
-with p following its target with a time constant of ``PUSH_TIME_CONSTANT``. The forces
+with p following its target with a time constant of ``PUSH_TIME_CONSTANT``.
+
+The surface is where the slave meets it, not where the task's geometry puts it: under
+coupling the master stops short of the plan (the slave's tracking error against its own
+gravity-model mismatch and joint friction, the feedback the master renders), so a hand
+aiming at the puck's floor leaves the peg hovering above it. Sliding, the hand therefore
+first lowers the peg until it is on the floor (the vertical correction winds down while
+the tip is above the floor, without leak, and never pulls up while it is down), and only
+then presses f_slide past that level:
+
+    ċ_z = −k_c max(z_tip − z_floor, FLOOR_SEEN) while z_tip > z_floor, else ċ_z = 0;
+    p_z → −f_slide / K once the tip has been on the floor in this slide. The forces
 f_press, f_slide and f_wall are the participant's (``sim.participant``, from published
 human data). The hand then holds the peg at a hole's bottom for its reaction time before
 moving on, the finish hole included. The slide is planned with the participant's own
@@ -62,6 +73,9 @@ CORRECTION_LEAK_S = 3.0
 CORRECTION_MAX = 0.04
 #: Time constant [s] with which the hand builds up or relaxes a push.
 PUSH_TIME_CONSTANT = 0.15
+#: Smallest gap [m] the hand acts on while the peg's tip is above the puck's floor: a
+#: person does not see a tenth of a millimetre, only that the peg is not down yet.
+FLOOR_SEEN = 0.002
 _INSERTS = frozenset({Segment.INSERT_PUCK, Segment.INSERT_FINISH})
 
 
@@ -126,6 +140,8 @@ class SimulatedOperator:
         self.elbow_reference = np.zeros(3)
         self._elbow = ElbowPlanner(model)
         self._planned_slide: list[np.ndarray] | None = None
+        #: The peg's tip has been on the puck's floor since the slide began.
+        self._on_floor = False
 
     # -- plan ------------------------------------------------------------------------
 
@@ -191,6 +207,7 @@ class SimulatedOperator:
         self._leg_start = t
         self._segment_start = t
         self._reached_at = None
+        self._on_floor = False
 
     def _reached(self, view: TaskView) -> bool:
         g, s = self.geometry, self.segment
@@ -283,6 +300,8 @@ class SimulatedOperator:
             min(max(c + dt * (gain * (p - x) - c / CORRECTION_LEAK_S), -bound), bound)
             for c, p, x in zip(self.correction.tolist(), planned, peg, strict=True)
         ]
+        if self.status is Status.RUNNING and self.segment is Segment.SLIDE:
+            correction[2] = self._floor_correction(self.correction[2], view)
         self.correction[:] = correction
         # p ← p + Δt / T_push (p_target − p)
         rate = dt / PUSH_TIME_CONSTANT
@@ -293,6 +312,15 @@ class SimulatedOperator:
         self.push[:] = push
         target = np.array([p + c + q for p, c, q in zip(planned, correction, push, strict=True)])
         return self.hand.torque(master, target, self._rotation, self.elbow_reference)
+
+    def _floor_correction(self, c_z: float, view: TaskView) -> float:
+        """Vertical correction [m] while sliding: lowered while the peg's tip is above the
+        puck's floor, held once it is down (module docstring)."""
+        gap = float(view.peg_tip[2] - view.puck_bottom[2])
+        if gap <= 0.0:
+            self._on_floor = True
+            return c_z
+        return max(c_z - self.dt * CORRECTION_GAIN * max(gap, FLOOR_SEEN), -CORRECTION_MAX)
 
     def _inside_hole(self, view: TaskView) -> bool:
         """The peg is down in the hole this segment inserts into."""
@@ -321,7 +349,7 @@ class SimulatedOperator:
                 -p.press_force / k,
             )
         if segment is Segment.SLIDE:
-            return (0.0, 0.0, -p.slide_press / k)
+            return (0.0, 0.0, -p.slide_press / k if self._on_floor else 0.0)
         return (0.0, 0.0, 0.0)
 
     @property

@@ -10,6 +10,7 @@ import pytest
 from haptwin.control.ipc.layout import TrialState
 from haptwin.server.measures import trial_measures
 from haptwin.server.trial_log import LogError, read_log
+from haptwin.sim.participant import Participant
 
 
 @pytest.fixture(scope="module", params=["none", "position", "torque"])
@@ -60,14 +61,19 @@ def test_the_slave_meets_the_task_with_the_forces_people_press_with(trial):
     # The participant presses pegs home with 4-10 N and keeps the peg down in the puck
     # (sim.participant): the slave's peg meets the hole bottoms with newtons, within
     # what people produce (up to 16.5-100 N controllable, Tan et al. 1994), not the
-    # half newton of a touch; sliding, it pushes at least the puck's
-    # friction, μ m g = 0.3 · 0.15 kg · 9.81 m/s² = 0.44 N.
+    # half newton of a touch. Sliding, participant 1 (the seed's) presses the peg down
+    # on the puck's floor with f = 2.97 N: the peg reaches that press, and on average it
+    # carries at least the friction of a puck so pressed, μ (m g + f) =
+    # 0.3 · (0.15 kg · 9.81 m/s² + 2.97 N) = 1.33 N (three times the puck's own 0.44 N).
     _, result = trial
+    press = Participant.draw(1).slide_press
+    assert press == pytest.approx(2.97, abs=0.01)
     c = result["contact_force_n"]
     assert set(c) == {"insert", "slide", "transfer"}
     assert 1.0 <= c["insert"]["mean"] <= c["insert"]["p95"] <= 100.0
     assert c["insert"]["contact_s"] > 0.2  # held, not a first touch
-    assert c["slide"]["mean"] > 0.3 * 0.15 * 9.81
+    assert c["slide"]["mean"] >= 0.3 * (0.15 * 9.81 + press)
+    assert c["slide"]["p95"] >= press
     assert c["slide"]["contact_s"] > 2.0
     assert result["fixture_active_s"] <= result["fixture_in_reach_s"]
     if result["condition"] == "none":  # the field is computed but never rendered

@@ -7,9 +7,9 @@ import pytest
 
 from haptwin.control.model import ArmModel
 from haptwin.sim.layout import TaskLayout
-from haptwin.sim.operator import SimulatedOperator
+from haptwin.sim.operator import CORRECTION_MAX, SimulatedOperator
 from haptwin.sim.participant import Participant
-from haptwin.sim.task_plan import Segment, TaskGeometry
+from haptwin.sim.task_plan import Segment, TaskGeometry, TaskView
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +33,31 @@ def test_the_hand_aims_past_a_holes_bottom_by_its_press_over_its_stiffness(opera
 
 def test_sliding_it_presses_on_the_pucks_floor_and_elsewhere_not_at_all(operator):
     operator.segment = Segment.SLIDE
+    operator._on_floor = False  # the peg not yet down: no press into thin air
+    assert operator._push_target(inside=False) == (0.0, 0.0, 0.0)
+    operator._on_floor = True
     assert operator._push_target(inside=False) == pytest.approx((0.0, 0.0, -0.006))  # 3/500
     for segment in (Segment.LIFT_START, Segment.TO_PUCK, Segment.LIFT_PUCK, Segment.TO_FINISH):
         operator.segment = segment
         assert operator._push_target(inside=False) == (0.0, 0.0, 0.0)
+
+
+def view(tip_z, floor_z=0.0):
+    return TaskView(
+        peg_tip=np.array([0.0, 0.0, tip_z]),
+        puck=np.zeros(3),
+        puck_bottom=np.array([0.0, 0.0, floor_z]),
+    )
+
+
+def test_sliding_the_hand_lowers_the_peg_until_it_is_on_the_floor_and_never_lifts_it(operator):
+    operator._on_floor = False
+    # 5 mm above the floor: lowered by k_c · gap · dt = 1.5 · 0.005 · 0.001 = 7.5 µm.
+    assert operator._floor_correction(-0.001, view(0.005)) == pytest.approx(-0.0010075)
+    assert operator._on_floor is False
+    # A tenth of a millimetre above: lowered as if 2 mm (FLOOR_SEEN), 3 µm per tick.
+    assert operator._floor_correction(0.0, view(0.0001)) == pytest.approx(-0.000003)
+    # Down (pressed 0.1 mm into the soft contact): held, no leak, no pull upward.
+    assert operator._floor_correction(-0.004, view(-0.0001)) == -0.004
+    assert operator._on_floor is True
+    assert operator._floor_correction(-0.0399999, view(0.01)) == -CORRECTION_MAX
