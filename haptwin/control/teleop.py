@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from haptwin.control.arm_state import ArmState
 from haptwin.control.config import CouplingConfig
-from haptwin.control.link import DelayedChannel
+from haptwin.control.ipc.layout import INDEX
+from haptwin.control.link import DelayedChannel, LinkConfig, LinkStats, link_watchdog
 from haptwin.control.master_side import MasterOutput, MasterSide
 from haptwin.control.model import ArmModel
 from haptwin.control.packets import MasterPacket, SlavePacket
@@ -34,7 +36,8 @@ class Teleoperation:
         config: the coupling.
         dt: tick length [s].
         obstacles: obstacle centres [m], (N, 3), slave base frame.
-        delay_ticks: one-way link delay in ticks.
+        link: the link's impairments (none when ``None``); with a delay, each side's
+            watchdog counts from the worst delay the link delivers (``link_watchdog``).
     """
 
     def __init__(
@@ -44,13 +47,19 @@ class Teleoperation:
         config: CouplingConfig,
         dt: float,
         obstacles: np.ndarray = (),
-        delay_ticks: int = 0,
+        link: LinkConfig | None = None,
     ) -> None:
+        link = link or LinkConfig()
+        if link.worst_delay_s > 0:
+            watchdog = link_watchdog(config.safety.watchdog_s, link)
+            safety = dataclasses.replace(config.safety, watchdog_s=watchdog)
+            config = dataclasses.replace(config, safety=safety)
         self.config = config
+        self.link = link
         self.master = MasterSide(master_model, config, dt, obstacles)
         self.slave = SlaveSide(slave_model, config, dt)
-        self.to_slave: DelayedChannel[MasterPacket] = DelayedChannel(delay_ticks)
-        self.to_master: DelayedChannel[SlavePacket] = DelayedChannel(delay_ticks)
+        self.to_slave: DelayedChannel[MasterPacket] = link.channel(dt, 0)
+        self.to_master: DelayedChannel[SlavePacket] = link.channel(dt, 1)
 
     def tick(self, master_state: ArmState, slave_state: ArmState, now: float) -> TickResult:
         """Exchange packets and compute both commands for time ``now`` [s]."""
@@ -59,6 +68,11 @@ class Teleoperation:
         master = self.master.step(master_state, self.to_master.latest(), now)
         slave = self.slave.step(slave_state, self.to_slave.latest(), now)
         return TickResult(master=master, slave=slave)
+
+    def write_link_telemetry(self, row: np.ndarray) -> None:
+        """Fill the row's link columns: what each side's receiver measured."""
+        for stats, side in ((self.to_master.stats, "m"), (self.to_slave.stats, "s")):
+            _write_stats(row, stats, side)
 
     def estop(self) -> None:
         """Latch the e-stop on both sides."""
@@ -69,3 +83,13 @@ class Teleoperation:
         """Clear latched faults on both sides (after the operator has checked the arms)."""
         self.master.safety.reset()
         self.slave.safety.reset()
+
+
+def _write_stats(row: np.ndarray, stats: LinkStats, side: str) -> None:
+    row[_LINK[side]] = stats.delay_s
+    row[_LINK[side] + 1] = stats.jitter_s
+    row[_LINK[side] + 2] = stats.loss
+
+
+_LINK = {"m": INDEX["link_delay_m"], "s": INDEX["link_delay_s"]}
+assert INDEX["link_loss_m"] == _LINK["m"] + 2 and INDEX["link_loss_s"] == _LINK["s"] + 2

@@ -25,6 +25,7 @@ from haptwin.control.ipc.layout import (
     bits,
 )
 from haptwin.control.latched import latched_faults, moves_an_arm, refuse_while_latched
+from haptwin.control.link import LinkConfig
 from haptwin.control.teleop import Teleoperation
 from haptwin.control.torque_filter import calibrate
 from haptwin.errors import ConfigError, HaptwinError
@@ -138,6 +139,7 @@ class SimSession:
         participant_seed: the simulated participant whose hands hold the master.
         autopilot: start with the simulated operator driving (else the interactive hand).
         segment_timeout: the autopilot's patience per task segment [s].
+        link: the simulated link's delay, jitter and loss (none when ``None``).
     """
 
     def __init__(
@@ -148,7 +150,9 @@ class SimSession:
         autopilot: bool = False,
         calibrate: bool = True,
         segment_timeout: float = 25.0,
+        link: LinkConfig | None = None,
     ) -> None:
+        self.link = link
         self.world = TwinWorld(sim)
         coupling = coupling or CouplingConfig()
         self.coupling = calibrated_coupling(self.world, coupling) if calibrate else coupling
@@ -178,7 +182,12 @@ class SimSession:
         w = self.world
         self.geometry = TaskGeometry(self.layout)
         self.teleop = Teleoperation(
-            w.master.model, w.slave.model, coupling, w.timestep, self.layout.obstacle_centres()
+            w.master.model,
+            w.slave.model,
+            coupling,
+            w.timestep,
+            self.layout.obstacle_centres(),
+            link=self.link,
         )
         self.participant_seed = participant_seed
         participant = Participant.draw(participant_seed)
@@ -420,6 +429,7 @@ class SimSession:
         row[_FIXTURE_GAIN] = fixture.gain
         row[_FIXTURE_DISTANCE] = fixture.distance
         row[_LAYOUT_VERSION] = self.layout_version
+        self.teleop.write_link_telemetry(row)
         self.last_states = (m, s)
         self.last_view = view
         w.step()

@@ -79,6 +79,13 @@ FIELDS: tuple[tuple[str, int], ...] = (
     ("late_ticks", 1),  # ticks more than 500 µs late, since start
     ("missed_ticks", 1),  # deadlines skipped entirely, since start
     ("master_cap", 1),  # factor the master cap scaled its rendered torque by, 1 when not biting
+    # -- the link as each receiver measured it (control.link.LinkStats) -----------------
+    ("link_delay_m", 1),  # one-way delay of the latest slave → master arrival [s]
+    ("link_jitter_m", 1),  # its interarrival jitter [s]
+    ("link_loss_m", 1),  # fraction of slave → master packets lost
+    ("link_delay_s", 1),  # the same for master → slave, measured at the slave
+    ("link_jitter_s", 1),
+    ("link_loss_s", 1),
 )
 
 CONDITION_CODES = ("none", "position", "torque")
