@@ -14,6 +14,7 @@ from haptwin.control.master_cap import cap_master_torque
 from haptwin.control.model import ArmModel
 from haptwin.control.negotiation import RampedWeights, negotiate
 from haptwin.control.packets import MasterPacket, SlavePacket
+from haptwin.control.passivity import EnergyPort
 from haptwin.control.safety import Fault, SafetyStage
 from haptwin.control.torque_coupling import torque_coupling_torque
 from haptwin.control.torque_filter import TorqueKalmanFilter
@@ -97,6 +98,12 @@ class MasterSide:
         self._previous = config.condition
         self._fade = 1.0  # 0 → 1 while a condition switch fades in
         self._last_packet_time: float | None = None
+        #: energy accounting between the law and the safety stage (``set_port``)
+        self.port: EnergyPort | None = None
+
+    def set_port(self, port: EnergyPort | None) -> None:
+        """Run ``port``'s passivity accounting on every command (``None``: none)."""
+        self.port = port
 
     # -- commands (between ticks) -------------------------------------------------------
 
@@ -128,7 +135,8 @@ class MasterSide:
 
     def packet(self, state: ArmState) -> MasterPacket:
         """What the master tells the slave about itself this tick."""
-        return MasterPacket(time=state.time, q=state.q, dq=state.dq)
+        energy = None if self.port is None else self.port.outgoing
+        return MasterPacket(time=state.time, q=state.q, dq=state.dq, energy=energy)
 
     def _channels(
         self,
@@ -151,6 +159,8 @@ class MasterSide:
         w_real, w_virtual = self.weights.advance(self.dt)
         if packet is None:
             tau = self.safety.apply(_ZERO7, state.dq, None, state.tau_J_d)
+            if self.port is not None:
+                self.port.account(tau, state.dq)
             return MasterOutput(
                 tau,
                 _ZERO7,
@@ -192,7 +202,11 @@ class MasterSide:
             if jacobian is None:
                 jacobian = self.model.jacobian(state.q)
             capped, scale = cap_master_torque(mixed, jacobian, self._cap_tau, self._cap_force)
+        if self.port is not None:
+            capped = self.port.shape(capped, state.dq, packet.energy)
         tau = self.safety.apply(capped, state.dq, now - packet.time, state.tau_J_d)
+        if self.port is not None:
+            self.port.account(tau, state.dq)
         return MasterOutput(
             tau,
             real,

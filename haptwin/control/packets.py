@@ -14,11 +14,14 @@ class MasterPacket:
     Attributes:
         time: master's clock when sent [s].
         q: master joint angles [rad], (7,). dq: master joint velocities [rad/s], (7,).
+        energy: the master port's cumulative energy for the slave's passivity accounting
+            [J], (7,) (``control.passivity``), ``None`` when passivity is off.
     """
 
     time: float
     q: np.ndarray
     dq: np.ndarray
+    energy: np.ndarray | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -30,6 +33,8 @@ class SlavePacket:
         q: slave joint angles [rad], (7,). dq: slave joint velocities [rad/s], (7,).
         tau_ext: measured joint torque minus gravity, τ_J − g(q) [N·m], (7,).
         ee_position: end-effector position in the slave's base frame [m], (3,).
+        energy: the slave port's cumulative energy for the master's passivity accounting
+            [J], (7,), ``None`` when passivity is off.
     """
 
     time: float
@@ -37,3 +42,4 @@ class SlavePacket:
     dq: np.ndarray
     tau_ext: np.ndarray
     ee_position: np.ndarray
+    energy: np.ndarray | None = None

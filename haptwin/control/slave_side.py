@@ -11,6 +11,7 @@ from haptwin.control.config import CouplingConfig
 from haptwin.control.joint_pd import slave_tracking_torque
 from haptwin.control.model import ArmModel
 from haptwin.control.packets import MasterPacket, SlavePacket
+from haptwin.control.passivity import EnergyPort
 from haptwin.control.safety import Fault, SafetyStage
 
 
@@ -44,6 +45,12 @@ class SlaveSide:
         self._kp = np.asarray(config.slave.kp, dtype=float)
         self._kd = np.asarray(config.slave.kd, dtype=float)
         self.safety = SafetyStage(config.safety, dt)
+        #: energy accounting between the PD and the safety stage (``set_port``)
+        self.port: EnergyPort | None = None
+
+    def set_port(self, port: EnergyPort | None) -> None:
+        """Run ``port``'s passivity accounting on every command (``None``: none)."""
+        self.port = port
 
     def packet(self, state: ArmState) -> SlavePacket:
         """What the slave tells the master about itself this tick."""
@@ -53,6 +60,7 @@ class SlaveSide:
             dq=state.dq,
             tau_ext=state.tau_J - self.model.gravity_view(state.q),
             ee_position=state.ee_position,
+            energy=None if self.port is None else self.port.outgoing,
         )
 
     def step(self, state: ArmState, packet: MasterPacket | None, now: float) -> SlaveOutput:
@@ -63,5 +71,10 @@ class SlaveSide:
         else:
             pd = slave_tracking_torque(state.q, state.dq, packet.q, packet.dq, self._kp, self._kd)
             age = now - packet.time
-        tau = self.safety.apply(pd, state.dq, age, state.tau_J_d)
+        command = pd
+        if self.port is not None and packet is not None:
+            command = self.port.shape(pd, state.dq, packet.energy)
+        tau = self.safety.apply(command, state.dq, age, state.tau_J_d)
+        if self.port is not None:
+            self.port.account(tau, state.dq)
         return SlaveOutput(tau=tau, pd=pd, faults=self.safety.faults)

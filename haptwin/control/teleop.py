@@ -14,6 +14,7 @@ from haptwin.control.link import DelayedChannel, LinkConfig, LinkStats, link_wat
 from haptwin.control.master_side import MasterOutput, MasterSide
 from haptwin.control.model import ArmModel
 from haptwin.control.packets import MasterPacket, SlavePacket
+from haptwin.control.passivity import PassivityMode, make_port
 from haptwin.control.slave_side import SlaveOutput, SlaveSide
 
 
@@ -38,6 +39,7 @@ class Teleoperation:
         obstacles: obstacle centres [m], (N, 3), slave base frame.
         link: the link's impairments (none when ``None``); with a delay, each side's
             watchdog counts from the worst delay the link delivers (``link_watchdog``).
+        passivity: the energy accounting both sides run (``control.passivity``).
     """
 
     def __init__(
@@ -48,7 +50,9 @@ class Teleoperation:
         dt: float,
         obstacles: np.ndarray = (),
         link: LinkConfig | None = None,
+        passivity: PassivityMode | str = PassivityMode.OFF,
     ) -> None:
+        self.passivity = PassivityMode.parse(passivity)
         link = link or LinkConfig()
         if link.worst_delay_s > 0:
             watchdog = link_watchdog(config.safety.watchdog_s, link)
@@ -58,6 +62,9 @@ class Teleoperation:
         self.link = link
         self.master = MasterSide(master_model, config, dt, obstacles)
         self.slave = SlaveSide(slave_model, config, dt)
+        rate = config.safety.limits.rate_max
+        self.master.set_port(make_port(self.passivity, dt, rate))
+        self.slave.set_port(make_port(self.passivity, dt, rate))
         self.to_slave: DelayedChannel[MasterPacket] = link.channel(dt, 0)
         self.to_master: DelayedChannel[SlavePacket] = link.channel(dt, 1)
 
@@ -70,9 +77,14 @@ class Teleoperation:
         return TickResult(master=master, slave=slave)
 
     def write_link_telemetry(self, row: np.ndarray) -> None:
-        """Fill the row's link columns: what each side's receiver measured."""
+        """Fill the row's link columns (what each side's receiver measured) and, with
+        passivity on, each port's observed and dissipated energy."""
         for stats, side in ((self.to_master.stats, "m"), (self.to_slave.stats, "s")):
             _write_stats(row, stats, side)
+        for port, side in ((self.master.port, "m"), (self.slave.port, "s")):
+            if port is not None:
+                row[_OBSERVED[side] : _OBSERVED[side] + 7] = port.observed
+                row[_DISSIPATED[side] : _DISSIPATED[side] + 7] = port.dissipated
 
     def estop(self) -> None:
         """Latch the e-stop on both sides."""
@@ -92,4 +104,6 @@ def _write_stats(row: np.ndarray, stats: LinkStats, side: str) -> None:
 
 
 _LINK = {"m": INDEX["link_delay_m"], "s": INDEX["link_delay_s"]}
+_OBSERVED = {"m": INDEX["energy_obs_m"], "s": INDEX["energy_obs_s"]}
+_DISSIPATED = {"m": INDEX["energy_diss_m"], "s": INDEX["energy_diss_s"]}
 assert INDEX["link_loss_m"] == _LINK["m"] + 2 and INDEX["link_loss_s"] == _LINK["s"] + 2

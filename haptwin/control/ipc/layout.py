@@ -86,6 +86,11 @@ FIELDS: tuple[tuple[str, int], ...] = (
     ("link_delay_s", 1),  # the same for master → slave, measured at the slave
     ("link_jitter_s", 1),
     ("link_loss_s", 1),
+    # -- passivity per joint (control.passivity): zeros when off ------------------------
+    ("energy_obs_m", 7),  # master port's observed energy [J] (TDPA: W; two-layer: tank level)
+    ("energy_obs_s", 7),  # slave port's observed energy [J]
+    ("energy_diss_m", 7),  # energy the master's passivity controller dissipated so far [J]
+    ("energy_diss_s", 7),  # the same on the slave [J]
 )
 
 CONDITION_CODES = ("none", "position", "torque")

@@ -1,0 +1,164 @@
+"""Time-domain passivity per joint over a delayed link (TDPA / TDPN).
+
+The network between the two arms is everything that computes torques from the link: the
+communication channel, the slave's PD (§IV-A), the master's real channel (eq. 3 for joint
+angle coupling, eqs. 4–6 for joint torque coupling) and the virtual fixtures (eq. 1),
+since they all reach the master's arm through one command. It meets the physical world at
+two ports per joint, one on each arm, where the power it delivers is ``τ q̇``.
+
+Each side runs one ``TdpaPort`` (Ryu, Kwon & Hannaford 2004, "Stable teleoperation with
+time-domain passivity control", IEEE T-RA 20(2); its delayed form, Ryu, Artigas &
+Preusche 2010, "A passive bilateral control scheme for a teleoperator with time-varying
+communication delay", Mechatronics 20; and the time-delay power network of Artigas,
+Ryu, Preusche & Hirzinger 2011, "Network representation and passivity of delayed
+teleoperation systems", IROS). Per joint, at tick n with power p(n) = τ(n) q̇(n) from
+the network into the arm:
+
+    E_in(n)  = E_in(n−1)  + Δt · max(0, −p(n))     (energy the arm put into the network)
+    E_out(n) = E_out(n−1) + Δt · max(0,  p(n))     (energy the network gave the arm)
+
+``E_in`` travels to the other side with every packet; with the delayed value
+``E_in_peer(n − T(n))`` the observed energy of this port's flow is
+
+    W(n) = E_in_peer(n − T(n)) − E_out(n)
+
+and the flow is passive while W ≥ 0 (the network gives no more than it was given). Lost
+packets only delay the peer's value, which only grows, so loss and jitter never make W
+larger than it is. The passivity controller is a variable damper on the arm's port
+(impedance causality: velocity in, torque out), τ₂ = τ₁ − α q̇ with
+
+    α(n) = (p₁(n) − a(n)) / q̇(n)²  when p₁(n) > a(n),  else 0,
+    a(n) = max(0, E_in_peer(n − T(n)) − E_out(n − 1) − R(n)) / Δt,
+
+so that this tick's output is at most what is still owed, less a reserve R(n), and only
+what the observer shows was generated is dissipated (α q̇² Δt). The reserve is the energy
+the safety stage's torque-rate limit r lets out while it ramps the last command τ(n−1) to
+zero at the present velocity, R = τ(n−1)² |q̇(n)| / (2r): the controller cannot cut faster
+than that ramp, so it keeps back what the ramp would spend. Since 0 ≤ a < p₁, the damper
+scales τ₁ on that joint by a/p₁ ∈ [0, 1): it never adds torque. The energies are booked with the
+command the safety stage let through (``account``), so a rate limit or a stop that held
+more torque than the controller asked for shows up as a negative W, paid back next ticks.
+"""
+
+from __future__ import annotations
+
+import enum
+from typing import Protocol
+
+import numpy as np
+
+from haptwin.errors import ConfigError
+
+
+class PassivityMode(enum.Enum):
+    """Which energy accounting each side runs."""
+
+    OFF = "off"
+    TDPA = "tdpa"
+    TWO_LAYER = "two-layer"
+
+    @classmethod
+    def parse(cls, value: PassivityMode | str) -> PassivityMode:
+        """``value`` as a mode; ``ConfigError`` for an unknown name."""
+        if isinstance(value, cls):
+            return value
+        try:
+            return cls(value)
+        except ValueError:
+            names = ", ".join(m.value for m in cls)
+            raise ConfigError("passivity", f"must be one of {names}, got {value!r}") from None
+
+
+class EnergyPort(Protocol):
+    """One side's energy accounting, between its law and its safety stage."""
+
+    @property
+    def outgoing(self) -> np.ndarray:
+        """The cumulative energy [J], (7,), this side tells its peer about (monotone)."""
+
+    @property
+    def observed(self) -> np.ndarray:
+        """This port's observed energy [J], (7,): ≥ 0 while passive."""
+
+    @property
+    def dissipated(self) -> np.ndarray:
+        """Energy [J], (7,), the controller has taken out so far."""
+
+    def shape(self, tau: np.ndarray, dq: np.ndarray, incoming: np.ndarray | None) -> np.ndarray:
+        """The command [N·m], (7,), after the controller, from the law's ``tau``, the
+        arm's ``dq`` and the peer's latest ``outgoing`` (``None`` before the first)."""
+
+    def account(self, tau: np.ndarray, dq: np.ndarray) -> None:
+        """Book the command ``tau`` that left the side with the velocity ``dq``."""
+
+
+class TdpaPort:
+    """The energy observer and passivity controller of one arm's port, per joint
+    (module docstring: Ryu et al. 2004, 2010; Artigas et al. 2011).
+
+    Args:
+        dt: tick length Δt [s].
+        rate_max: the safety stage's torque-rate limit [N·m/s] (``TorqueLimits``), for the
+            reserve; ``inf`` keeps none.
+    """
+
+    def __init__(self, dt: float, rate_max: float = float("inf")) -> None:
+        if not (isinstance(dt, float) and 0.0 < dt <= 0.1):
+            raise ConfigError("passivity.dt", f"must be in (0, 0.1] s, got {dt!r}")
+        if not rate_max > 0:
+            raise ConfigError("passivity.rate_max", f"must be > 0, got {rate_max!r}")
+        self.dt = dt
+        self._half_over_rate = 0.5 / rate_max
+        self._last = np.zeros(7)
+        self.e_in = np.zeros(7)
+        self.e_out = np.zeros(7)
+        self.peer_in = np.zeros(7)
+        self._dissipated = np.zeros(7)
+
+    @property
+    def outgoing(self) -> np.ndarray:
+        return self.e_in.copy()
+
+    @property
+    def observed(self) -> np.ndarray:
+        return self.peer_in - self.e_out
+
+    @property
+    def dissipated(self) -> np.ndarray:
+        return self._dissipated.copy()
+
+    def shape(self, tau: np.ndarray, dq: np.ndarray, incoming: np.ndarray | None) -> np.ndarray:
+        if incoming is not None:
+            # jitter may reorder, loss may skip: the peer's input energy only grows
+            np.maximum(self.peer_in, incoming, out=self.peer_in)
+        tau = np.asarray(tau, dtype=float)
+        dq = np.asarray(dq, dtype=float)
+        p1 = tau * dq
+        reserve = self._half_over_rate * self._last * self._last * np.abs(dq)
+        allowed = np.maximum(0.0, self.peer_in - self.e_out - reserve) / self.dt
+        over = p1 > allowed
+        if not over.any():
+            return tau
+        alpha = np.zeros(7)
+        alpha[over] = (p1[over] - allowed[over]) / (dq[over] * dq[over])
+        self._dissipated += alpha * dq * dq * self.dt
+        return tau - alpha * dq
+
+    def account(self, tau: np.ndarray, dq: np.ndarray) -> None:
+        self._last = np.array(tau, dtype=float)
+        p = self._last * np.asarray(dq, dtype=float)
+        self.e_out += self.dt * np.maximum(p, 0.0)
+        self.e_in += self.dt * np.maximum(-p, 0.0)
+
+
+def make_port(
+    mode: PassivityMode | str, dt: float, rate_max: float = float("inf")
+) -> EnergyPort | None:
+    """The port of ``mode`` for ticks of ``dt`` [s] and the safety stage's torque-rate
+    limit ``rate_max`` [N·m/s] (``None`` when off)."""
+    mode = PassivityMode.parse(mode)
+    if mode is PassivityMode.TDPA:
+        return TdpaPort(dt, rate_max)
+    if mode is PassivityMode.TWO_LAYER:
+        raise ConfigError("passivity", "the two-layer mode is not built yet")
+    return None
