@@ -9,7 +9,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from haptwin.control.config import Condition
+from haptwin.control.link import LinkConfig
+from haptwin.control.passivity import PassivityMode
 from haptwin.serialize import to_jsonable
 from haptwin.sim.headless_trial import TrialOutcome, TrialSpec, run_trial
 from haptwin.sim.sensor import SensorConfig
@@ -51,6 +55,7 @@ def run(spec: TrialSpec, out_dir: Path) -> tuple[dict, TrialOutcome]:
     columns = record.columns()
     measures = trial_measures(columns, spec.sim.scene.timestep)
     measures["torque_error_split_nm"] = torque_error_split(columns)
+    measures["network"] = network_summary(spec, columns)
     stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
     name = f"{stamp}-{spec.condition.value}-s{spec.seed}-p{spec.participant_seed}"
     folder = out_dir / f"{name}-{spec.direction.value}"
@@ -65,6 +70,28 @@ def run(spec: TrialSpec, out_dir: Path) -> tuple[dict, TrialOutcome]:
     write_rrd(columns, folder / "replay.rrd", folder.name)
     (folder / "trial.json").write_text(json.dumps({"summary": result, "config": config}, indent=2))
     return result, outcome
+
+
+def network_summary(spec: TrialSpec, columns: dict[str, Any]) -> dict:
+    """The link's settings and what its receivers measured at the end, and, per port,
+    the lowest observed energy over the run and the energy dissipated [J]."""
+    result: dict[str, Any] = {
+        "delay_ms": 1000 * spec.link.delay_s,
+        "jitter_ms": 1000 * spec.link.jitter_s,
+        "loss": spec.link.loss,
+        "passivity": spec.passivity,
+    }
+    for side in ("m", "s"):
+        for name in ("delay", "jitter", "loss"):
+            value = columns[f"link_{name}_{side}"]
+            result[f"measured_{name}_{side}"] = float(value[-1]) if len(value) else None
+        observed = np.stack([columns[f"energy_obs_{side}_{j}"] for j in range(7)], axis=1)
+        dissipated = np.stack([columns[f"energy_diss_{side}_{j}"] for j in range(7)], axis=1)
+        result[f"energy_observed_min_j_{side}"] = float(observed.min()) if len(observed) else None
+        result[f"energy_dissipated_j_{side}"] = (
+            float(dissipated[-1].sum()) if len(dissipated) else None
+        )
+    return result
 
 
 def format_summary(result: dict) -> str:
@@ -134,6 +161,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         default=Direction.FORWARD.value,
         help="forward: start hole → finish hole; back: the other way (default forward)",
     )
+    p.add_argument("--delay-ms", type=float, default=0.0, help="one-way link delay [ms]")
+    p.add_argument(
+        "--jitter-ms", type=float, default=0.0, help="standard deviation of the delay [ms]"
+    )
+    p.add_argument("--loss", type=float, default=0.0, help="probability of losing a packet")
+    p.add_argument(
+        "--passivity",
+        choices=[m.value for m in PassivityMode],
+        default=PassivityMode.OFF.value,
+        help="energy accounting on both sides: off, tdpa (time-domain passivity), two-layer",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=main)
 
@@ -154,6 +192,13 @@ def main(args: argparse.Namespace) -> int:
         max_time=args.max_time,
         sim=SimConfig(sensor=sensor_config(args.sensor, args.bias_scale)),
         direction=args.direction,
+        link=LinkConfig(
+            delay_s=args.delay_ms / 1000.0,
+            jitter_s=args.jitter_ms / 1000.0,
+            loss=args.loss,
+            seed=args.seed,
+        ),
+        passivity=args.passivity,
     )
     result, outcome = run(spec, args.out)
     print(json.dumps(result) if args.json else format_summary(result))

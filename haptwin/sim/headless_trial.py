@@ -14,6 +14,8 @@ import numpy as np
 
 from haptwin.control.config import Condition, CouplingConfig
 from haptwin.control.ipc.layout import TrialState
+from haptwin.control.link import LinkConfig
+from haptwin.control.passivity import PassivityMode
 from haptwin.errors import ConfigError
 from haptwin.sim.operator import Status
 from haptwin.sim.session import SimSession
@@ -37,6 +39,8 @@ class TrialSpec:
         sim: world configuration (its ``seed`` is replaced by ``seed``, its layout by
             the layout in ``direction``).
         coupling: coupling configuration (its condition is replaced by ``condition``).
+        link: the simulated link between the sides (``control.link``).
+        passivity: ``off``, ``tdpa`` or ``two-layer`` (``control.passivity``).
     """
 
     condition: Condition = Condition.TORQUE
@@ -47,9 +51,12 @@ class TrialSpec:
     direction: Direction = Direction.FORWARD
     sim: SimConfig = field(default_factory=SimConfig)
     coupling: CouplingConfig = field(default_factory=CouplingConfig)
+    link: LinkConfig = field(default_factory=LinkConfig)
+    passivity: str = "off"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "condition", Condition.parse(self.condition))
+        object.__setattr__(self, "passivity", PassivityMode.parse(self.passivity).value)
         object.__setattr__(self, "direction", Direction.parse(self.direction))
         for name in ("seed", "participant_seed"):
             value = getattr(self, name)
@@ -101,6 +108,8 @@ def run_trial(spec: TrialSpec) -> tuple[TrialOutcome, TrialRecord]:
         participant_seed=spec.participant_seed,
         autopilot=True,
         segment_timeout=spec.segment_timeout,
+        link=spec.link,
+        passivity=spec.passivity,
     )
     world, operator, geometry, layout = (
         session.world,

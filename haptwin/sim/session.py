@@ -140,6 +140,7 @@ class SimSession:
         autopilot: start with the simulated operator driving (else the interactive hand).
         segment_timeout: the autopilot's patience per task segment [s].
         link: the simulated link's delay, jitter and loss (none when ``None``).
+        passivity: the energy accounting of both sides (``control.passivity``).
     """
 
     def __init__(
@@ -151,8 +152,9 @@ class SimSession:
         calibrate: bool = True,
         segment_timeout: float = 25.0,
         link: LinkConfig | None = None,
+        passivity: str = "off",
     ) -> None:
-        self.link = link
+        self.link, self.passivity = link, passivity
         self.world = TwinWorld(sim)
         coupling = coupling or CouplingConfig()
         self.coupling = calibrated_coupling(self.world, coupling) if calibrate else coupling
@@ -188,6 +190,7 @@ class SimSession:
             w.timestep,
             self.layout.obstacle_centres(),
             link=self.link,
+            passivity=self.passivity,
         )
         self.participant_seed = participant_seed
         participant = Participant.draw(participant_seed)
