@@ -47,6 +47,7 @@ from typing import Protocol
 
 import numpy as np
 
+from haptwin.control.passivity_tank import TankPort
 from haptwin.errors import ConfigError
 
 
@@ -151,14 +152,20 @@ class TdpaPort:
         self.e_in += self.dt * np.maximum(-p, 0.0)
 
 
+#: Damping [N·m·s/rad] by which the master's tank draws energy from the operator when low.
+MASTER_HARVEST_DAMPING = 1.0
+
+
 def make_port(
-    mode: PassivityMode | str, dt: float, rate_max: float = float("inf")
+    mode: PassivityMode | str, dt: float, rate_max: float = float("inf"), master: bool = False
 ) -> EnergyPort | None:
     """The port of ``mode`` for ticks of ``dt`` [s] and the safety stage's torque-rate
-    limit ``rate_max`` [N·m/s] (``None`` when off)."""
+    limit ``rate_max`` [N·m/s] (``None`` when off); ``master``: the master's (its tank
+    harvests energy from the operator)."""
     mode = PassivityMode.parse(mode)
     if mode is PassivityMode.TDPA:
         return TdpaPort(dt, rate_max)
     if mode is PassivityMode.TWO_LAYER:
-        raise ConfigError("passivity", "the two-layer mode is not built yet")
+        harvest = MASTER_HARVEST_DAMPING if master else 0.0
+        return TankPort(dt, rate_max, harvest_damping=harvest)
     return None

@@ -63,7 +63,7 @@ class Teleoperation:
         self.master = MasterSide(master_model, config, dt, obstacles)
         self.slave = SlaveSide(slave_model, config, dt)
         rate = config.safety.limits.rate_max
-        self.master.set_port(make_port(self.passivity, dt, rate))
+        self.master.set_port(make_port(self.passivity, dt, rate, master=True))
         self.slave.set_port(make_port(self.passivity, dt, rate))
         self.to_slave: DelayedChannel[MasterPacket] = link.channel(dt, 0)
         self.to_master: DelayedChannel[SlavePacket] = link.channel(dt, 1)

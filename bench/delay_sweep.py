@@ -1,0 +1,85 @@
+"""Torque error and completion time of the headless task against the link's one-way delay,
+with and without passivity, for both couplings (issue 17).
+
+Each point is one headless trial (``sim.headless_trial``; world seed = participant seed =
+``--seed``) over the seeded link of ``control.link``. It prints one JSON object: per
+coupling, passivity mode and delay, whether the trial completed, its completion time [s],
+the torque error of the measures (mean |τ_ext,m + τ_ext,s| [N·m], all ticks of the
+running trial), the RMS joint velocity of both arms [rad/s], the lowest observed energy of
+each port and the energy each dissipated [J].
+
+Usage: ``python bench/delay_sweep.py [--delays 0,10,50,100,200] [--couplings position,torque]
+[--passivity off,tdpa] [--jitter-ms J] [--loss P] [--seed S] [--max-time S] --json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from haptwin.control.link import LinkConfig
+from haptwin.sim.headless_trial import TrialSpec, run_trial
+from haptwin.study.measures import torque_error
+
+
+def point(coupling: str, passivity: str, delay_ms: float, args: argparse.Namespace) -> dict:
+    """One trial's numbers."""
+    spec = TrialSpec(
+        condition=coupling,
+        seed=args.seed,
+        participant_seed=args.seed,
+        max_time=args.max_time,
+        link=LinkConfig(delay_ms / 1000, args.jitter_ms / 1000, args.loss, seed=args.seed),
+        passivity=passivity,
+    )
+    wall = time.perf_counter()
+    outcome, record = run_trial(spec)
+    columns = record.columns()
+    dq = np.stack([columns[f"dq_{a}_{j}"] for a in "ms" for j in range(7)], axis=1)
+    result = {
+        "coupling": coupling,
+        "passivity": passivity,
+        "delay_ms": delay_ms,
+        "completed": outcome.completed,
+        "reason": outcome.reason,
+        "completion_time_s": outcome.completion_time_s,
+        "torque_error_nm": torque_error(columns)["all"],
+        "rms_dq_rad_s": float(np.sqrt(np.mean(dq**2))),
+        "sim_s": outcome.sim_s,
+        "wall_s": round(time.perf_counter() - wall, 1),
+    }
+    for side in "ms":
+        observed = np.stack([columns[f"energy_obs_{side}_{j}"] for j in range(7)], axis=1)
+        result[f"energy_observed_min_j_{side}"] = float(observed.min())
+        result[f"energy_dissipated_j_{side}"] = float(
+            sum(columns[f"energy_diss_{side}_{j}"][-1] for j in range(7))
+        )
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--delays", default="0,10,50,100,200", help="one-way delays [ms]")
+    parser.add_argument("--couplings", default="position,torque")
+    parser.add_argument("--passivity", default="off,tdpa")
+    parser.add_argument("--jitter-ms", type=float, default=0.0)
+    parser.add_argument("--loss", type=float, default=0.0)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--max-time", type=float, default=90.0, help="simulated limit [s]")
+    parser.add_argument("--json", action="store_true", help="print JSON (the only output)")
+    args = parser.parse_args()
+    points = [
+        point(coupling, passivity, float(delay), args)
+        for coupling in args.couplings.split(",")
+        for passivity in args.passivity.split(",")
+        for delay in args.delays.split(",")
+    ]
+    settings = {k: getattr(args, k) for k in ("jitter_ms", "loss", "seed", "max_time")}
+    print(json.dumps({"settings": settings, "points": points}, indent=None if args.json else 2))
+
+
+if __name__ == "__main__":
+    main()

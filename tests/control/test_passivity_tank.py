@@ -1,0 +1,67 @@
+"""The two-layer tank on hand-computed energy sequences (one joint, Δt = 0.1 s)."""
+
+import numpy as np
+import pytest
+
+from haptwin.control.passivity_tank import TankPort
+from haptwin.errors import ConfigError
+
+DT = 0.1
+
+
+def joint0(value: float) -> np.ndarray:
+    v = np.zeros(7)
+    v[0] = value
+    return v
+
+
+def test_the_tank_pays_for_the_torque_until_it_reaches_its_floor():
+    tank = TankPort(DT, initial=0.1, low=0.0, share=0.0)
+    # 0.5 N·m at 1 rad/s costs 0.05 J per tick: tick 1 paid in full
+    tau = tank.shape(joint0(0.5), joint0(1.0), None)
+    assert tau[0] == 0.5
+    tank.account(tau, joint0(1.0))
+    assert tank.observed[0] == pytest.approx(0.05)
+    # tick 2: 0.05 J left, 1 N·m would cost 0.1 J → halved
+    tau = tank.shape(joint0(1.0), joint0(1.0), None)
+    assert tau[0] == pytest.approx(0.5)
+    tank.account(tau, joint0(1.0))
+    assert tank.observed[0] == pytest.approx(0.0)
+    # empty: no torque that does work, but a torque the arm works against refills it
+    assert tank.shape(joint0(1.0), joint0(1.0), None)[0] == 0.0
+    tau = tank.shape(joint0(-2.0), joint0(1.0), None)
+    assert tau[0] == -2.0
+    tank.account(tau, joint0(1.0))
+    assert tank.observed[0] == pytest.approx(0.2)
+
+
+def test_the_surplus_is_shared_and_received_energy_is_counted_once():
+    tank = TankPort(DT, initial=0.1, share=0.5, high=10.0)
+    tank.account(joint0(-3.0), joint0(1.0))  # the arm puts in 0.3 J: level 0.4
+    tank.shape(np.zeros(7), np.zeros(7), None)
+    # half the 0.3 J surplus goes to the peer
+    assert tank.outgoing[0] == pytest.approx(0.15)
+    assert tank.observed[0] == pytest.approx(0.25)
+    tank.shape(np.zeros(7), np.zeros(7), joint0(0.2))  # from the peer: level 0.45, sends 0.175
+    tank.shape(np.zeros(7), np.zeros(7), joint0(0.2))  # the same packet again: nothing new
+    assert tank.outgoing[0] == pytest.approx(0.15 + 0.175 + 0.0875)
+    assert tank.observed[0] == pytest.approx(0.1875)
+
+
+def test_energy_above_the_ceiling_is_discarded_as_dissipated():
+    tank = TankPort(DT, initial=0.1, high=0.5, share=0.0)
+    tank.account(joint0(-6.0), joint0(1.0))  # 0.6 J in: 0.7 → 0.5
+    assert tank.observed[0] == pytest.approx(0.5)
+    assert tank.dissipated[0] == pytest.approx(0.2)
+
+
+def test_a_low_master_tank_damps_the_operator_to_refill():
+    tank = TankPort(DT, initial=0.1, low=0.0, share=0.0, harvest_damping=2.0)
+    tank.account(joint0(0.5), joint0(1.0))  # spent half: level 0.05, half empty
+    tau = tank.shape(np.zeros(7), joint0(1.0), None)
+    assert tau[0] == pytest.approx(-2.0 * 0.5 * 1.0)
+
+
+def test_an_impossible_tank_is_refused():
+    with pytest.raises(ConfigError):
+        TankPort(DT, initial=0.1, low=0.2)
