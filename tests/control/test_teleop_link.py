@@ -26,8 +26,8 @@ def resting(model, t):
     return ArmState(t, Q0.copy(), np.zeros(7), model.gravity(Q0), np.zeros(7), p, r)
 
 
-def run(model, link, ticks):
-    teleop = Teleoperation(model, model, CouplingConfig(), DT, link=link)
+def run(model, link, ticks, passivity="off"):
+    teleop = Teleoperation(model, model, CouplingConfig(), DT, link=link, passivity=passivity)
     out = None
     for k in range(ticks):
         out = teleop.tick(resting(model, k * DT), resting(model, k * DT), k * DT)
@@ -50,3 +50,19 @@ def test_without_the_link_setting_the_same_delay_would_be_stale(model):
     assert teleop.config.safety.watchdog_s == CouplingConfig().safety.watchdog_s
     delayed, _ = run(model, LinkConfig(delay_s=0.05), 1)
     assert delayed.config.safety.watchdog_s == pytest.approx(0.07)
+
+
+@pytest.mark.parametrize("passivity", ["tdpa", "two-layer"])
+def test_each_ports_energy_reaches_the_row_and_travels_in_the_packets(model, passivity):
+    teleop, _ = run(model, LinkConfig(delay_s=0.01), 50, passivity)
+    row = np.zeros(WIDTH)
+    teleop.write_link_telemetry(row)
+    for side, port in (("m", teleop.master.port), ("s", teleop.slave.port)):
+        start = INDEX[f"energy_obs_{side}"]
+        assert np.array_equal(row[start : start + 7], port.observed)
+        start = INDEX[f"energy_diss_{side}"]
+        assert np.array_equal(row[start : start + 7], port.dissipated)
+    # the slave's latest packet from the master carries the master port's energy
+    assert teleop.to_slave.latest().energy is not None
+    if passivity == "two-layer":  # the tanks start at their desired level
+        assert (row[INDEX["energy_obs_m"] : INDEX["energy_obs_m"] + 7] > 0.09).all()
