@@ -38,6 +38,13 @@ than that ramp, so it keeps back what the ramp would spend. Since 0 ≤ a < p₁
 scales τ₁ on that joint by a/p₁ ∈ [0, 1): it never adds torque. The energies are booked with the
 command the safety stage let through (``account``), so a rate limit or a stop that held
 more torque than the controller asked for shows up as a negative W, paid back next ticks.
+
+What it costs: the slave's PD may only spend what the master's arm put in. Under joint
+torque coupling the master renders k_τ ∘ squash(τ_ext) (eqs. 4–6), less than the slave's
+effort, so the operator puts in less energy than the slave needs and the slave lags; in
+the headless task (``bench/delay_sweep.py``) it cannot lift the peg out of its hole even
+at zero delay, while a shove on the held master comes to rest where the same coupling
+over 100 ms oscillates without it (``tests/sim/test_passivity_in_sim.py``).
 """
 
 from __future__ import annotations
