@@ -1,7 +1,7 @@
 """Torque coupling over a 100 ms one-way link on the simulated twin: the operator shoves the
 master and then holds its handle. Without passivity the delayed loop diverges (a joint
-velocity violation stops an arm); with the TDPA both arms come to rest and each port's
-observed energy stays above −0.01 J."""
+velocity violation stops an arm); with the TDPA or the two-layer tanks both arms come to
+rest and each port's observed energy stays above −0.01 J."""
 
 import numpy as np
 import pytest
@@ -69,7 +69,7 @@ def shove_and_hold(condition: str, delay_s: float, passivity: str, seconds: floa
 
 @pytest.fixture(scope="module")
 def runs():
-    return {p: shove_and_hold("torque", 0.1, p) for p in ("off", "tdpa")}
+    return {p: shove_and_hold("torque", 0.1, p) for p in ("off", "tdpa", "two-layer")}
 
 
 def test_without_passivity_the_delayed_torque_coupling_keeps_oscillating(runs):
@@ -78,8 +78,9 @@ def test_without_passivity_the_delayed_torque_coupling_keeps_oscillating(runs):
     assert errors or rms > 0.1
 
 
-def test_with_the_tdpa_both_arms_come_to_rest_and_no_port_generates_energy(runs):
-    rms, lowest, errors, ticks = runs["tdpa"]
+@pytest.mark.parametrize("passivity", ["tdpa", "two-layer"])
+def test_with_passivity_both_arms_come_to_rest_and_no_port_generates_energy(runs, passivity):
+    rms, lowest, errors, ticks = runs[passivity]
     assert not errors and ticks == round(SECONDS / 0.001)
-    assert rms < 0.01  # measured 0.0007 rad/s
+    assert rms < 0.01  # measured 0.0007 rad/s (tdpa), 0.0031 rad/s (two-layer)
     assert lowest.min() >= -0.01
