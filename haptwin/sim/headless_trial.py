@@ -14,6 +14,8 @@ import numpy as np
 
 from haptwin.control.config import Condition, CouplingConfig
 from haptwin.control.ipc.layout import TrialState
+from haptwin.control.link import LinkConfig
+from haptwin.control.passivity import PassivityMode
 from haptwin.errors import ConfigError
 from haptwin.sim.operator import Status
 from haptwin.sim.session import SimSession
@@ -38,6 +40,8 @@ class TrialSpec:
             the layout in ``direction``).
         coupling: coupling configuration (its condition is replaced by ``condition``).
         trial_id: the trial's number in its telemetry rows (a study's database id).
+        link: the simulated link between the sides (``control.link``).
+        passivity: ``off``, ``tdpa`` or ``two-layer`` (``control.passivity``).
     """
 
     condition: Condition = Condition.TORQUE
@@ -49,9 +53,12 @@ class TrialSpec:
     sim: SimConfig = field(default_factory=SimConfig)
     coupling: CouplingConfig = field(default_factory=CouplingConfig)
     trial_id: int = 1
+    link: LinkConfig = field(default_factory=LinkConfig)
+    passivity: str = "off"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "condition", Condition.parse(self.condition))
+        object.__setattr__(self, "passivity", PassivityMode.parse(self.passivity).value)
         object.__setattr__(self, "direction", Direction.parse(self.direction))
         if (
             not isinstance(self.trial_id, int)
@@ -111,6 +118,8 @@ def run_trial(spec: TrialSpec) -> tuple[TrialOutcome, TrialRecord]:
         participant_seed=spec.participant_seed,
         autopilot=True,
         segment_timeout=spec.segment_timeout,
+        link=spec.link,
+        passivity=spec.passivity,
     )
     world, operator, geometry = session.world, session.operator, session.geometry
     session.arm_trial(spec.max_time, trial_id=spec.trial_id)
