@@ -76,6 +76,7 @@ def test_a_trial_arms_runs_from_the_rim_and_completes_at_the_finish_bottom(trial
         "started_at": 1.0,
         "ended_at": 8.0,
         "reason": "completed",
+        "max_time_s": 180.0,
         "latched": ["estop"],
     }
 
