@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from haptwin.control.arm_state import ArmState
+from haptwin.control.arm_watch import ECHO_TOLERANCE_NM
 from haptwin.control.ipc.layout import TrialState
 from haptwin.errors import ConfigError
 
@@ -126,23 +127,35 @@ class ScriptedHandDriver:
         self._rotation: np.ndarray | None = None
         self._live = False
         self._tau = np.zeros(7)  # the hand torque of the next command
-        self._sent = np.zeros(7)  # the hand torque added to the last command
+        #: (command written, hand torque in it) of the last two commands, newest last.
+        self._written: list[tuple[np.ndarray, np.ndarray]] = []
 
     def __getattr__(self, name: str):
         return getattr(self._driver, name)
 
     def read(self) -> ArmState:
-        """The robot's state, its command echo without the hand; the hand's next torque."""
+        """The robot's state, its command echo without the hand; the hand's next torque.
+
+        The echo shows the last command written or, when that one arrived a state late,
+        the one before: the hand torque removed is the one inside the command it shows.
+        """
         state = self._driver.read()
         self._tau = self._next_torque(state)
-        if np.any(self._sent):
-            state = dataclasses.replace(state, tau_J_d=state.tau_J_d - self._sent)
+        if self._written:
+            hand = self._written[-1][1]
+            for written, in_it in reversed(self._written):
+                if np.allclose(state.tau_J_d, written, rtol=0.0, atol=ECHO_TOLERANCE_NM):
+                    hand = in_it
+                    break
+            if np.any(hand):
+                state = dataclasses.replace(state, tau_J_d=state.tau_J_d - hand)
         return state
 
     def write(self, tau: np.ndarray) -> None:
         """Command ``tau`` plus the hand's torque."""
-        self._driver.write(tau + self._tau)
-        self._sent = self._tau
+        command = tau + self._tau
+        self._driver.write(command)
+        self._written = [*self._written[-1:], (command, self._tau.copy())]
 
     # -- the hand ---------------------------------------------------------------------
 

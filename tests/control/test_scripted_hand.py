@@ -91,3 +91,44 @@ def test_the_hand_pulls_once_armed_within_its_bounds_and_hides_from_the_echo():
         hand.read()
         hand.write(loop_tau)
     np.testing.assert_allclose(robot.last, loop_tau, atol=1e-12)
+
+
+class LateRobot(Robot):
+    """Echoes the command before the last one, as when each command arrives a state late."""
+
+    def __init__(self, model):
+        super().__init__(model)
+        self.before = np.zeros(7)
+
+    def read(self):
+        state = super().read()
+        return ArmState(
+            state.time,
+            state.q,
+            state.dq,
+            state.tau_J,
+            self.before.copy(),
+            state.ee_position,
+            state.ee_rotation,
+        )
+
+    def write(self, tau):
+        self.before = self.last
+        super().write(tau)
+
+
+def test_a_command_that_arrives_a_state_late_shows_the_loops_command_before():
+    model = ArmModel()
+    robot = LateRobot(model)
+    x0 = model.ee_pose(Q)[0]
+    hand = ScriptedHandDriver(robot, HandScript((tuple(x0 + [0.0, 0.0, 0.05]),), 1.0))
+    hand.trial, hand.enabled = (lambda: TrialState.ARMED), (lambda: True)
+    sent = []
+    for k in range(300):  # the hand's torque changes every tick while it builds up
+        state = hand.read()
+        if len(sent) >= 2:  # the echo is the loop's command before the last one
+            np.testing.assert_allclose(state.tau_J_d, sent[-2], atol=1e-9)
+        loop_tau = np.full(7, 0.01 * k)
+        hand.write(loop_tau)
+        sent.append(loop_tau)
+    assert np.any(np.abs(robot.last - sent[-1]) > 0.5)  # the hand does push
