@@ -55,6 +55,7 @@ def test_the_trial_query_says_no_trial_runs(lab):
         "ended_at": None,
         "reason": "",
         "latched": [],
+        "max_time_s": 180.0,
     }
 
 
