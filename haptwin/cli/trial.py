@@ -215,7 +215,7 @@ def trial_spec(args: argparse.Namespace, settings: Settings) -> TrialSpec:
             delay_s=args.delay_ms / 1000.0,
             jitter_s=args.jitter_ms / 1000.0,
             loss=args.loss,
-            seed=args.seed,
+            seed=seed,
         ),
         passivity=args.passivity,
     )
