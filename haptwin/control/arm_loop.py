@@ -273,8 +273,10 @@ class ArmLoop:
         ):
             # The move and the wait at the neutral pose need no other arm, and one still
             # starting (connecting, sampling its sensor at rest) publishes no news: the
-            # watchdog starts once both arms are at the neutral pose.
+            # watchdog starts once both arms are at the neutral pose, from zero: the
+            # silence of the other arm's start-up is not counted against it afterwards.
             age = 0.0
+            self._stale_us = 0
         out = self.safety.apply(tau, state.dq, age, state.tau_J_d)
         return self._sending(out, peer_phase, age)
 

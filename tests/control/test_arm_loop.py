@@ -355,3 +355,24 @@ def test_a_confirmation_during_a_latched_stop_is_not_kept_for_after_the_reset(mo
             state(NEUTRAL, k * 1e-3), record(NEUTRAL + 0.05, k * 1e-3, Phase.ALIGN), k * 1e-3
         )
     assert slave.awaiting is Motion.ALIGN and slave._align is None  # waits for a new word
+
+
+def test_the_watchdog_starts_from_zero_once_the_other_arm_has_started(model):
+    # The other arm connects (and samples its sensor at rest) for 0.5 s while this one
+    # waits at the neutral pose; its first record in the loop carries tick 0, as did its
+    # record while connecting. The wait is not counted against it once it is at neutral.
+    slave = ArmLoop("slave", FakeDriver(model), CouplingConfig(), StartupConfig(), NEUTRAL)
+    slave.phase, slave.reached_neutral = Phase.AT_NEUTRAL, True
+    connecting = record(NEUTRAL, 0.0, Phase.CONNECTING)
+    connecting[RECORD["tick"]] = 0
+    t = 0.0
+    for _ in range(500):
+        t += 0.001
+        slave.step(state(NEUTRAL, t), connecting, t)
+    ready = record(NEUTRAL, t, Phase.AT_NEUTRAL)
+    ready[RECORD["tick"]] = 0  # the loop's first tick, already at the neutral pose
+    for _ in range(3):  # the same record for three of this arm's ticks
+        t += 0.001
+        slave.step(state(NEUTRAL, t), ready, t)
+    assert slave.safety.faults == (), slave.reason
+    assert slave.phase is Phase.ALIGN

@@ -428,9 +428,14 @@ def test_the_obstacle_table_follows_the_stream_and_a_refused_edit_reverts(bare, 
         "document.querySelector('#obstacles tr[data-name=browser_post] input').value === '0.421'"
     )
     assert row.locator("input").nth(1).input_value() == "0.13"
-    row.locator("input").nth(0).fill("0.95")
+    # Each axis within ±0.7 m, but 0.76 m from the base: outside the reachable band.
+    row.locator("input").nth(0).fill("0.65")
+    row.locator("input").nth(1).fill("0.40")
     row.locator("button", has_text="apply").click()
     page.wait_for_selector("#messages .msg:has-text('outside the table')")
+    row.locator("input").nth(0).fill("0.95")  # beyond the axis range: the schema says so
+    row.locator("button", has_text="apply").click()
+    page.wait_for_selector("#messages .msg:has-text('x must be at most 0.7')")
     row.locator("input").nth(2).fill("0.5")
     row.locator("button", has_text="apply").click()
     page.wait_for_selector("#messages .msg:has-text('radius r must be at most 0.1')")
