@@ -188,151 +188,6 @@ def _clear_stop(page):
     page.wait_for_selector("#faults.ok")
 
 
-def test_the_page_opens_with_the_token_and_streams(page):
-    assert "token" not in page.url  # the redirect took it out of the address
-    page.wait_for_selector("#connection.ok")
-    page.wait_for_function("document.getElementById('t').textContent !== '?'")
-    t0 = float(page.inner_text("#t"))
-    page.wait_for_function(f"parseFloat(document.getElementById('t').textContent) > {t0 + 0.5}")
-    assert page.evaluate("document.documentElement.scrollWidth") <= SIZE["width"]
-    page.screenshot(path=str(OUT / "console.png"), timeout=SHOT_MS)
-
-
-def _oopif_urls(browser) -> list[str]:
-    """The addresses of the frames Chromium runs out of process (its own renderer)."""
-    cdp = browser.new_browser_cdp_session()
-    try:
-        targets = cdp.send("Target.getTargets")["targetInfos"]
-    finally:
-        cdp.detach()
-    return [t["url"] for t in targets if t["type"] == "iframe"]
-
-
-def test_the_3d_view_draws_a_canvas_in_its_own_process_without_viser_panel(page, browser):
-    # Framed from the partner loopback name, with the view key (not the token) in the
-    # fragment, which the frame takes out of its address at once.
-    port = page.url.split(":")[2].split("/")[0]
-    src = page.get_attribute("#view", "src")
-    assert src.startswith(f"http://localhost:{port}/view/#key=") and TOKEN not in src
-    frame = page.frame_locator("#view")
-    frame.locator("canvas").first.wait_for(state="visible", timeout=120_000)
-    # viser's own panel (scene tree, Save Canvas) is hidden until asked for.
-    panel = frame.locator("[data-dock-region='right']")
-    panel.wait_for(state="attached", timeout=120_000)
-    assert not panel.is_visible()
-    page.check("#viser_panel")
-    frame.locator("text=Connected").first.wait_for(timeout=120_000)
-    page.uncheck("#viser_panel")
-    panel.wait_for(state="hidden")
-    # Another site: Chromium's site isolation draws it in a renderer of its own.
-    isolated = _oopif_urls(browser)
-    print(f"out-of-process frames: {isolated}")
-    assert any(u.startswith(f"http://localhost:{port}/view/") for u in isolated)
-    assert all(TOKEN not in u for u in isolated)
-    time.sleep(2.0)
-    page.screenshot(path=str(OUT / "view.png"), timeout=SHOT_MS)
-
-
-def _view_pixels(page):
-    import io
-
-    from PIL import Image
-
-    png = page.locator("#view").screenshot(timeout=120_000)
-    return np.asarray(Image.open(io.BytesIO(png)).convert("L"), dtype=float)
-
-
-def test_the_3d_scene_follows_an_obstacle_moved_through_the_api(page, console):
-    page.locator("#view").scroll_into_view_if_needed()
-    # Pixels that changed clearly in 1 s: few once the scene has loaded and settled, when
-    # nothing but the hand's tremor moves (a slow machine may still be streaming meshes).
-    first = _view_pixels(page)
-    for _ in range(20):
-        page.wait_for_timeout(1000)
-        latest = _view_pixels(page)
-        idle = int((np.abs(latest - first) > 40).sum())
-        first = latest
-        if idle < 60:
-            break
-    _api(console, "PUT", "/obstacles/obstacle_2", {"x": 0.40, "y": 0.16, "radius": 0.04})
-    page.wait_for_timeout(3000)
-    moved = int((np.abs(_view_pixels(page) - first) > 40).sum())
-    page.screenshot(path=str(OUT / "obstacle_moved.png"), timeout=SHOT_MS)
-    print(f"clearly changed pixels: idle {idle}, after the move {moved}")
-    assert moved > 3 * idle + 50  # the obstacle, its gizmo and its fixture shell moved
-
-
-def _rates(page, seconds: float) -> tuple[float, float]:
-    """The page's animation frames and stream messages per second over ``seconds``."""
-    before = page.evaluate("({...window.haptwinStats, now: performance.now()})")
-    page.wait_for_timeout(int(seconds * 1000))
-    after = page.evaluate("({...window.haptwinStats, now: performance.now()})")
-    span = (after["now"] - before["now"]) / 1000
-    return (
-        (after["frames"] - before["frames"]) / span,
-        (after["messages"] - before["messages"]) / span,
-    )
-
-
-def _click_latency_ms(page, timeout_ms: float = 120_000) -> float | None:
-    """From a click on a condition button to the stream showing it active [ms]; ``None``
-    if the page did not take the click within ``timeout_ms``."""
-    from playwright.sync_api import TimeoutError as PlaywrightTimeout
-
-    now = page.evaluate("document.querySelector('#condition button.active').dataset.c")
-    other = "position" if now != "position" else "torque"
-    start = time.monotonic()
-    try:
-        page.click(f"#condition button[data-c='{other}']", timeout=timeout_ms)
-        page.wait_for_selector(f"#condition button.active[data-c='{other}']", timeout=timeout_ms)
-    except PlaywrightTimeout:
-        return None
-    return round(1000 * (time.monotonic() - start))
-
-
-def test_frame_and_stream_rates_with_the_view_on_and_off(page):
-    """Prints the page's frame rate, the stream rate it receives and a click's latency,
-    with the 3D view in its own process (framed from the partner loopback name), the
-    same view framed from the page's own origin (sharing its renderer), and off; the
-    three one after the other on the same machine state (printed, not asserted: the
-    machine is shared)."""
-    page.wait_for_selector("#connection.ok")
-    out = {}
-    for state in ("off", "own_process", "same_origin"):
-        site = "same" if state == "same_origin" else ""
-        page.evaluate(f"localStorage.setItem('haptwin.view-site', '{site}')")
-        page.set_checked("#view_on", False)
-        if state != "off":
-            page.set_checked("#view_on", True)
-            same = state == "same_origin"
-            assert page.get_attribute("#view", "src").startswith(
-                "http://127.0.0.1" if same else "http://localhost"
-            )
-        page.wait_for_timeout(3000 if state == "off" else 15_000)
-        fps, hz = _rates(page, 10.0)
-        out[state] = {
-            "frames_per_s": round(fps, 1),
-            "stream_per_s": round(hz, 1),
-            "click_to_shown_ms": _click_latency_ms(page),
-        }
-        print(f"BROWSER_RATES {state} {json.dumps(out[state])}", flush=True)
-    page.evaluate("localStorage.removeItem('haptwin.view-site')")
-    page.set_checked("#view_on", True)
-    print("BROWSER_RATES " + json.dumps(out))
-    assert all(out[s]["stream_per_s"] > 0 for s in out)
-
-
-def test_plots_update_with_axes_and_units(page):
-    page.wait_for_timeout(1500)
-    grab = "document.querySelector('#plot_error canvas').toDataURL()"
-    first = page.evaluate(grab)
-    page.wait_for_timeout(1500)
-    assert page.evaluate(grab) != first
-    assert page.locator("#plot_error .u-title").inner_text().startswith("Torque error")
-    assert "N·m" in page.locator("#plot_master").inner_text()  # the y axis's unit
-    assert "t [s]" in page.locator("#plot_master").inner_text()
-
-
 def test_plots_pause_hide_a_joint_and_give_a_csv(bare):
     page = bare.open()
     page.wait_for_timeout(2000)
@@ -635,3 +490,152 @@ def test_a_study_trial_shows_who_and_what_and_locks_its_design(bare, console):
     _api(console, "POST", f"/study-trials/{trial['id']}/abort", {"reason": "test over"})
     page.wait_for_selector("#trial_state.state-aborted")
     assert not page.is_disabled("#condition button[data-c='none']")
+
+
+# -- the console with its 3D view open: last, since software WebGL keeps a 2-core machine
+# busy for as long as the page is open, and the tests above need a quiet control loop.
+
+
+def test_the_page_opens_with_the_token_and_streams(page):
+    assert "token" not in page.url  # the redirect took it out of the address
+    page.wait_for_selector("#connection.ok")
+    page.wait_for_function("document.getElementById('t').textContent !== '?'")
+    t0 = float(page.inner_text("#t"))
+    page.wait_for_function(f"parseFloat(document.getElementById('t').textContent) > {t0 + 0.5}")
+    assert page.evaluate("document.documentElement.scrollWidth") <= SIZE["width"]
+    page.screenshot(path=str(OUT / "console.png"), timeout=SHOT_MS)
+
+
+def _oopif_urls(browser) -> list[str]:
+    """The addresses of the frames Chromium runs out of process (its own renderer)."""
+    cdp = browser.new_browser_cdp_session()
+    try:
+        targets = cdp.send("Target.getTargets")["targetInfos"]
+    finally:
+        cdp.detach()
+    return [t["url"] for t in targets if t["type"] == "iframe"]
+
+
+def test_the_3d_view_draws_a_canvas_in_its_own_process_without_viser_panel(page, browser):
+    # Framed from the partner loopback name, with the view key (not the token) in the
+    # fragment, which the frame takes out of its address at once.
+    port = page.url.split(":")[2].split("/")[0]
+    src = page.get_attribute("#view", "src")
+    assert src.startswith(f"http://localhost:{port}/view/#key=") and TOKEN not in src
+    frame = page.frame_locator("#view")
+    frame.locator("canvas").first.wait_for(state="visible", timeout=120_000)
+    # viser's own panel (scene tree, Save Canvas) is hidden until asked for.
+    panel = frame.locator("[data-dock-region='right']")
+    panel.wait_for(state="attached", timeout=120_000)
+    assert not panel.is_visible()
+    page.check("#viser_panel")
+    frame.locator("text=Connected").first.wait_for(timeout=120_000)
+    page.uncheck("#viser_panel")
+    panel.wait_for(state="hidden")
+    # Another site: Chromium's site isolation draws it in a renderer of its own.
+    isolated = _oopif_urls(browser)
+    print(f"out-of-process frames: {isolated}")
+    assert any(u.startswith(f"http://localhost:{port}/view/") for u in isolated)
+    assert all(TOKEN not in u for u in isolated)
+    time.sleep(2.0)
+    page.screenshot(path=str(OUT / "view.png"), timeout=SHOT_MS)
+
+
+def _view_pixels(page):
+    import io
+
+    from PIL import Image
+
+    png = page.locator("#view").screenshot(timeout=120_000)
+    return np.asarray(Image.open(io.BytesIO(png)).convert("L"), dtype=float)
+
+
+def test_the_3d_scene_follows_an_obstacle_moved_through_the_api(page, console):
+    page.locator("#view").scroll_into_view_if_needed()
+    # Pixels that changed clearly in 1 s: few once the scene has loaded and settled, when
+    # nothing but the hand's tremor moves (a slow machine may still be streaming meshes).
+    first = _view_pixels(page)
+    for _ in range(20):
+        page.wait_for_timeout(1000)
+        latest = _view_pixels(page)
+        idle = int((np.abs(latest - first) > 40).sum())
+        first = latest
+        if idle < 60:
+            break
+    _api(console, "PUT", "/obstacles/obstacle_2", {"x": 0.40, "y": 0.16, "radius": 0.04})
+    page.wait_for_timeout(3000)
+    moved = int((np.abs(_view_pixels(page) - first) > 40).sum())
+    page.screenshot(path=str(OUT / "obstacle_moved.png"), timeout=SHOT_MS)
+    print(f"clearly changed pixels: idle {idle}, after the move {moved}")
+    assert moved > 3 * idle + 50  # the obstacle, its gizmo and its fixture shell moved
+
+
+def _rates(page, seconds: float) -> tuple[float, float]:
+    """The page's animation frames and stream messages per second over ``seconds``."""
+    before = page.evaluate("({...window.haptwinStats, now: performance.now()})")
+    page.wait_for_timeout(int(seconds * 1000))
+    after = page.evaluate("({...window.haptwinStats, now: performance.now()})")
+    span = (after["now"] - before["now"]) / 1000
+    return (
+        (after["frames"] - before["frames"]) / span,
+        (after["messages"] - before["messages"]) / span,
+    )
+
+
+def _click_latency_ms(page, timeout_ms: float = 120_000) -> float | None:
+    """From a click on a condition button to the stream showing it active [ms]; ``None``
+    if the page did not take the click within ``timeout_ms``."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    now = page.evaluate("document.querySelector('#condition button.active').dataset.c")
+    other = "position" if now != "position" else "torque"
+    start = time.monotonic()
+    try:
+        page.click(f"#condition button[data-c='{other}']", timeout=timeout_ms)
+        page.wait_for_selector(f"#condition button.active[data-c='{other}']", timeout=timeout_ms)
+    except PlaywrightTimeout:
+        return None
+    return round(1000 * (time.monotonic() - start))
+
+
+def test_frame_and_stream_rates_with_the_view_on_and_off(page):
+    """Prints the page's frame rate, the stream rate it receives and a click's latency,
+    with the 3D view in its own process (framed from the partner loopback name), the
+    same view framed from the page's own origin (sharing its renderer), and off; the
+    three one after the other on the same machine state (printed, not asserted: the
+    machine is shared)."""
+    page.wait_for_selector("#connection.ok")
+    out = {}
+    for state in ("off", "own_process", "same_origin"):
+        site = "same" if state == "same_origin" else ""
+        page.evaluate(f"localStorage.setItem('haptwin.view-site', '{site}')")
+        page.set_checked("#view_on", False)
+        if state != "off":
+            page.set_checked("#view_on", True)
+            same = state == "same_origin"
+            assert page.get_attribute("#view", "src").startswith(
+                "http://127.0.0.1" if same else "http://localhost"
+            )
+        page.wait_for_timeout(3000 if state == "off" else 15_000)
+        fps, hz = _rates(page, 10.0)
+        out[state] = {
+            "frames_per_s": round(fps, 1),
+            "stream_per_s": round(hz, 1),
+            "click_to_shown_ms": _click_latency_ms(page),
+        }
+        print(f"BROWSER_RATES {state} {json.dumps(out[state])}", flush=True)
+    page.evaluate("localStorage.removeItem('haptwin.view-site')")
+    page.set_checked("#view_on", True)
+    print("BROWSER_RATES " + json.dumps(out))
+    assert all(out[s]["stream_per_s"] > 0 for s in out)
+
+
+def test_plots_update_with_axes_and_units(page):
+    page.wait_for_timeout(1500)
+    grab = "document.querySelector('#plot_error canvas').toDataURL()"
+    first = page.evaluate(grab)
+    page.wait_for_timeout(1500)
+    assert page.evaluate(grab) != first
+    assert page.locator("#plot_error .u-title").inner_text().startswith("Torque error")
+    assert "N·m" in page.locator("#plot_master").inner_text()  # the y axis's unit
+    assert "t [s]" in page.locator("#plot_master").inner_text()

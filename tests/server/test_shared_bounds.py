@@ -1,6 +1,8 @@
 """One bound, two doors: the console's API and the config file refuse the same value,
 both from the ``Range`` the configuration type states (``ranges``)."""
 
+import time
+
 import pytest
 from fastapi.testclient import TestClient
 
@@ -22,6 +24,10 @@ def client():
     supervisor = ControlSupervisor(ProcessConfig(live=False, realtime_priority=False))
     supervisor.start()
     with TestClient(create_app(supervisor, TOKEN)) as c:
+        deadline = time.monotonic() + 60  # a loaded machine: the first row may take a while
+        while c.get("/api/state", headers=AUTH).status_code == 503:
+            assert time.monotonic() < deadline, "no telemetry from the control process"
+            time.sleep(0.05)
         yield c
     supervisor.stop()
 
