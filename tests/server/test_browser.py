@@ -302,6 +302,9 @@ def test_an_unreachable_server_is_said_on_estop_and_start(bare):
     page.click("#estop")
     page.wait_for_selector("#messages .msg.error:has-text('E-STOP NOT CONFIRMED')")
     assert "cannot be reached" in page.inner_text("#messages")
+    # The e-stop never reached the server, so nothing is latched by it; an overrun of
+    # this loaded machine may have latched a stop meanwhile, which disables "start".
+    _clear_stop(page)
     page.click("#start")
     page.wait_for_selector("#messages .msg.error:has-text('Start trial not sent')")
     page.route("**/api/health", lambda route: route.abort())
