@@ -165,7 +165,9 @@ class ArmLoop:
         self._kd = np.asarray(startup.hold_kd, dtype=float)
         self._align_kp = np.asarray(coupling.slave.kp, dtype=float)
         self._align_kd = np.asarray(coupling.slave.kd, dtype=float)
-        self.watch = ArmWatch(startup.min_success_rate, startup.success_rate_ticks)
+        self.watch = ArmWatch(
+            startup.min_success_rate, startup.success_rate_ticks, startup.lost_command_s
+        )
         self.phase = Phase.TO_NEUTRAL
         self.reached_neutral = False
         self.resets_seen = 0

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from haptwin.control.arm_watch import LOST_S
 from haptwin.control.config import JOINT_KD, JOINT_KP
 from haptwin.control.payload import Payload
 from haptwin.errors import ConfigError
@@ -117,6 +118,11 @@ class StartupConfig:
         min_success_rate: lowest ``control_command_success_rate`` the watch accepts.
         success_rate_ticks: ticks in a row below ``min_success_rate`` that make a fault
             (one dip is a late packet, not yet a broken link).
+        lost_command_s: longest time [s] on the robot's clock without a command of ours
+            confirmed in ``tau_J_d`` before the arm stops (``ArmWatch``). The default, 15
+            ms, comes before a real robot stops by itself (20 lost commands in a row);
+            a simulated robot that is not real time (franky-sim on a shared machine)
+            needs more, since any stall of the machine is a stretch of lost commands.
         hold_kp, hold_kd: joint PD [N·m/rad], [N·m·s/rad] of the move and of the hold.
         approach_height: height [m] of the peg tip above the start block's top at the
             pose the slave moves to first, before it descends into the hole.
@@ -134,6 +140,7 @@ class StartupConfig:
     phase_timeout_s: float = 30.0
     min_success_rate: float = 0.8
     success_rate_ticks: int = 50
+    lost_command_s: float = LOST_S
     hold_kp: tuple[float, ...] = (300.0, 300.0, 300.0, 300.0, 120.0, 80.0, 30.0)
     hold_kd: tuple[float, ...] = (25.0, 25.0, 25.0, 25.0, 12.0, 10.0, 5.0)
     approach_height: float = 0.03
@@ -153,6 +160,7 @@ class StartupConfig:
         ticks = self.success_rate_ticks
         if not isinstance(ticks, int) or isinstance(ticks, bool) or not 1 <= ticks <= 1000:
             raise ConfigError("startup.success_rate_ticks", "must be an integer in [1, 1000]")
+        _positive("startup.lost_command_s", self.lost_command_s, 1.0)
         _seven("startup.hold_kp", self.hold_kp, JOINT_KP.low, JOINT_KP.high)
         _seven("startup.hold_kd", self.hold_kd, JOINT_KD.low, JOINT_KD.high)
         _positive("startup.approach_height", self.approach_height, 0.2)

@@ -35,7 +35,7 @@ function show(state) {
   live.last = state;
   live.lastAt = performance.now();
   live.stats.messages += 1;
-  document.body.classList.remove("stale");
+  if (live.healthOk) document.body.classList.remove("stale");  // stale while the server is unreachable
   if (state.t === undefined) { badge("control", state.control_alive ? "control: starting" : "control: DOWN", "bad"); return; }
   badge("control", state.control_alive ? "control: running" : "control: DOWN", state.control_alive ? "ok" : "bad");
   document.querySelectorAll("#condition button").forEach((b) => b.classList.toggle("active", b.dataset.c === state.condition));
@@ -205,6 +205,7 @@ setInterval(() => {
 async function pollHealth() {
   try {
     const h = await api("GET", "/health", undefined, { quiet: true });
+    if (!live.healthOk && performance.now() - live.lastAt < STALE_MS) document.body.classList.remove("stale");
     live.healthOk = true;
     $("unreachable_banner").hidden = true;
     const control = h.control || {};

@@ -11,6 +11,7 @@ from haptwin.control.ipc.layout import FAULT_BITS, bits
 from haptwin.control.lab_config import StartupConfig
 from haptwin.control.model import ArmModel
 from haptwin.control.safety import Fault
+from haptwin.errors import ConfigError
 
 NEUTRAL = np.array([0.0, 0.3, 0.0, -2.0, 0.0, 2.3, 0.785])
 
@@ -376,3 +377,14 @@ def test_the_watchdog_starts_from_zero_once_the_other_arm_has_started(model):
         slave.step(state(NEUTRAL, t), ready, t)
     assert slave.safety.faults == (), slave.reason
     assert slave.phase is Phase.ALIGN
+
+
+def test_the_lost_command_watch_takes_the_labs_setting(model):
+    assert (
+        ArmLoop("slave", FakeDriver(model), CouplingConfig(), StartupConfig(), NEUTRAL).watch.lost_s
+        == 0.015
+    )
+    loose = StartupConfig(lost_command_s=0.1)
+    assert ArmLoop("slave", FakeDriver(model), CouplingConfig(), loose, NEUTRAL).watch.lost_s == 0.1
+    with pytest.raises(ConfigError, match="lost_command_s"):
+        StartupConfig(lost_command_s=0.0)

@@ -37,6 +37,10 @@ KEEP_UP = 0.97
 #: hand on the floor: this one holds the TCP 0.28 m above the base, as a lab file would
 #: for its own table. franky_robot.py starts the arms 0.3 rad away from it.
 NEUTRAL_Q = (-0.3, 0.0, 0.0, -2.2, 0.0, 2.2, 0.5)
+#: The lost-command watch against franky-sim [s]: it runs at 550–730 Hz on a shared
+#: 2-core machine, whose 26–40 ms stalls are stretches of lost commands that a real-time
+#: robot does not see. Real arms keep the 15 ms default (``tests/control/test_arm_watch.py``).
+FRANKY_SIM_LOST_S = 0.1
 
 
 def wait_for(predicate, timeout: float, period: float = 0.1) -> bool:
@@ -53,7 +57,7 @@ def lab(robot):
     config = LabConfig(
         ArmSpec("fr3", "127.0.0.1"),
         ArmSpec("fr3", "127.0.0.2"),
-        startup=StartupConfig(neutral_q=NEUTRAL_Q),
+        startup=StartupConfig(neutral_q=NEUTRAL_Q, lost_command_s=FRANKY_SIM_LOST_S),
     )
     supervisor = LabSupervisor(ProcessConfig(), config)
     supervisor.start()

@@ -15,7 +15,7 @@ import pytest
 
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import field
-from haptwin.control.lab_config import ArmSpec, LabConfig
+from haptwin.control.lab_config import ArmSpec, LabConfig, StartupConfig
 from haptwin.runtime.lab_supervisor import LabSupervisor
 from haptwin.runtime.process import ProcessConfig
 from haptwin.runtime.supervisor import CommandRejected
@@ -23,7 +23,7 @@ from haptwin.sim.scene import SceneConfig
 from haptwin.sim.world import SimConfig
 from haptwin.task.layout import TaskLayout
 from tests.fci.lab_steps import awaiting, confirm_until, couple
-from tests.fci.test_fci import phases, wait_for, why
+from tests.fci.test_fci import FRANKY_SIM_LOST_S, phases, wait_for, why
 
 pytestmark = pytest.mark.fci
 
@@ -34,7 +34,12 @@ LAYOUT = TaskLayout(table_height=0.0)
 def lab(robot):
     process = ProcessConfig(sim=SimConfig(scene=SceneConfig(layout=LAYOUT)))
     supervisor = LabSupervisor(
-        process, LabConfig(ArmSpec("fr3", "127.0.0.1"), ArmSpec("fr3", "127.0.0.2"))
+        process,
+        LabConfig(
+            ArmSpec("fr3", "127.0.0.1"),
+            ArmSpec("fr3", "127.0.0.2"),
+            startup=StartupConfig(lost_command_s=FRANKY_SIM_LOST_S),
+        ),
     )
     supervisor.start()
     yield supervisor

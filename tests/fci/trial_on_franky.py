@@ -41,7 +41,7 @@ from haptwin.sim.scene import SceneConfig
 from haptwin.sim.world import SimConfig
 from haptwin.task.layout import HoleBlockConfig, PuckConfig, TaskLayout
 from tests.fci.lab_steps import couple
-from tests.fci.test_fci import NEUTRAL_Q, phases, wait_for, why
+from tests.fci.test_fci import FRANKY_SIM_LOST_S, NEUTRAL_Q, phases, wait_for, why
 
 pytestmark = pytest.mark.fci
 
@@ -120,7 +120,7 @@ def lab_and_layout(trial_robot):
     lab = LabConfig(
         ArmSpec("fr3", TRIAL_HOSTS[0]),
         ArmSpec("fr3", TRIAL_HOSTS[1]),
-        startup=StartupConfig(neutral_q=NEUTRAL_Q),
+        startup=StartupConfig(neutral_q=NEUTRAL_Q, lost_command_s=FRANKY_SIM_LOST_S),
     )
     slave = lab_models(ArmProcessConfig("slave", lab, ProcessConfig()))["slave"]
     tip = slave.ee_pose(np.array(NEUTRAL_Q))[0]
