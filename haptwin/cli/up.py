@@ -13,7 +13,7 @@ from pathlib import Path
 
 from haptwin.control import dedicated_core
 from haptwin.control.dedicated_core import DedicatedCoreRefused
-from haptwin.control.pacing import PACING_MODES
+from haptwin.control.pacing import OVERRUN_POLICIES, PACING_MODES
 from haptwin.errors import ConfigError
 from haptwin.runtime.config_file import add_config_option, load_settings
 from haptwin.runtime.supervisor import ControlSupervisor
@@ -57,6 +57,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="live loop pacing: shared (sleep, then spin; the default) or dedicated "
         "(SCHED_FIFO on a CPU of its own, never sleeping; needs root or an isolated CPU, "
         "see haptwin doctor)",
+    )
+    p.add_argument(
+        "--overrun",
+        choices=OVERRUN_POLICIES,
+        default=None,
+        help="what a simulated loop that keeps running late does: latch a stop (the "
+        "default, as the robot's library does) or report it in the loop's health only",
     )
     p.add_argument(
         "--data",
@@ -142,6 +149,10 @@ def main(args: argparse.Namespace) -> int:
         if lab is not None:
             raise ConfigError("--pacing", "real arms are paced by their driver (libfranka)")
         config = dataclasses.replace(config, pacing=args.pacing)
+    if getattr(args, "overrun", None) is not None:
+        if lab is not None:
+            raise ConfigError("--overrun", "real arms' loops are watched by their driver")
+        config = dataclasses.replace(config, overrun=args.overrun)
     if config.dedicated and (refusal := dedicated_core.options().refusal()):
         raise DedicatedCoreRefused(refusal)  # before any process starts
     if lab is None:

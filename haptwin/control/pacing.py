@@ -33,6 +33,12 @@ OVERRUN_WINDOW = 100
 #: Live pacing modes: sleep then spin on a shared CPU, or spin on a dedicated one.
 SHARED, DEDICATED = "shared", "dedicated"
 PACING_MODES = (SHARED, DEDICATED)
+#: What the simulated loop does on an overrun: ``latch`` a stop (the default, as the
+#: robot's own library aborts a loop that misses its packets) or ``report`` it only
+#: (late ticks counted in the loop's health; for a simulation on a busy machine, where
+#: nothing moves that a late tick could endanger).
+LATCH, REPORT = "latch", "report"
+OVERRUN_POLICIES = (LATCH, REPORT)
 
 
 class Pacer:

@@ -4,6 +4,8 @@ it (``haptwin trial --config FILE`` runs the layout ``haptwin up --config FILE``
 
     seed = 3                      # the simulated world's seed
     autopilot = false             # start with the simulated operator driving
+    overrun = "latch"             # latch | report: what a loop that keeps running late
+                                  # does in simulation (report: counts it, stops nothing)
 
     [coupling]
     condition = "position"        # none | position | torque
@@ -75,6 +77,7 @@ from haptwin.control.config import (
 )
 from haptwin.control.lab_config import ArmSpec, CollisionConfig, LabConfig, StartupConfig
 from haptwin.control.limits import TorqueLimits
+from haptwin.control.pacing import LATCH, OVERRUN_POLICIES
 from haptwin.control.payload import Payload
 from haptwin.errors import ConfigError
 from haptwin.runtime import config_values as v
@@ -89,7 +92,7 @@ from haptwin.task.layout import (
 )
 
 _LAB = {"master", "slave", "collision", "startup", "payload"}
-_TOP = {"seed", "autopilot", "coupling", "obstacles", "limits", "layout"} | _LAB
+_TOP = {"seed", "autopilot", "overrun", "coupling", "obstacles", "limits", "layout"} | _LAB
 _COUPLING = {"condition", "weights", "fixture", "slave", "position", "torque", "master_cap"}
 _LIMITS = {"tau_max", "rate_max", "watchdog_s", "stop_damping"}
 _OBSTACLE = {"name", "x", "y", "radius", "height"}
@@ -440,4 +443,9 @@ def _parse(data: dict) -> tuple[ProcessConfig, LabConfig | None]:
     if "limits" in data:
         coupling = _limits(coupling, data["limits"])
     autopilot = v.boolean("autopilot", data.get("autopilot", False))
-    return ProcessConfig(sim=sim, coupling=coupling, autopilot=autopilot), _lab(data)
+    lab = _lab(data)
+    overrun = v.string("overrun", data.get("overrun", LATCH), OVERRUN_POLICIES)
+    if lab is not None and overrun != LATCH:
+        raise ConfigError("overrun", "real arms' loops are watched by their driver (libfranka)")
+    config = ProcessConfig(sim=sim, coupling=coupling, autopilot=autopilot, overrun=overrun)
+    return config, lab

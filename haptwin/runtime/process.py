@@ -6,7 +6,8 @@ columns and publish the row to the telemetry ring. Nothing here writes to disk o
 logs text per tick; the console reads the ring.
 
 Safety around the loop: repeated overruns latch ``overrun`` on both sides (damped
-stop, until the operator's reset); a console whose heartbeat stops for
+stop, until the operator's reset), unless ``overrun="report"`` asks only to count
+them (the simulated arms come to no harm from a late tick); a console whose heartbeat stops for
 ``server_timeout_s`` latches ``server_lost`` and the process exits ``exit_after_s``
 later with the arms stopped. Every other way out ramps the arms into the damped stop
 (e-stop latched, ``STOP_TICKS`` ticks) before the process exits: a ``Shutdown``
@@ -30,7 +31,14 @@ from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import INDEX
 from haptwin.control.ipc.ring import ProcessState, TelemetryRing
 from haptwin.control.latched import StopLatched
-from haptwin.control.pacing import DEDICATED, PACING_MODES, SHARED, Pacer
+from haptwin.control.pacing import (
+    DEDICATED,
+    LATCH,
+    OVERRUN_POLICIES,
+    PACING_MODES,
+    SHARED,
+    Pacer,
+)
 from haptwin.control.realtime import CpuLatencyRequest, fifo_priority, lock_memory
 from haptwin.control.safety import Fault
 from haptwin.errors import ConfigError, HaptwinError
@@ -68,6 +76,10 @@ class ProcessConfig:
             process refuses to start when the machine allows neither). Live only.
         dedicated_cpu: the CPU of the dedicated mode; ``None``: the first isolated
             CPU, else the last one.
+        overrun: ``"latch"`` (the default): repeated late ticks latch ``overrun`` on
+            both arms, as the robot's library aborts a loop that misses its packets;
+            ``"report"``: they are counted in the loop's health and latch nothing (a
+            simulation on a busy machine, the tests of everything but the latch).
     """
 
     sim: SimConfig = field(default_factory=SimConfig)
@@ -84,6 +96,7 @@ class ProcessConfig:
     cpu_latency_qos: bool = False
     pacing: str = SHARED
     dedicated_cpu: int | None = None
+    overrun: str = LATCH
 
     def __post_init__(self) -> None:
         if self.server_timeout_s is not None and not self.server_timeout_s > 0:
@@ -92,6 +105,10 @@ class ProcessConfig:
             raise ConfigError("pacing", f"{self.pacing!r} is not one of {', '.join(PACING_MODES)}")
         if self.pacing == DEDICATED and not self.realtime_priority:
             raise ConfigError("pacing", "dedicated pacing runs at SCHED_FIFO: realtime_priority")
+        if self.overrun not in OVERRUN_POLICIES:
+            raise ConfigError(
+                "overrun", f"{self.overrun!r} is not one of {', '.join(OVERRUN_POLICIES)}"
+            )
         if self.dedicated_cpu is not None and self.dedicated_cpu < 0:
             raise ConfigError("dedicated_cpu", "must be a CPU number (0 or more) or None")
 
@@ -160,6 +177,7 @@ def control_main(
     latency = CpuLatencyRequest(0) if config.cpu_latency_qos and config.live else None
     spin = None if core is not None else config.spin_s
     pacer = Pacer(session.world.timestep, live=config.live, spin=spin)
+    latch_overrun = config.overrun == LATCH
     row_health = (
         INDEX["compute_us"],
         INDEX["lateness_us"],
@@ -232,7 +250,7 @@ def control_main(
                 _send(replies, reply)
             if signals.requested and stop_at is None:
                 stop_at = ramp_down()
-            if pacer.overrun:
+            if pacer.overrun and latch_overrun:
                 for side in (session.teleop.master, session.teleop.slave):
                     side.safety.latch(Fault.OVERRUN)
             row = session.tick()

@@ -210,6 +210,7 @@ class ControlSupervisor:
             "rows_published": ring.published if ring is not None else 0,
             "realtime_priority": self.info.get("realtime_priority", False),
             "lateness_histogram": ring.histogram() if ring is not None else {},
+            "overrun": self.config.overrun,  # latch | report (``ProcessConfig.overrun``)
         }
 
     def reader(self) -> TelemetryReader:

@@ -57,13 +57,7 @@ def test_every_ending_ramps_the_arms_to_the_damped_stop_before_exit(tmp_path, en
         health = console.wait_up()
         ring = attach(health["control"]["ring"])
         reader = TelemetryReader(ring)
-        for _ in range(3):
-            code, reply = console.call("PUT", "/api/hand", {"x": 0.45, "y": -0.25, "z": 0.25})
-            if code != 409 or reply.get("latched") != ["overrun"]:
-                break
-            # The console's own start-up can stall the loop of a shared machine into a
-            # (correct) overrun stop: only a reset clears it; any other refusal fails.
-            console.call("POST", "/api/reset")
+        code, reply = console.call("PUT", "/api/hand", {"x": 0.45, "y": -0.25, "z": 0.25})
         assert code == 200, reply
         before = _rows_before_the_signal(reader)
         ENDINGS[ending](console)

@@ -16,7 +16,6 @@ import pytest
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import CONDITION_CODES, FAULT_BITS, TrialState, field, unbits
 from haptwin.control.ipc.ring import TelemetryReader, TelemetryRing
-from haptwin.control.latched import StopLatched
 from haptwin.errors import ConfigError
 from haptwin.runtime.process import ProcessConfig
 from haptwin.runtime.supervisor import CommandRejected, ControlSupervisor
@@ -24,7 +23,7 @@ from haptwin.runtime.supervisor import CommandRejected, ControlSupervisor
 
 @pytest.fixture(scope="module")
 def sup():
-    supervisor = ControlSupervisor(ProcessConfig())
+    supervisor = ControlSupervisor(ProcessConfig(overrun="report"))
     supervisor.start()
     yield supervisor
     supervisor.stop()
@@ -113,34 +112,13 @@ def test_estop_latches_and_reset_clears_it(sup):
 
 def test_a_trial_with_the_autopilot_starts_and_runs(sup):
     reader = sup.reader()
-    states, info = set(), {"reason": "overrun latched at every start"}
-    for _ in range(4):
-        try:
-            reply = sup.send(cmd.StartTrial(participant_seed=1))
-        except StopLatched as exc:  # only a reset clears an overrun of the shared machine
-            assert exc.latched == ["overrun"], exc
-            sup.send(cmd.Reset())
-            continue
-        assert reply.data["trial_id"] >= 1
-        rows = wait_rows(reader, 3.0)
-        states = set(field(rows, "trial_state").astype(int))
-        try:
-            if TrialState.RUNNING in states:
-                sup.send(cmd.StopTrial())
-                assert field(wait_rows(reader)[-1], "trial_state") == TrialState.ABORTED
-                info = sup.send(cmd.GetTrial()).data
-                assert info["reason"] == "stopped by the experimenter", info
-                break
-        except CommandRejected:
-            pass  # the trial ended before the stop reached it: its reason says why
-        info = sup.send(cmd.GetTrial()).data
-        # A shared CI machine can stall the loop into a (correct) overrun stop, before or
-        # during the trial; that is the bench's business: start again. Any other end
-        # fails the test.
-        assert "overrun" in info["reason"], info
-        states = set()
-        sup.send(cmd.Reset())
-    assert TrialState.RUNNING in states, info  # the peg left the start hole
+    reply = sup.send(cmd.StartTrial(participant_seed=1))
+    assert reply.data["trial_id"] >= 1
+    states = set(field(wait_rows(reader, 3.0), "trial_state").astype(int))
+    assert TrialState.RUNNING in states, sup.send(cmd.GetTrial()).data  # the peg left
+    sup.send(cmd.StopTrial())
+    assert field(wait_rows(reader)[-1], "trial_state") == TrialState.ABORTED
+    assert sup.send(cmd.GetTrial()).data["reason"] == "stopped by the experimenter"
     sup.send(cmd.Reset())
 
 
@@ -160,18 +138,12 @@ def test_killing_a_reader_leaves_the_loop_unaffected(sup):
     proc.start()
     assert ready.wait(30)
     time.sleep(0.3)
-    # Starting a Python process next to the loop on a 2-core machine can make it late
-    # enough to latch an overrun; clear that, then watch what the kill itself does.
-    sup.send(cmd.Reset())
-    time.sleep(0.2)
     os.kill(proc.pid, signal.SIGKILL)
     proc.join(5)
     reader = sup.reader()
     rows = wait_rows(reader, 0.5)
     assert np.all(np.diff(field(rows, "tick")) == 1)
-    # Nothing the reader's death could cause is latched (an overrun from the machine's
-    # own hiccups would be a different story, and is not this test's business).
-    faults = set(unbits(field(rows[-1], "faults_m"), FAULT_BITS))
-    faults |= set(unbits(field(rows[-1], "faults_s"), FAULT_BITS))
-    assert not faults - {"overrun"}
+    # The reader's death latches nothing.
+    assert not unbits(field(rows[-1], "faults_m"), FAULT_BITS)
+    assert not unbits(field(rows[-1], "faults_s"), FAULT_BITS)
     assert sup.alive

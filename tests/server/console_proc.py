@@ -43,6 +43,8 @@ class UpProcess:
                 str(free_port()),
                 "--token",
                 TOKEN,
+                "--overrun",
+                "report",
                 "--data",
                 str(data),
             ],

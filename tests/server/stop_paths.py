@@ -41,7 +41,9 @@ class Console:
         self.url = f"http://127.0.0.1:{self.port}"
         args = [sys.executable, "-m", "haptwin.cli.main", "up", "--port", str(self.port)]
         args += ["--view-port", str(free_port()), "--token", TOKEN, "--data", str(data)]
-        if config is not None:
+        if config is None:
+            args += ["--overrun", "report"]  # the functional tests' machine is shared
+        else:
             args += ["--config", str(config)]
         self.proc = subprocess.Popen(
             args,

@@ -16,7 +16,7 @@ AUTH = {"Authorization": f"Bearer {TOKEN}"}
 
 @pytest.fixture(scope="module")
 def client():
-    supervisor = ControlSupervisor(ProcessConfig())
+    supervisor = ControlSupervisor(ProcessConfig(overrun="report"))
     supervisor.start()
     with TestClient(create_app(supervisor, TOKEN)) as c:
         yield c
@@ -138,27 +138,13 @@ def test_obstacles_add_move_refuse_and_delete(client):
 
 
 def test_trial_start_stop_and_list(client):
-    state = {"trial_state": None, "faults": "overrun latched at every start"}
-    stopped = None
-    for _ in range(4):
-        r = client.post("/api/trials", json={"participant_seed": 2}, headers=AUTH)
-        if r.status_code == 409 and r.json()["latched"] == ["overrun"]:
-            client.post("/api/reset", headers=AUTH)  # only a reset clears it
-            continue
-        assert r.status_code == 201, r.text
-        trial = r.json()
-        state = settle(client, 3.0)
-        if state["trial_state"] in ("armed", "running"):
-            stopped = client.post("/api/trials/current/stop", headers=AUTH)
-            if stopped.status_code == 200:
-                break
-        # A shared CI machine can stall the loop into a (correct) overrun stop, which ends
-        # the trial (before the stop reached it, too): that is the bench's business, so
-        # start again; any other end fails.
-        state = settle(client, 0.0)
-        assert "overrun" in state["faults"]["master"], (state["trial_state"], state["faults"])
-        client.post("/api/reset", headers=AUTH)
-    assert stopped is not None and stopped.status_code == 200, state["faults"]
+    r = client.post("/api/trials", json={"participant_seed": 2}, headers=AUTH)
+    assert r.status_code == 201, r.text
+    trial = r.json()
+    state = settle(client, 3.0)
+    assert state["trial_state"] in ("armed", "running"), (state["trial_state"], state["faults"])
+    stopped = client.post("/api/trials/current/stop", headers=AUTH)
+    assert stopped.status_code == 200, stopped.text
     assert client.get(f"/api/trials/{trial['id']}", headers=AUTH).json()["participant_seed"] == 2
     assert settle(client)["trial_state"] == "aborted"
     again = client.post("/api/trials/current/stop", headers=AUTH)
@@ -188,9 +174,7 @@ def test_a_latched_stop_refuses_what_could_move_an_arm_until_reset(client):
     ):
         r = getattr(client, method)(path, json=body, headers=AUTH)
         assert r.status_code == 409, (path, r.text)
-        # A shared machine may latch an overrun too; the e-stop is what must be named.
-        assert "estop" in r.json()["latched"], r.json()
-        assert set(r.json()["latched"]) <= {"estop", "overrun"}, r.json()
+        assert r.json()["latched"] == ["estop"], r.json()
         assert r.json()["detail"].endswith("reset first")
     assert "estop" in client.get("/api/health", headers=AUTH).json()["latched"]
     state = settle(client)
@@ -198,11 +182,8 @@ def test_a_latched_stop_refuses_what_could_move_an_arm_until_reset(client):
     assert "estop" in state["faults"]["master"] and "estop" in state["faults"]["slave"]
     assert state["autopilot"] is False and state["trial_state"] != "armed"
     assert client.get("/api/trials", headers=AUTH).json() == trials
-    for _ in range(3):  # after the reset it starts (unless the shared machine overruns)
-        assert client.post("/api/reset", headers=AUTH).status_code == 200
-        r = client.post("/api/trials", json={}, headers=AUTH)
-        if r.status_code != 409 or r.json()["latched"] != ["overrun"]:
-            break
+    assert client.post("/api/reset", headers=AUTH).status_code == 200
+    r = client.post("/api/trials", json={}, headers=AUTH)  # after the reset it starts
     assert r.status_code == 201, r.text
     client.post("/api/trials/current/stop", headers=AUTH)
     client.post("/api/reset", headers=AUTH)

@@ -83,6 +83,8 @@ def _start_console(data_dir: Path, port: int, view_port: int, log) -> subprocess
             str(view_port),
             "--token",
             TOKEN,
+            "--overrun",
+            "report",
             "--data",
             str(data_dir),
         ],

@@ -15,7 +15,7 @@ from tests.server.stop_paths import assert_damped_stop_ramp
 
 
 def test_a_killed_control_process_is_reported_and_commands_refused():
-    supervisor = ControlSupervisor(ProcessConfig())
+    supervisor = ControlSupervisor(ProcessConfig(overrun="report"))
     supervisor.start()
     try:
         os.kill(supervisor.info["pid"], signal.SIGKILL)
@@ -29,7 +29,9 @@ def test_a_killed_control_process_is_reported_and_commands_refused():
 
 
 def test_a_lost_console_stops_the_arms_and_ends_the_process():
-    supervisor = ControlSupervisor(ProcessConfig(server_timeout_s=0.5, exit_after_s=0.5))
+    supervisor = ControlSupervisor(
+        ProcessConfig(overrun="report", server_timeout_s=0.5, exit_after_s=0.5)
+    )
     supervisor.start()
     try:
         reader = supervisor.reader()
@@ -44,7 +46,7 @@ def test_a_lost_console_stops_the_arms_and_ends_the_process():
 
 
 def test_shutdown_ramps_the_torques_down_before_exiting():
-    supervisor = ControlSupervisor(ProcessConfig())
+    supervisor = ControlSupervisor(ProcessConfig(overrun="report"))
     supervisor.start()
     reader = supervisor.reader()
     supervisor.send(cmd.SetCondition("position"))
@@ -61,7 +63,7 @@ def test_shutdown_ramps_the_torques_down_before_exiting():
 
 def _moving_supervisor() -> tuple[ControlSupervisor, object]:
     """A control process whose master the operator's hand is moving, and a reader."""
-    supervisor = ControlSupervisor(ProcessConfig())
+    supervisor = ControlSupervisor(ProcessConfig(overrun="report"))
     supervisor.start()
     supervisor.send(cmd.SetHandTarget(0.45, -0.25, 0.25))
     reader = supervisor.reader()
@@ -95,7 +97,9 @@ def test_a_lost_control_process_is_reported_and_restarted_in_the_damped_stop():
 
     from haptwin.server.app import create_app
 
-    supervisor = ControlSupervisor(ProcessConfig(server_timeout_s=0.5, exit_after_s=0.3))
+    supervisor = ControlSupervisor(
+        ProcessConfig(overrun="report", server_timeout_s=0.5, exit_after_s=0.3)
+    )
     supervisor.start()
     auth = {"Authorization": "Bearer tok"}
     try:
@@ -126,6 +130,6 @@ def test_a_lost_control_process_is_reported_and_restarted_in_the_damped_stop():
         assert r.status_code == 409 and "server_lost" in r.json()["latched"], r.text
         assert client.post("/api/reset", headers=auth).status_code == 200
         time.sleep(0.2)
-        assert client.get("/api/health", headers=auth).json()["latched"] in ([], ["overrun"])
+        assert client.get("/api/health", headers=auth).json()["latched"] == []
     finally:
         supervisor.stop()

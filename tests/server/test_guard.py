@@ -26,7 +26,7 @@ OTHER = "http://testserver:9999"  # another port of the same host: same site, ot
 
 @pytest.fixture(scope="module")
 def client():
-    supervisor = ControlSupervisor(ProcessConfig())
+    supervisor = ControlSupervisor(ProcessConfig(overrun="report"))
     supervisor.start()
     with TestClient(create_app(supervisor, TOKEN)) as c:
         yield c

@@ -13,7 +13,7 @@ AUTH = {"Authorization": f"Bearer {TOKEN}"}
 
 
 def _console(data_dir):
-    supervisor = ControlSupervisor(ProcessConfig())
+    supervisor = ControlSupervisor(ProcessConfig(overrun="report"))
     supervisor.start()
     return supervisor, TestClient(create_app(supervisor, TOKEN, data_dir=data_dir))
 

@@ -47,7 +47,7 @@ def console(tmp_path_factory):
     proc = subprocess.Popen(
         [sys.executable, "-m", "haptwin.cli.main", "up", "--port", str(port)]
         + ["--view-port", str(view_port), "--token-file", str(token_file)]
-        + ["--data", str(folder / "data")],
+        + ["--data", str(folder / "data"), "--overrun", "report"],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
