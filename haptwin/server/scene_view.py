@@ -123,8 +123,10 @@ class SceneView:
         self._layout_version = -1
         self._lock = threading.Lock()
         self.server.scene.set_up_direction("+z")
+        # Floating: the panel (hidden by the page unless asked for) reserves no width, so
+        # the scene fills the console's frame (view-bridge.js hides it).
         self.server.gui.configure_theme(
-            control_layout="collapsible", show_logo=False, show_share_button=False
+            control_layout="floating", show_logo=False, show_share_button=False
         )
         # Looking at both arms from in front and above, the master (at y = -1.3 m) in frame.
         self.server.initial_camera.position = (2.6, -0.55, 1.6)

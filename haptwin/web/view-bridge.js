@@ -25,7 +25,9 @@
   }
   history.replaceState(null, "", `${location.pathname}${search.size ? "?" + search : ""}`);
 
-  const HIDE = '[data-dock-region="right"], [data-dock-region-resize="right"], #webgl-software-rendering { display: none !important; }';
+  // viser's panel floats over the scene (scene_view configures control_layout="floating"),
+  // so hiding it leaves the scene the frame's whole width (a docked panel kept its width).
+  const HIDE = '[data-floating-window], [data-dock-region="right"], [data-dock-region-resize="right"], #webgl-software-rendering { display: none !important; }';
   const style = document.createElement("style");
   style.id = "haptwin-style";
   const showPanel = (show) => { style.textContent = show ? "" : HIDE; };
