@@ -6,6 +6,7 @@ torque control, e-stop and an operator's reset, then the slave's process killed.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import signal
@@ -14,7 +15,7 @@ import time
 import numpy as np
 import pytest
 
-from haptwin.control.config import SafetyConfig
+from haptwin.control.config import CouplingConfig, SafetyConfig
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import FAULT_BITS, field, unbits
 from haptwin.control.lab_config import ArmSpec, LabConfig, StartupConfig
@@ -41,6 +42,18 @@ NEUTRAL_Q = (-0.3, 0.0, 0.0, -2.2, 0.0, 2.2, 0.5)
 #: 2-core machine, whose 26–40 ms stalls are stretches of lost commands that a real-time
 #: robot does not see. Real arms keep the 15 ms default (``tests/control/test_arm_watch.py``).
 FRANKY_SIM_LOST_S = 0.1
+#: The stale-packet watchdog against franky-sim [s], for the same reason: one arm
+#: process stalled 21 ms there while franky-sim went on serving the other arm, which
+#: latched ``stale_packet`` right after coupling. Real arms keep the 20 ms default
+#: (``tests/control/test_arm_loop.py``).
+FRANKY_SIM_WATCHDOG_S = 0.1
+
+
+def franky_sim_process(**kwargs) -> ProcessConfig:
+    """The arm processes' configuration against franky-sim: ``FRANKY_SIM_WATCHDOG_S``."""
+    coupling = CouplingConfig()
+    safety = dataclasses.replace(coupling.safety, watchdog_s=FRANKY_SIM_WATCHDOG_S)
+    return ProcessConfig(coupling=dataclasses.replace(coupling, safety=safety), **kwargs)
 
 
 def wait_for(predicate, timeout: float, period: float = 0.1) -> bool:
@@ -59,7 +72,7 @@ def lab(robot):
         ArmSpec("fr3", "127.0.0.2"),
         startup=StartupConfig(neutral_q=NEUTRAL_Q, lost_command_s=FRANKY_SIM_LOST_S),
     )
-    supervisor = LabSupervisor(ProcessConfig(), config)
+    supervisor = LabSupervisor(franky_sim_process(), config)
     supervisor.start()
     yield supervisor
     supervisor.stop()

@@ -10,9 +10,16 @@ import pytest
 from haptwin.control.ipc.layout import field
 from haptwin.control.lab_config import ArmSpec, LabConfig, StartupConfig
 from haptwin.runtime.lab_supervisor import LabSupervisor
-from haptwin.runtime.process import ProcessConfig
 from tests.fci.lab_steps import couple
-from tests.fci.test_fci import FRANKY_SIM_LOST_S, NEUTRAL_Q, TAU_MAX, faults, wait_for, why
+from tests.fci.test_fci import (
+    FRANKY_SIM_LOST_S,
+    NEUTRAL_Q,
+    TAU_MAX,
+    faults,
+    franky_sim_process,
+    wait_for,
+    why,
+)
 
 pytestmark = pytest.mark.fci
 
@@ -23,7 +30,7 @@ def test_killing_the_master_process_stops_the_slave_safely(robot):
         ArmSpec("fr3", "127.0.0.2"),
         startup=StartupConfig(neutral_q=NEUTRAL_Q, lost_command_s=FRANKY_SIM_LOST_S),
     )
-    lab = LabSupervisor(ProcessConfig(), config)
+    lab = LabSupervisor(franky_sim_process(), config)
     lab.start()
     try:
         assert couple(lab, 60), why(lab)

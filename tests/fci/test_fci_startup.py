@@ -17,13 +17,12 @@ from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import field
 from haptwin.control.lab_config import ArmSpec, LabConfig, StartupConfig
 from haptwin.runtime.lab_supervisor import LabSupervisor
-from haptwin.runtime.process import ProcessConfig
 from haptwin.runtime.supervisor import CommandRejected
 from haptwin.sim.scene import SceneConfig
 from haptwin.sim.world import SimConfig
 from haptwin.task.layout import TaskLayout
 from tests.fci.lab_steps import awaiting, confirm_until, couple
-from tests.fci.test_fci import FRANKY_SIM_LOST_S, phases, wait_for, why
+from tests.fci.test_fci import FRANKY_SIM_LOST_S, franky_sim_process, phases, wait_for, why
 
 pytestmark = pytest.mark.fci
 
@@ -32,7 +31,7 @@ LAYOUT = TaskLayout(table_height=0.0)
 
 @pytest.fixture(scope="module")
 def lab(robot):
-    process = ProcessConfig(sim=SimConfig(scene=SceneConfig(layout=LAYOUT)))
+    process = franky_sim_process(sim=SimConfig(scene=SceneConfig(layout=LAYOUT)))
     supervisor = LabSupervisor(
         process,
         LabConfig(

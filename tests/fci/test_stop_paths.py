@@ -15,9 +15,15 @@ import pytest
 
 from haptwin.control.lab_config import ArmSpec, LabConfig, StartupConfig
 from haptwin.runtime.lab_supervisor import LabSupervisor
-from haptwin.runtime.process import ProcessConfig
 from tests.fci.lab_steps import couple
-from tests.fci.test_fci import FRANKY_SIM_LOST_S, NEUTRAL_Q, faults, wait_for, why
+from tests.fci.test_fci import (
+    FRANKY_SIM_LOST_S,
+    NEUTRAL_Q,
+    faults,
+    franky_sim_process,
+    wait_for,
+    why,
+)
 from tests.server.stop_paths import assert_damped_stop_ramp
 
 pytestmark = pytest.mark.fci
@@ -30,7 +36,7 @@ def lab(robot):
         ArmSpec("fr3", "127.0.0.2"),
         startup=StartupConfig(neutral_q=NEUTRAL_Q, lost_command_s=FRANKY_SIM_LOST_S),
     )
-    supervisor = LabSupervisor(ProcessConfig(), config)
+    supervisor = LabSupervisor(franky_sim_process(), config)
     supervisor.start()
     yield supervisor
     supervisor.stop()

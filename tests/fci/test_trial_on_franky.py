@@ -1,11 +1,7 @@
 """A recorded trial on two FR3s over libfranka's protocol, against franky-sim.
 
-NOT YET PASSING, so not collected by ``pytest`` (the file name has no ``test_``): run it
-by its path, ``HAPTWIN_FCI_PYTHON=… pytest tests/fci/trial_on_franky.py``. The arms
-couple and the trial arms; once the scripted hand pushes, the master's lost-command
-watch latches ("the robot received no new command of haptwin's …") and the trial is
-aborted.
-
+The console's API, recorder and study tooling run in this process against the two arm
+processes, as ``haptwin up --config lab.toml`` runs them.
 
 franky-sim has no table, holes or puck: the lab's configuration registers a layout in its
 free space around the peg tip at the neutral pose — no obstacles, the start hole's rim
@@ -41,7 +37,14 @@ from haptwin.sim.scene import SceneConfig
 from haptwin.sim.world import SimConfig
 from haptwin.task.layout import HoleBlockConfig, PuckConfig, TaskLayout
 from tests.fci.lab_steps import couple
-from tests.fci.test_fci import FRANKY_SIM_LOST_S, NEUTRAL_Q, phases, wait_for, why
+from tests.fci.test_fci import (
+    FRANKY_SIM_LOST_S,
+    NEUTRAL_Q,
+    franky_sim_process,
+    phases,
+    wait_for,
+    why,
+)
 
 pytestmark = pytest.mark.fci
 
@@ -125,7 +128,7 @@ def lab_and_layout(trial_robot):
     slave = lab_models(ArmProcessConfig("slave", lab, ProcessConfig()))["slave"]
     tip = slave.ee_pose(np.array(NEUTRAL_Q))[0]
     layout = free_space_layout(tip)
-    config = ProcessConfig(sim=SimConfig(scene=SceneConfig(layout=layout)))
+    config = franky_sim_process(sim=SimConfig(scene=SceneConfig(layout=layout)))
     os.environ[ENV] = json.dumps({"waypoints": hand_path(layout), "segment_s": 3.0})
     supervisor = LabSupervisor(config, lab)
     try:
@@ -136,17 +139,31 @@ def lab_and_layout(trial_robot):
     supervisor.stop()
 
 
-def test_a_trial_on_real_arm_processes_runs_armed_to_completed_and_is_recorded(
-    lab_and_layout, tmp_path: Path
-):
+@pytest.fixture(scope="module")
+def lab_data(tmp_path_factory) -> Path:
+    """The lab's one data folder (study database, recordings) for this module's consoles:
+    its trial numbers continue from trial to trial, as the arm processes' do."""
+    return tmp_path_factory.mktemp("lab-data")
+
+
+@pytest.fixture
+def app(lab_and_layout, lab_data: Path):
+    """The console's app on the arm processes; its recorder stops before they do."""
+    from haptwin.server.app import create_app
+
+    app = create_app(lab_and_layout[0], TOKEN, data_dir=lab_data)
+    yield app
+    app.state.console.close()
+
+
+def test_a_trial_on_real_arm_processes_runs_armed_to_completed_and_is_recorded(lab_and_layout, app):
     from fastapi.testclient import TestClient
 
-    from haptwin.server.app import create_app
+    from haptwin.study.measures import stack
     from haptwin.study.trial_log import read_log
 
     lab, layout = lab_and_layout
     assert couple(lab, 90), why(lab)  # each start-up motion confirmed, as the console does
-    app = create_app(lab, TOKEN, data_dir=tmp_path)
     with TestClient(app) as client:
         wait_back_in_start_hole(lab, layout)
         r = client.post("/api/trials", json={}, headers=AUTH)
@@ -176,7 +193,7 @@ def test_a_trial_on_real_arm_processes_runs_armed_to_completed_and_is_recorded(
     assert running.sum() > 100  # the path takes seconds of robot ticks
     # The slave's peg tip as the rows carry it (its own forward kinematics): out of the
     # start hole, then at the finish hole's bottom, inside its walls, when it completed.
-    x_s = columns["x_s"]
+    x_s = stack(columns, "x_s", 3)
     rim = layout.at(layout.start_hole.xy, layout.start_hole.height)[2]
     assert x_s[np.argmax(running), 2] > rim - 0.002
     bottom = layout.at(layout.finish_hole.xy, layout.finish_hole.bottom_z)
@@ -185,7 +202,6 @@ def test_a_trial_on_real_arm_processes_runs_armed_to_completed_and_is_recorded(
     # Fine at the holes, gross in between (the rows' fine flag from the measured tip).
     assert set(np.unique(columns["fine"][running])) == {0.0, 1.0}
     assert meta["annotation"]["lab_config"]["master"]["robot"] == "fr3"
-    app.state.console.close()
 
 
 def wait_back_in_start_hole(lab, layout: TaskLayout, timeout: float = 60.0) -> None:
@@ -223,16 +239,13 @@ TLX = {k: 50 for k in ("mental", "physical", "temporal", "performance", "effort"
 
 
 def test_a_study_of_one_participant_in_three_conditions_runs_on_real_arm_processes(
-    lab_and_layout, tmp_path: Path
+    lab_and_layout, app
 ):
     """1 participant × 3 conditions × 1 trial through ``next-trial``, the TLX after each
     condition's block, and the report, as in simulation."""
     from fastapi.testclient import TestClient
 
-    from haptwin.server.app import create_app
-
     lab, layout = lab_and_layout
-    app = create_app(lab, TOKEN, data_dir=tmp_path)
     with TestClient(app) as client:
         r = client.post(
             "/api/studies", headers=AUTH, json={"name": "lab", "trials_per_condition": 1}
@@ -268,7 +281,6 @@ def test_a_study_of_one_participant_in_three_conditions_runs_on_real_arm_process
         assert r.json()["completed_trials"] == 3
         page = client.get(r.json()["url"], headers=AUTH)
         assert page.status_code == 200 and "Study report" in page.text
-    app.state.console.close()
 
 
 def _study_trial_done(client, trial_id: int, timeout: float = 150.0) -> dict:
