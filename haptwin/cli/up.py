@@ -17,6 +17,7 @@ from haptwin.control.pacing import OVERRUN_POLICIES, PACING_MODES
 from haptwin.errors import ConfigError
 from haptwin.runtime.config_file import add_config_option, load_settings
 from haptwin.runtime.supervisor import ControlSupervisor
+from haptwin.server import layout_store
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -145,6 +146,12 @@ def main(args: argparse.Namespace) -> int:
     config, lab = settings.process, settings.lab
     if args.autopilot:
         config = dataclasses.replace(config, autopilot=True)
+    # A layout registered on the real table with this data folder replaces the file's.
+    layout = layout_store.load(args.data, config.sim.scene.layout)
+    if layout is not config.sim.scene.layout:
+        scene = dataclasses.replace(config.sim.scene, layout=layout)
+        config = dataclasses.replace(config, sim=dataclasses.replace(config.sim, scene=scene))
+        print(f"haptwin: the task layout registered in {args.data} replaces the file's", flush=True)
     if getattr(args, "pacing", None) is not None:
         if lab is not None:
             raise ConfigError("--pacing", "real arms are paced by their driver (libfranka)")

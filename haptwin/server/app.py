@@ -25,6 +25,7 @@ from haptwin.runtime.supervisor import ControlSupervisor
 from haptwin.server.console import Console
 from haptwin.server.guard import ConsoleGuard
 from haptwin.server.routes import control, obstacles, pages, stream, study, trials
+from haptwin.server.routes import layout as layout_routes
 from haptwin.server.routes import view as view_routes
 from haptwin.server.routes.errors import install_error_handlers
 from haptwin.server.scene_view import SceneView
@@ -64,6 +65,7 @@ def create_app(
     for router in (
         control.router,
         obstacles.router,
+        layout_routes.router,
         trials.router,
         view_routes.api_router,
         study.router,

@@ -30,7 +30,7 @@ from haptwin.study.recording.data_lock import DataLock, lock_data
 from haptwin.study.recording.reconcile import recover_all
 from haptwin.study.recording.recorder import TrialRecorder
 from haptwin.study.service import StudyService
-from haptwin.task.layout import ObstacleConfig
+from haptwin.task.layout import ObstacleConfig, TaskLayout
 
 
 class Console:
@@ -72,6 +72,9 @@ class Console:
             for o in layout.obstacles
         }
         self.obstacle_file = Path(data_dir) / obstacle_store.FILE_NAME if data_dir else None
+        self.data_dir = Path(data_dir) if data_dir is not None else None
+        #: The layout registered since this start (``routes.layout``), for the next start.
+        self.registered: TaskLayout | None = None
         self.restore_obstacles()
         self.trials: dict[int, dict] = {}
         self._study_trials: dict[int, dict] = {}

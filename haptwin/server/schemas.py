@@ -9,6 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from haptwin.control.config import FIXTURE_DISTANCE_M, FIXTURE_GAIN_N, WEIGHT, Condition
 from haptwin.control.ipc.commands import TRIAL_TIME_S
 from haptwin.task.layout import OBSTACLE_COORDINATE_M, OBSTACLE_HEIGHT_M, OBSTACLE_RADIUS_M
+from haptwin.task.registration import POINTS
 
 # The bounds below are the ranges the configuration types check (``ranges``): a
 # value the config file refuses, the API refuses with the same range.
@@ -50,6 +51,10 @@ class ObstacleIn(Strict):
     y: float = _Y
     radius: float = Field(0.02, **OBSTACLE_RADIUS_M.pydantic())
     height: float = Field(0.06, **OBSTACLE_HEIGHT_M.pydantic())
+
+
+class RegisterIn(Strict):
+    point: Literal[POINTS]  # type: ignore[valid-type]
 
 
 class ObstacleMove(Strict):

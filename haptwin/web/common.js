@@ -14,7 +14,7 @@ const ACTIONS = [
   [/^DELETE \/obstacles\//, "Delete obstacle"], [/^POST \/control\/restart$/, "Restart control"],
   [/^POST \/participants\/\d+\/next-trial$/, "Next trial"], [/\/tlx$/, "TLX form"],
   [/^POST \/studies$/, "New study"], [/^POST \/studies\/\d+\/participants$/, "Add participant"],
-  [/\/abort$/, "Abort trial"], [/\/report$/, "Report"],
+  [/\/abort$/, "Abort trial"], [/\/report$/, "Report"], [/^POST \/layout\/register$/, "Register"],
 ];
 const FIELDS = { x: "x", y: "y", radius: "radius r", height: "height", name: "name",
   gain: "gain k", distance: "distance d", real: "real weight", virtual: "virtual weight",

@@ -291,6 +291,11 @@ $("confirm_motion").onclick = async () => {
   if (!window.confirm(`Start the ${phase} motion? Hands off the master; stand by the stop.`)) return;
   api("POST", `/confirm/${phase}`).catch(() => {});
 };
+// Task registration: the slave's measured peg tip as a part's place (/layout/register).
+document.querySelectorAll("#register button").forEach((b) => {
+  b.onclick = () => api("POST", "/layout/register", { point: b.dataset.p })
+    .then((r) => say(`${b.textContent} registered at the peg tip (${r.tip.map((v) => v.toFixed(3)).join(", ")}) m: ${r.takes_effect}`, "info"), () => {});
+});
 $("banner_reset").onclick = reset;
 $("estop").onclick = () => {
   say("E-STOP sent: waiting for the arms to confirm…", "info pending");

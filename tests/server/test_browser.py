@@ -371,6 +371,24 @@ def test_the_autopilot_switch_and_the_trial_panel(bare):
     page.wait_for_selector("#trial_measures:has-text('aborted')", timeout=60_000)
 
 
+def test_the_task_layout_is_registered_at_the_peg_tip_from_the_page(bare, data_dir):
+    page = bare.open()
+    page.click("#register button[data-p='start_hole']")
+    page.wait_for_selector("#messages .msg.info:has-text('start hole registered at the peg tip')")
+    assert "next start" in page.inner_text("#messages")
+    page.screenshot(path=str(OUT / "registered.png"), timeout=SHOT_MS)
+    saved = json.loads((data_dir / "layout.json").read_text())
+    assert np.hypot(*(np.array(saved["start_hole"]["xy"]) - (0.50, -0.30))) < 0.003, saved
+    # What the layout refuses is said in the messages and saves nothing.
+    page.route(
+        "**/api/layout/register",
+        lambda route: route.continue_(post_data=json.dumps({"point": "shelf"})),
+    )
+    page.click("#register button[data-p='table']")
+    page.wait_for_selector("#messages .msg:has-text('Register refused')")
+    assert json.loads((data_dir / "layout.json").read_text()) == saved
+
+
 def test_estop_latches_visibly_greys_controls_and_the_banner_resets(bare):
     page = bare.open()
     _clear_stop(page)
