@@ -78,3 +78,19 @@ def test_no_registration_during_a_trial(client):
         assert (client.data_dir / layout_store.FILE_NAME).read_text() == before
     finally:
         client.post("/api/trials/current/stop", headers=AUTH)
+
+
+def test_haptwin_up_starts_on_the_layout_registered_in_its_data_folder(tmp_path):
+    from haptwin.task.registration import registered
+    from tests.server.console_proc import UpProcess
+
+    moved = None
+    registered_layout = registered(TaskLayout(), "finish_hole", np.array([0.52, 0.27, -0.07]))
+    layout_store.save(tmp_path, registered_layout)
+    up = UpProcess(tmp_path)
+    try:
+        moved = up.ok("GET", "/api/layout")["points"]["finish_hole"]
+        assert "registered in" in up.output()  # it says so at start
+    finally:
+        up.close()
+    assert moved == {"xy": [0.52, 0.27], "height": pytest.approx(0.08)}
