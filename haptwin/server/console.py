@@ -12,6 +12,7 @@ from fastapi import (
 )
 
 from haptwin.control.ipc import commands as cmd
+from haptwin.control.ipc.layout import TrialState, field
 from haptwin.errors import HaptwinError
 from haptwin.runtime.supervisor import (
     CommandRejected,
@@ -113,10 +114,40 @@ class Console:
                 info["max_time_s"] = status.get("max_time_s") or 0.0  # 0: not known
         return info
 
+    def study_trial_lock(self) -> str | None:
+        """Why the study's design may not change now: a study trial is armed or running
+        (its condition, weights, fixture and obstacles are the design's); else ``None``."""
+        if self.study is None:
+            return None
+        row = self.reader.latest()
+        if row is None or int(field(row, "trial_state")) not in (
+            TrialState.ARMED,
+            TrialState.RUNNING,
+        ):
+            return None
+        study_id = self.study.by_control_id.get(int(field(row, "trial_id")))
+        if study_id is None:
+            return None
+        state = TrialState(int(field(row, "trial_state"))).label
+        return (
+            f"study trial {study_id} is {state}: its condition, weights, fixture and "
+            "obstacles are the study's design; stop or abort it first"
+        )
+
+    def refuse_during_a_study_trial(self) -> None:
+        """409 with the reason while ``study_trial_lock`` holds (a change would be
+        recorded as the design's)."""
+        reason = self.study_trial_lock()
+        if reason is not None:
+            logging.getLogger(__name__).warning("refused a design change: %s", reason)
+            raise HTTPException(409, detail=reason)
+
     def move_obstacle(self, name: str, x: float, y: float) -> str | None:
         """Move obstacle ``name`` (from the 3D view); the reason if refused."""
         if name not in self.obstacles:
             return f"no obstacle named {name!r}"
+        if (locked := self.study_trial_lock()) is not None:
+            return locked
         try:
             self.supervisor.send(cmd.MoveObstacle(name, x, y))
         except HaptwinError as exc:

@@ -148,7 +148,7 @@ $("report").onclick = () => {
   if (studyId === null) return;
   $("report_link").textContent = "analysing…";
   api("POST", `/studies/${studyId}/report`).then((r) => {
-    $("report_link").href = r.url; $("report_link").textContent = `open report (${r.completed_trials} trials)`;
+    $("report_link").href = r.url; $("report_link").textContent = `open report (${r.completed_trials} ${r.completed_trials === 1 ? "trial" : "trials"})`;
   }, () => { $("report_link").textContent = ""; });
 };
 $("estop").onclick = () => api("POST", "/estop").then(() => say("E-STOP sent: the console shows when it took effect", "info"), (err) => say(`E-STOP NOT CONFIRMED (${err.message}): use the hardware stop`));

@@ -104,8 +104,28 @@ def test_a_study_trial_runs_is_recorded_and_then_its_tlx_is_due(client, study, p
     # A second start while it runs is refused, and the next slot stays pending.
     again = client.post(f"/api/participants/{person['id']}/next-trial", headers=AUTH, json={})
     assert again.status_code == 422 and "stop it first" in again.json()["detail"]
+    # The design holds while it runs: condition, weights, fixture and obstacles.
+    other = next(c for c in ("none", "position", "torque") if c != trial["condition"])
+    obstacles = client.get("/api/obstacles", headers=AUTH).json()
+    for method, path, body in (
+        ("put", "/api/condition", {"condition": other}),
+        ("put", "/api/weights", {"real": 0.5, "virtual": 0.5}),
+        ("put", "/api/fixture", {"gain": 1.0, "distance": 0.05}),
+        ("put", "/api/obstacles/obstacle_1", {"x": 0.66, "y": -0.02}),
+        ("post", "/api/obstacles", {"name": "extra", "x": 0.4, "y": 0.1}),
+        ("delete", "/api/obstacles/obstacle_1", None),
+    ):
+        r = client.request(method, path, json=body, headers=AUTH)
+        assert r.status_code == 409 and "study's design" in r.json()["detail"], (path, r.text)
+    console = client.app.state.console
+    assert "study's design" in console.move_obstacle("obstacle_1", 0.66, -0.02)  # the 3D drag
+    assert client.get("/api/obstacles", headers=AUTH).json() == obstacles
+    assert client.get("/api/state", headers=AUTH).json()["condition"] == trial["condition"]
     done = wait_status(client, trial["id"], {"completed", "aborted"})
     assert done["status"] == "completed", done
+    # Once it has ended, the console may change them again.
+    r = client.put("/api/condition", json={"condition": trial["condition"]}, headers=AUTH)
+    assert r.status_code == 200, r.text
     assert [e["to_status"] for e in done["events"]] == ["armed", "running", "completed"]
     assert done["measures"]["time_s"]["all"] > 5
     download = client.get(f"/api/study-trials/{trial['id']}/files/parquet", headers=AUTH)

@@ -50,16 +50,19 @@ def state(c: Auth) -> dict:
 
 @router.put("/condition")
 def set_condition(body: s.ConditionIn, c: Auth) -> s.Ack:
+    c.refuse_during_a_study_trial()
     return s.Ack(data=c.send(cmd.SetCondition(body.condition)))
 
 
 @router.put("/weights")
 def set_weights(body: s.WeightsIn, c: Auth) -> s.Ack:
+    c.refuse_during_a_study_trial()
     return s.Ack(data=c.send(cmd.SetWeights(body.real, body.virtual)))
 
 
 @router.put("/fixture")
 def set_fixture(body: s.FixtureIn, c: Auth) -> s.Ack:
+    c.refuse_during_a_study_trial()
     data = c.send(cmd.SetFixture(body.gain, body.distance))
     c.fixture_distance = body.distance
     c.refresh_view()

@@ -19,6 +19,7 @@ def obstacles(c: Auth) -> list[s.ObstacleOut]:
 
 @router.post("/obstacles", status_code=201)
 def add_obstacle(body: s.ObstacleIn, c: Auth) -> s.ObstacleOut:
+    c.refuse_during_a_study_trial()
     c.send(cmd.AddObstacle(body.name, body.x, body.y, body.radius, body.height))
     c.obstacles[body.name] = s.ObstacleOut(**body.model_dump())
     c.refresh_view()
@@ -29,6 +30,7 @@ def add_obstacle(body: s.ObstacleIn, c: Auth) -> s.ObstacleOut:
 def move_obstacle(name: str, body: s.ObstacleMove, c: Auth) -> s.ObstacleOut:
     if name not in c.obstacles:
         raise HTTPException(404, detail=f"no obstacle named {name!r}")
+    c.refuse_during_a_study_trial()
     c.send(cmd.MoveObstacle(name, body.x, body.y, body.radius, body.height))
     old = c.obstacles[name]
     c.obstacles[name] = s.ObstacleOut(
@@ -46,6 +48,7 @@ def move_obstacle(name: str, body: s.ObstacleMove, c: Auth) -> s.ObstacleOut:
 def remove_obstacle(name: str, c: Auth) -> s.Ack:
     if name not in c.obstacles:
         raise HTTPException(404, detail=f"no obstacle named {name!r}")
+    c.refuse_during_a_study_trial()
     data = c.send(cmd.RemoveObstacle(name))
     del c.obstacles[name]
     c.refresh_view()

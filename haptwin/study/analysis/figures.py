@@ -20,10 +20,11 @@ from haptwin.study.analysis.dataset import MANIPULATIONS, MEASURES  # noqa: E402
 from haptwin.study.tlx import SUBSCALES  # noqa: E402
 
 COLORS = {"none": "#9e9e9e", "position": "#4c78a8", "torque": "#f58518"}
+#: Legends: the condition's name as the console, tables and API give it, then the paper's.
 LABELS = {
-    "none": "No feedback",
-    "position": "Joint angle coupling",
-    "torque": "Joint torque coupling",
+    "none": "none (no feedback)",
+    "position": "position (joint angle coupling)",
+    "torque": "torque (joint torque coupling)",
 }
 FIGURE_OF = {"torque_error": 7, "completion_time": 8, "energy": 9}
 
