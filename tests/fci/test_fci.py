@@ -180,6 +180,38 @@ def test_estop_stops_both_arms_shows_in_the_console_and_only_a_reset_recovers(la
     assert couple(lab, 30), why(lab)
 
 
+def _pause(pid: int, seconds: float, group: bool = False) -> None:
+    """Stop process ``pid`` (or its process group) for ``seconds`` of wall clock."""
+    send = os.killpg if group else os.kill
+    send(pid, signal.SIGSTOP)
+    try:
+        time.sleep(seconds)
+    finally:
+        send(pid, signal.SIGCONT)
+
+
+def test_the_watchdog_counts_the_robots_milliseconds_not_the_wall_clocks(lab, robot):
+    assert couple(lab, 60), why(lab)
+    assert faults(lab) == {"master": [], "slave": []}, why(lab)
+    # franky-sim stops for 300 ms of wall clock: the robots' clock stops with it, so no
+    # record ages on it and nothing latches (a wall-clock watchdog would have).
+    _pause(robot.pid, 0.3, group=True)
+    time.sleep(0.5)
+    assert faults(lab) == {"master": [], "slave": []}, why(lab)
+    # The master's process stops for 300 ms while the robots go on: the slave's robot
+    # clock counts those milliseconds without news, past the watchdog.
+    _pause(lab.processes["master"].pid, 0.3)
+    assert wait_for(lambda: "stale_packet" in faults(lab)["slave"], 2.0), why(lab)
+    reason = lab.status()["arms"]["slave"]["reason"]
+    assert "no news from the master arm" in reason and "robot's clock" in reason, reason
+    waited_ms = float(reason.split(" for ")[1].split(" ms")[0])
+    assert waited_ms > 1000 * FRANKY_SIM_WATCHDOG_S, reason
+    # One reset recovers both arms.
+    lab.send(cmd.Reset())
+    assert wait_for(lambda: faults(lab) == {"master": [], "slave": []}, 3.0), why(lab)
+    assert couple(lab, 60), why(lab)
+
+
 def test_killing_one_arm_process_stops_the_other_safely(lab):
     assert set(phases(lab).values()) == {"coupled"}
     master = lab.reader("master")
