@@ -8,6 +8,7 @@ to set it up; with ``HAPTWIN_REQUIRE_FCI=1`` (as ``.ci/run`` sets) they fail ins
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
 import pathlib
@@ -48,18 +49,15 @@ def fr3_library() -> None:
     os.environ[OVERRIDE_ENV] = "1"  # inherited by the arm processes the labs spawn
 
 
-@pytest.fixture(scope="package")
-def robot(fr3_library):
-    """Two simulated FR3s listening at 127.0.0.1 and 127.0.0.2; yields the process.
-
-    One robot for the fci tests, each lab connecting anew as after a restart of haptwin;
-    it stops after the last of them (it costs half a core while it serves).
-    """
+@contextlib.contextmanager
+def serving(hosts: tuple[str, ...]):
+    """franky-sim serving one simulated FR3 at each of ``hosts``; yields its process and
+    stops it (its whole process group) at the end."""
     python = robot_python()
     if not python.exists():
         _missing(f"no franky-sim environment at {python}")
     proc = subprocess.Popen(
-        [str(python), str(ROBOT_SCRIPT), "--hosts", *HOSTS],
+        [str(python), str(ROBOT_SCRIPT), "--hosts", *hosts],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
@@ -84,3 +82,14 @@ def robot(fr3_library):
             except subprocess.TimeoutExpired:
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait(5)
+
+
+@pytest.fixture(scope="package")
+def robot(fr3_library):
+    """Two simulated FR3s listening at 127.0.0.1 and 127.0.0.2; yields the process.
+
+    One robot for the fci tests, each lab connecting anew as after a restart of haptwin;
+    it stops after the last of them (it costs half a core while it serves).
+    """
+    with serving(HOSTS) as proc:
+        yield proc

@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
-import subprocess
 import time
 from pathlib import Path
 
@@ -89,33 +87,10 @@ TRIAL_HOSTS = ("127.0.0.13", "127.0.0.14")
 @pytest.fixture(scope="module")
 def trial_robot(fr3_library):
     """franky-sim serving two FR3s at ``TRIAL_HOSTS`` (as the package's ``robot``)."""
-    from tests.fci.conftest import ROBOT_SCRIPT, _missing, robot_python
+    from tests.fci.conftest import serving
 
-    python = robot_python()
-    if not python.exists():
-        _missing(f"no franky-sim environment at {python}")
-    proc = subprocess.Popen(
-        [str(python), str(ROBOT_SCRIPT), "--hosts", *TRIAL_HOSTS],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        start_new_session=True,
-    )
-    try:
-        line = proc.stdout.readline()
-        while line and not line.startswith("READY") and proc.poll() is None:
-            line = proc.stdout.readline()
-        if not line.startswith("READY"):
-            _missing(f"franky-sim did not come up: {line}{proc.stdout.read()}")
+    with serving(TRIAL_HOSTS) as proc:
         yield proc
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGTERM)
-            try:
-                proc.wait(5)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(5)
 
 
 @pytest.fixture(scope="module")
