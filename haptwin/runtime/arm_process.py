@@ -37,6 +37,7 @@ from haptwin.control.arm_loop import ArmLoop
 from haptwin.control.arm_state import ArmMode, ArmState
 from haptwin.control.drivers.errors import DriverError
 from haptwin.control.drivers.factory import make_driver
+from haptwin.control.dropped_commands import DroppingDriver, drops_from_env
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH, LabLink, Phase
 from haptwin.control.ipc.layout import FAULT_BITS, INDEX, WIDTH, unbits
@@ -113,12 +114,15 @@ def _connect(config: ArmProcessConfig):
     role = config.role
     # TEST ONLY: a scripted hand on the master (refused outside a test run).
     hand = script_from_env(os.environ) if role == "master" else None
+    drops = drops_from_env(os.environ, role)  # TEST ONLY: lost commands (refused outside)
     models = lab_models(config)
     for name, model in models.items():  # each robot type's own joint limits
         JointLimits.of(config.lab.arm(name).robot).apply_to(model)
     neutral = neutral_pose(config, models["slave"])
     JointLimits.of(config.lab.arm(role).robot).check_pose(neutral, JOINT_MARGIN, "neutral pose")
     driver = make_driver(role, config.lab.arm(role), models[role])
+    if drops is not None:  # next to the robot: what the hand writes is lost too
+        driver = DroppingDriver(driver, drops)
     if hand is not None:
         driver = ScriptedHandDriver(driver, hand)
     check_ready(role, driver.first_state())

@@ -50,6 +50,7 @@ def fill_record(
     record[r["tau_ext"]] = state.tau_J - loop.side.model.gravity(state.q)
     record[r["x"]] = state.ee_position
     record[r["tau_cmd"]] = tau
+    record[r["tau_J_d"]] = state.tau_J_d
     record[r["faults"]] = loop.fault_bits
     record[r["errors"]] = error_bits(state.errors)
     record[r["mode"]] = ARM_MODES.index(state.mode)
@@ -84,6 +85,7 @@ def fill_row(
         for name in ("q", "dq", "tau_J", "tau_ext", "x"):
             row[_SL[f"{name}_{suffix}"]] = rec[RECORD[name]]
         row[_SL[f"tau_cmd_{suffix}"]] = rec[RECORD["tau_cmd"]]
+        row[_SL[f"tau_J_d_{suffix}"]] = rec[RECORD["tau_J_d"]]
         row[_SL[f"faults_{suffix}"]] = rec[RECORD["faults"]]
         row[_SL[f"errors_{suffix}"]] = rec[RECORD["errors"]]
     master = loop.side if isinstance(loop.side, MasterSide) else None

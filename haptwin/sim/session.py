@@ -98,6 +98,8 @@ _FAULTS_M, _FAULTS_S = INDEX["faults_m"], INDEX["faults_s"]
 _ERRORS_M, _ERRORS_S = INDEX["errors_m"], INDEX["errors_s"]
 _FIXTURE_GAIN, _FIXTURE_DISTANCE = INDEX["fixture_gain"], INDEX["fixture_distance"]
 _LAYOUT_VERSION = INDEX["layout_version"]
+_TAU_J_D_M = slice(INDEX["tau_J_d_m"], INDEX["tau_J_d_m"] + 7)
+_TAU_J_D_S = slice(INDEX["tau_J_d_s"], INDEX["tau_J_d_s"] + 7)
 
 
 class CommandRefused(HaptwinError):
@@ -432,6 +434,8 @@ class SimSession:
         row[_FIXTURE_GAIN] = fixture.gain
         row[_FIXTURE_DISTANCE] = fixture.distance
         row[_LAYOUT_VERSION] = self.layout_version
+        row[_TAU_J_D_M] = m.tau_J_d
+        row[_TAU_J_D_S] = s.tau_J_d
         self.teleop.write_link_telemetry(row)
         self.last_states = (m, s)
         self.last_view = view

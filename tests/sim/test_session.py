@@ -69,6 +69,9 @@ def test_row_fields_hold_what_their_names_say(session):
     np.testing.assert_array_equal(field(row, "R_s").reshape(3, 3), s.ee_rotation)
     np.testing.assert_array_equal(field(row, "R_m").reshape(3, 3), m.ee_rotation)
     np.testing.assert_array_equal(field(row, "puck"), session.last_view.puck)
+    # The simulated robots' echo: the command each last received (the rate limit's ref).
+    np.testing.assert_array_equal(field(row, "tau_J_d_m"), m.tau_J_d)
+    np.testing.assert_array_equal(field(row, "tau_J_d_s"), s.tau_J_d)
     assert CONDITION_CODES[int(field(row, "condition"))] == "position"
     assert field(row, "tick") == session.tick_count - 1
     assert field(row, "fixture_distance") == session.teleop.master.fixture.distance

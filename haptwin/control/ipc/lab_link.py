@@ -54,6 +54,7 @@ RECORD_FIELDS: tuple[tuple[str, int], ...] = (
     ("awaiting", 1),  # Motion code of the start-up motion waiting for the console's word
     ("noise_r", 7),  # this arm's sensor variance at rest [(N·m)²] (KalmanNoise), 0: none
     ("noise_q", 7),  # the filter's process density for it [(N·m)²/s³]
+    ("tau_J_d", 7),  # the last command the robot received, as it reports it [N·m]
 )
 RECORD_WIDTH = sum(w for _, w in RECORD_FIELDS)
 _starts = np.cumsum([0] + [w for _, w in RECORD_FIELDS]).tolist()

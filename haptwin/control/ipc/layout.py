@@ -76,6 +76,9 @@ FIELDS: tuple[tuple[str, int], ...] = (
     ("energy_obs_s", 7),  # slave port's observed energy [J]
     ("energy_diss_m", 7),  # energy the master's passivity controller dissipated so far [J]
     ("energy_diss_s", 7),  # the same on the slave [J]
+    # -- the robot's echo (ArmState.tau_J_d): the last command it received -------------
+    ("tau_J_d_m", 7),  # [N·m]; its rate limit's reference (tau_cmd_m is what we sent)
+    ("tau_J_d_s", 7),  # the same for the slave
 )
 
 CONDITION_CODES = ("none", "position", "torque")
