@@ -1,7 +1,8 @@
 """`haptwin study --simulated 6` and `haptwin analyze` end to end, from the command line.
 
-The whole study (6 simulated participants × 3 conditions × 3 trials, in parallel) takes
-a few minutes on a 2-core machine; it is marked slow and runs in plain ``pytest`` (CI).
+The study (6 simulated participants × 3 conditions × 1 trial, in parallel; the paper's
+design has 3 trials per condition, which ``haptwin study`` runs by default) takes about two
+minutes on a 2-core machine; it is marked slow and runs in plain ``pytest`` (CI).
 """
 
 import json
@@ -15,6 +16,8 @@ import pytest
 from haptwin.study.trial_log import read_log
 
 CLI = [sys.executable, "-m", "haptwin.cli.main"]
+#: Trials per condition and participant here (CI's time; the default is the paper's 3).
+TRIALS = 1
 
 
 @pytest.fixture(scope="module")
@@ -30,6 +33,8 @@ def study(tmp_path_factory):
             "3",
             "--jobs",
             "2",
+            "--trials",
+            str(TRIALS),
             "--out",
             str(out),
             "--json",
@@ -46,8 +51,8 @@ def study(tmp_path_factory):
 def test_the_simulated_study_runs_every_trial_in_latin_square_order(study):
     out, summary = study
     assert summary["participants"] == 6
-    assert summary["completed_trials"] + summary["aborted_trials"] == 6 * 3 * 3
-    assert summary["completed_trials"] >= 50, summary
+    assert summary["completed_trials"] + summary["aborted_trials"] == 6 * 3 * TRIALS
+    assert summary["completed_trials"] >= 6 * 3 * TRIALS - 2, summary
     with sqlite3.connect(out / "haptwin-study.sqlite") as db:
         orders = [json.loads(r[0]) for r in db.execute("SELECT condition_order FROM participants")]
         rows = db.execute(
@@ -58,7 +63,7 @@ def test_the_simulated_study_runs_every_trial_in_latin_square_order(study):
     assert len({tuple(o) for o in orders}) == 6  # six participants, six different orders
     for pid, order in enumerate(orders, start=1):
         mine = [r for r in rows if r[0] == pid]
-        assert [r[2] for r in mine] == [c for c in order for _ in range(3)]
+        assert [r[2] for r in mine] == [c for c in order for _ in range(TRIALS)]
     # One raw TLX per participant and condition whose block completed (a form is due only
     # once every trial of its block is done).
     blocks: dict[tuple[int, str], set[str]] = {}

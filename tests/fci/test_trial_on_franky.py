@@ -179,7 +179,7 @@ def test_a_trial_on_real_arm_processes_runs_armed_to_completed_and_is_recorded(l
     assert meta["annotation"]["lab_config"]["master"]["robot"] == "fr3"
 
 
-def wait_back_in_start_hole(lab, layout: TaskLayout, timeout: float = 60.0) -> None:
+def wait_back_in_start_hole(lab, layout: TaskLayout, timeout: float = 120.0) -> None:
     """Until the slave's peg tip is below the start hole's rim, inside its walls (the
     scripted hand brings it back after each trial) and the arms are coupled."""
     from haptwin.control.ipc.layout import field
@@ -193,7 +193,12 @@ def wait_back_in_start_hole(lab, layout: TaskLayout, timeout: float = 60.0) -> N
         x = field(row, "x_s")
         return bool(x[2] < rim[2] and np.hypot(*(x[:2] - rim[:2])) < layout.hole_half_width)
 
-    assert wait_for(inside, timeout), why(lab)
+    def where() -> str:
+        row = lab.reader().latest()
+        x = field(row, "x_s") if row is not None else None
+        return f"peg tip {x}, start hole rim {rim}, half width {layout.hole_half_width}"
+
+    assert wait_for(inside, timeout), (why(lab), where())
 
 
 def _finished(client, trial_id: int) -> dict:

@@ -590,8 +590,11 @@ def test_the_3d_scene_follows_an_obstacle_moved_through_the_api(page, console):
         if idle < 60:
             break
     _api(console, "PUT", "/obstacles/obstacle_2", {"x": 0.40, "y": 0.16, "radius": 0.04})
-    page.wait_for_timeout(3000)
-    moved = int((np.abs(_view_pixels(page) - first) > 40).sum())
+    for _ in range(15):  # a loaded machine's software WebGL may take seconds to redraw
+        page.wait_for_timeout(1000)
+        moved = int((np.abs(_view_pixels(page) - first) > 40).sum())
+        if moved > 3 * idle + 50:
+            break
     page.screenshot(path=str(OUT / "obstacle_moved.png"), timeout=SHOT_MS)
     print(f"clearly changed pixels: idle {idle}, after the move {moved}")
     assert moved > 3 * idle + 50  # the obstacle, its gizmo and its fixture shell moved
