@@ -543,6 +543,7 @@ def test_the_3d_view_draws_a_canvas_in_its_own_process_without_viser_panel(page,
     # Framed from the partner loopback name, with the view key (not the token) in the
     # fragment, which the frame takes out of its address at once.
     port = page.url.split(":")[2].split("/")[0]
+    page.wait_for_selector("#view[src]", state="attached")  # the page's script frames it
     src = page.get_attribute("#view", "src")
     assert src.startswith(f"http://localhost:{port}/view/#key=") and TOKEN not in src
     frame = page.frame_locator("#view")
