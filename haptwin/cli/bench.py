@@ -4,7 +4,9 @@ Measured in one run: per-condition compute of both sides' tick, the simulated
 world's step, a whole batch trial, a live control process for ``seconds`` with a
 reader process polling its telemetry at 60 Hz, once in each pacing mode (shared, then
 dedicated-core where the machine allows it, else the reason it does not; side by side
-in ``pacing_modes``), and the telemetry ring's write.
+in ``pacing_modes``), the telemetry ring's write, and (not with ``--quick``) a whole
+simulated study, ``haptwin study --simulated 6 --jobs 2`` (6 × 3 × 3 trials with their
+logs, ``.rrd`` files, TLX model, analysis and report), by its wall time.
 Numbers are wall-clock on whatever machine runs it (the batch trial also per CPU
 second, and the live part says what else the machine ran); tests never assert them.
 """
@@ -217,6 +219,27 @@ def live(seconds: float, pacing: str = SHARED) -> dict:
     }
 
 
+def simulated_study(participants: int = 6, jobs: int = 2) -> dict:
+    """Wall time [s] of ``haptwin study --simulated participants --jobs jobs`` (the
+    paper's 3 trials per condition), written to a temporary folder, and its trials."""
+    import tempfile
+    from pathlib import Path
+
+    from haptwin.cli.study import run_simulated_study
+
+    with tempfile.TemporaryDirectory(prefix="haptwin-bench-study-") as folder:
+        started = time.monotonic()
+        result = run_simulated_study(participants, 0, Path(folder), jobs, progress=False)
+        wall = time.monotonic() - started
+    return {
+        "wall_s": round(wall, 1),
+        "participants": participants,
+        "jobs": jobs,
+        "completed_trials": result["completed_trials"],
+        "aborted_trials": result["aborted_trials"],
+    }
+
+
 def run_bench(quick: bool, dedicated: bool = True) -> dict[str, Any]:
     """Every figure of ``haptwin bench``; ``dedicated=False`` skips the dedicated-core
     live run (which, as root, lifts the machine's real-time throttle while it runs)."""
@@ -238,9 +261,12 @@ def run_bench(quick: bool, dedicated: bool = True) -> dict[str, Any]:
         for mode, r in ((SHARED, result["live"]), (DEDICATED, result["live_dedicated"]))
     }
     result["telemetry_write_us"] = telemetry_write(20_000 if quick else 100_000)
+    # In the same run as the batch trial (issue 18); minutes, so not with --quick.
+    result["study"] = {"skipped": "--quick"} if quick else simulated_study()
     result["targets"] = {
-        "tick_compute_us.torque.p99": 100.0,
-        "batch_realtime_factor": 5.0,
+        "tick_compute_us.torque.p99": 50.0,
+        "batch_realtime_factor": 10.0,
+        "study.wall_s": 120.0,
         "live.lateness_us.p99": 100.0,
         "live.late_ticks_per_100k": 10.0,
         "live_dedicated.late_ticks_per_100k": 10.0,
