@@ -198,22 +198,27 @@ def test_the_watchdog_counts_the_robots_milliseconds_not_the_wall_clocks(lab, ro
     _pause(robot.pid, 0.3, group=True)
     time.sleep(0.5)
     assert faults(lab) == {"master": [], "slave": []}, why(lab)
-    # The master's process stops for 300 ms while the robots go on: the slave's robot
-    # clock counts those milliseconds without news, past the watchdog.
-    _pause(lab.processes["master"].pid, 0.3)
+    # The master's process stops for 500 ms while the robots go on: the slave's robot
+    # clock counts those milliseconds without news (franky-sim's clock runs slower than
+    # the wall's on a loaded machine: 188 of 300 ms once), past the watchdog.
+    _pause(lab.processes["master"].pid, 0.5)
     assert wait_for(lambda: "stale_packet" in faults(lab)["slave"], 2.0), why(lab)
     reason = lab.status()["arms"]["slave"]["reason"]
     assert "no news from the master arm" in reason and "robot's clock" in reason, reason
     waited_ms = float(reason.split(" for ")[1].split(" ms")[0])
     assert waited_ms > 1000 * FRANKY_SIM_WATCHDOG_S, reason
+    # The master stops too (the slave's stop; at times its own lost-command watch as well,
+    # from its first state after the pause): let every latch land before the reset.
+    assert wait_for(lambda: faults(lab)["master"] != [], 2.0), why(lab)
+    time.sleep(0.5)
     # One reset recovers both arms.
     lab.send(cmd.Reset())
-    assert wait_for(lambda: faults(lab) == {"master": [], "slave": []}, 3.0), why(lab)
+    assert wait_for(lambda: faults(lab) == {"master": [], "slave": []}, 5.0), why(lab)
     assert couple(lab, 60), why(lab)
 
 
 def test_killing_one_arm_process_stops_the_other_safely(lab):
-    assert set(phases(lab).values()) == {"coupled"}
+    assert couple(lab, 60), why(lab)
     master = lab.reader("master")
     os.kill(lab.processes["slave"].pid, signal.SIGKILL)
     lab.processes["slave"].join(5)
