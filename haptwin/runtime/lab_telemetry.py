@@ -109,6 +109,7 @@ def fill_row(
         row[INDEX["trial_state"]] = int(trial.state)
         row[INDEX["trial_id"]] = trial.id
         row[INDEX["fine"]] = 1.0 if trial.fine else 0.0
+        row[INDEX["trial_clock"]] = trial.clock(float(own[RECORD["time"]]))
     row[INDEX["tick"]] = own[RECORD["tick"]]
     row[INDEX["layout_version"]] = layout_version
     return row

@@ -39,6 +39,7 @@ def row_state(row: np.ndarray) -> dict:
         },
         "trial_state": TrialState(int(field(row, "trial_state"))).label,
         "trial_id": int(field(row, "trial_id")),
+        "trial_clock_s": round(float(field(row, "trial_clock")), 3),
         "segment": _segment(row),
         "autopilot": bool(field(row, "autopilot")),
         "faults": {

@@ -100,6 +100,7 @@ _FIXTURE_GAIN, _FIXTURE_DISTANCE = INDEX["fixture_gain"], INDEX["fixture_distanc
 _LAYOUT_VERSION = INDEX["layout_version"]
 _TAU_J_D_M = slice(INDEX["tau_J_d_m"], INDEX["tau_J_d_m"] + 7)
 _TAU_J_D_S = slice(INDEX["tau_J_d_s"], INDEX["tau_J_d_s"] + 7)
+_TRIAL_CLOCK = INDEX["trial_clock"]
 
 
 class CommandRefused(HaptwinError):
@@ -435,6 +436,7 @@ class SimSession:
         row[_FIXTURE_DISTANCE] = fixture.distance
         row[_LAYOUT_VERSION] = self.layout_version
         row[_TAU_J_D_M] = m.tau_J_d
+        row[_TRIAL_CLOCK] = self.trial.clock(t)
         row[_TAU_J_D_S] = s.tau_J_d
         self.teleop.write_link_telemetry(row)
         self.last_states = (m, s)

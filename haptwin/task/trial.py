@@ -104,6 +104,14 @@ class Trial:
         start = layout.start_hole
         self._start_top = float(layout.at(start.xy, start.height)[2])
 
+    def clock(self, t: float) -> float:
+        """Time [s] on the trial's clock at ``t``: from the peg leaving the start hole, to
+        now while running, to its end once ended; 0 before it runs."""
+        if self.started_at is None:
+            return 0.0
+        end = self.ended_at if self.ended_at is not None else t
+        return max(float(end) - self.started_at, 0.0)
+
     def status(self, latched: Sequence[str] = ()) -> dict:
         """The current (or last) trial: id, state, start and end time [s], reason, its
         time limit [s], and ``latched``, the stops held on either arm (a new trial waits

@@ -99,7 +99,8 @@ function showTrial(state) {
   const trial = state.trial && state.trial.id === state.trial_id ? state.trial : null;
   $("trial_no").textContent = state.trial_id ? String(state.trial_id) : "–";
   const started = live.trialStart && live.trialStart.id === state.trial_id;
-  if (running && started) $("trial_clock").textContent = (state.trial_clock_s ?? state.t - live.trialStart.t).toFixed(1);
+  // The server's trial clock (from the peg leaving the start hole), also for a page opened mid-trial.
+  if (running) $("trial_clock").textContent = (state.trial_clock_s ?? (started ? state.t - live.trialStart.t : 0)).toFixed(1);
   else if (state.trial_state === "armed") $("trial_clock").textContent = "0.0";
   $("trial_limit").textContent = trial && trial.max_time_s ? trial.max_time_s.toFixed(0) : "–";
   const phase = state.trial_state === "armed" ? "waiting for the peg to leave the start hole"

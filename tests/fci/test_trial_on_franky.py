@@ -166,6 +166,10 @@ def test_a_trial_on_real_arm_processes_runs_armed_to_completed_and_is_recorded(l
     assert states[0] == TrialState.ARMED and states[-1] == TrialState.COMPLETED
     running = states == TrialState.RUNNING
     assert running.sum() > 100  # the path takes seconds of robot ticks
+    # The trial's clock (robot time from the peg leaving the start hole) in every row.
+    clock = columns["trial_clock"]
+    assert np.all(np.diff(clock[running]) >= 0) and clock[-1] > 1.0, clock[-1]
+    assert np.all(clock[states == TrialState.ARMED] == 0.0)
     # The slave's peg tip as the rows carry it (its own forward kinematics): out of the
     # start hole, then at the finish hole's bottom, inside its walls, when it completed.
     x_s = stack(columns, "x_s", 3)

@@ -143,6 +143,8 @@ def test_trial_start_stop_and_list(client):
     trial = r.json()
     state = settle(client, 3.0)
     assert state["trial_state"] in ("armed", "running"), (state["trial_state"], state["faults"])
+    # The trial's clock comes with the state (a page opened mid-trial shows it at once).
+    assert (state["trial_clock_s"] > 0.0) == (state["trial_state"] == "running"), state
     stopped = client.post("/api/trials/current/stop", headers=AUTH)
     assert stopped.status_code == 200, stopped.text
     assert client.get(f"/api/trials/{trial['id']}", headers=AUTH).json()["participant_seed"] == 2

@@ -107,6 +107,11 @@ def test_a_trial_arms_then_runs_when_the_peg_leaves_the_start_hole(session):
     assert field(row, "x_s")[2] > start[2] - 0.01  # the peg tip is at the hole's rim
     info = session.apply(cmd.GetTrial())
     assert info["state"] == "running" and info["started_at"] == pytest.approx(field(row, "t"))
+    assert field(row, "trial_clock") == 0.0  # the clock starts at the peg leaving the hole
+    for _ in range(250):
+        row = session.tick()
+    assert field(row, "trial_clock") == pytest.approx(field(row, "t") - info["started_at"])
+    assert field(row, "trial_clock") == pytest.approx(0.25, abs=0.002)
     session.apply(cmd.StopTrial("enough"))
     assert session.apply(cmd.GetTrial())["reason"] == "enough"
     with pytest.raises(HaptwinError, match="no trial is running"):

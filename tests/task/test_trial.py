@@ -195,3 +195,12 @@ def test_the_machine_needs_no_simulator():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
+
+
+def test_the_trial_clock_runs_from_the_start_to_the_end():
+    trial = Trial.for_layout(TaskLayout())
+    assert trial.clock(5.0) == 0.0  # never ran
+    trial.started_at = 2.0
+    assert trial.clock(3.5) == pytest.approx(1.5)  # running
+    trial.ended_at = 4.0
+    assert trial.clock(9.0) == pytest.approx(2.0)  # ended: its duration stays

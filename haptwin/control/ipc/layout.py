@@ -79,6 +79,7 @@ FIELDS: tuple[tuple[str, int], ...] = (
     # -- the robot's echo (ArmState.tau_J_d): the last command it received -------------
     ("tau_J_d_m", 7),  # [N·m]; its rate limit's reference (tau_cmd_m is what we sent)
     ("tau_J_d_s", 7),  # the same for the slave
+    ("trial_clock", 1),  # time on the trial's clock [s] (Trial.clock), 0 before it runs
 )
 
 CONDITION_CODES = ("none", "position", "torque")
