@@ -45,6 +45,10 @@ class RingError(HaptwinError):
     """The shared-memory ring is missing or does not match this version."""
 
 
+class RingClosed(RingError):
+    """The ring was released (its control process stopped); nothing more can be read."""
+
+
 class ProcessState:
     """Values of the ring's control-process state slot."""
 
@@ -125,8 +129,17 @@ class TelemetryRing:
     # -- shared state ----------------------------------------------------------------
 
     @property
+    def closed(self) -> bool:
+        """True once ``close`` has released the ring."""
+        return self._int is None
+
+    @property
     def published(self) -> int:
-        """Rows written since the ring was created."""
+        """Rows written since the ring was created; ``RingClosed`` once it is released."""
+        if self._int is None:
+            raise RingClosed(
+                f"the telemetry ring {self.shm.name} was closed (the control process stopped)"
+            )
         return int(self._int[_SEQ])
 
     @property
@@ -180,7 +193,9 @@ class TelemetryReader:
         self.lost = 0
 
     def poll(self, max_rows: int | None = None) -> np.ndarray:
-        """Every row published since the last poll, oldest first, as a copy (n, WIDTH)."""
+        """Every row published since the last poll, oldest first, as a copy (n, WIDTH).
+
+        ``RingClosed`` once the ring is released."""
         ring = self.ring
         end = ring.published
         start = self.cursor
@@ -201,7 +216,8 @@ class TelemetryReader:
         return rows
 
     def latest(self) -> np.ndarray | None:
-        """The newest row (a copy), or ``None`` before the first."""
+        """The newest row (a copy), or ``None`` before the first; ``RingClosed`` once the
+        ring is released."""
         n = self.ring.published
         if n == 0:
             return None

@@ -38,6 +38,7 @@ import numpy as np
 
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import INDEX, TrialState
+from haptwin.control.ipc.ring import RingClosed
 from haptwin.errors import HaptwinError
 from haptwin.runtime.supervisor import ControlSupervisor
 from haptwin.serialize import to_jsonable
@@ -200,8 +201,18 @@ class TrialRecorder:
             self._stop.wait(max(0.0, self.period_s - (time.monotonic() - started)))
 
     def poll_once(self) -> None:
-        """Take what telemetry published since the last poll (the thread calls this)."""
-        rows = self.reader.poll()
+        """Take what telemetry published since the last poll (the thread calls this).
+
+        Once the control process's ring is released under it (its supervisor stopped
+        while the console still runs), the open trial is closed as aborted with what was
+        recorded, and nothing more is read."""
+        try:
+            rows = self.reader.poll()
+        except RingClosed:
+            if self._open is not None:
+                self._close("aborted", self._open.abort_reason or "the control process stopped")
+            self._stop.set()
+            return
         self.max_lag_rows = max(self.max_lag_rows, len(rows))
         o = self._open
         if o is not None and self.reader.lost > o.lost_at_start and not o.abort_reason:

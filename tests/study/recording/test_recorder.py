@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -160,6 +161,35 @@ def test_sigkill_of_the_control_process_mid_trial_keeps_the_log(tmp_path):
     assert done.status == "aborted" and "control process stopped" in done.reason
     columns, _ = read_log(done.files["parquet"])
     assert len(columns["t"]) == done.rows >= 2000
+    assert_one_trial_without_gaps(columns, trial_id)
+
+
+def test_a_ring_released_under_the_recorder_ends_its_trial_and_its_thread_cleanly(
+    tmp_path, monkeypatch
+):
+    """The supervisor stopped while the console still runs: the recorder's next poll
+    meets a released ring. The trial ends aborted with its rows; the thread ends quietly
+    (before, it died on a TypeError)."""
+    crashes = []
+    monkeypatch.setattr(threading, "excepthook", crashes.append)
+    sup = ControlSupervisor(BATCH)
+    sup.start()
+    rec = TrialRecorder(sup, tmp_path)
+    trial_id = start(sup, rec)
+    time.sleep(0.3)
+    rec.poll_once()  # the trial is open
+    sup.send(cmd.EStop())  # hold the arms; the trial's abort row is not polled yet
+    sup.stop()
+    assert sup.ring is None
+    rec.poll_once()  # what the thread does next
+    done = rec.wait_finished(trial_id)
+    rec.start()  # a thread started on a released ring ends at once
+    rec._thread.join(5)
+    assert not rec._thread.is_alive() and not crashes
+    rec.stop()
+    assert done.status == "aborted" and "control process stopped" in done.reason
+    columns, _ = read_log(done.files["parquet"])
+    assert len(columns["t"]) == done.rows > 0
     assert_one_trial_without_gaps(columns, trial_id)
 
 
