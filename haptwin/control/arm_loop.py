@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from haptwin.control.align import AlignStatus, AlignWalk
 from haptwin.control.arm_state import ArmState
 from haptwin.control.arm_watch import ArmWatch
 from haptwin.control.config import CouplingConfig, KalmanNoise
@@ -57,10 +58,16 @@ from haptwin.control.lab_config import StartupConfig
 from haptwin.control.limits import JointLimits
 from haptwin.control.master_side import MasterOutput, MasterSide
 from haptwin.control.packets import MasterPacket, SlavePacket
-from haptwin.control.path_check import Keepout, PathCheck, align_walk, joint_line
+from haptwin.control.path_check import (
+    CHECKS_PER_TICK,
+    Keepout,
+    PathCheck,
+    align_walk,
+    joint_line,
+)
 from haptwin.control.safety import JOINT_MARGIN, Fault
 from haptwin.control.slave_side import SlaveOutput, SlaveSide
-from haptwin.control.startup import AlignReference, JointMove, VerticalDescent, hold_torque
+from haptwin.control.startup import JointMove, VerticalDescent, hold_torque
 from haptwin.control.torque_filter import TorqueKalmanFilter
 from haptwin.task.layout import TaskLayout
 
@@ -72,8 +79,6 @@ _F_RECOVERING, _F_AWAITING = RECORD["recovering"], RECORD["awaiting"]
 RECOVERY_MAX_S = 10.0
 #: Longest robot time [s] one state may add to the align reference's step.
 _MAX_STEP_S = 0.005
-#: Path samples checked per tick (each costs a forward-kinematics pass).
-_CHECKS_PER_TICK = 1
 #: Reasons of faults latched without one of their own.
 _REASONS = {
     Fault.ESTOP: "stopped by the console (e-stop or shutdown)",
@@ -177,7 +182,7 @@ class ArmLoop:
         self.output: MasterOutput | SlaveOutput | None = None
         self._since: float | None = None
         self._move: JointMove | None = None
-        self._align: AlignReference | None = None
+        self._align: AlignWalk | None = None
         self._hold_q = self.neutral_q
         self._peer_seen = False
         self._peer_tick = -1.0
@@ -316,24 +321,12 @@ class ArmLoop:
         q_master = peer[RECORD["q"]] if peer is not None else self._hold_q
         if self._align is None:
             return self._before_align(state, q_master, stopped, now)
-        goal = self._goal if self._goal is not None else q_master
-        moved = float(np.max(np.abs(q_master - goal)))
-        if not stopped and moved > self.startup.align_tolerance:
-            self._fault(
-                Fault.STARTUP,
-                f"the master moved {moved:.3f} rad while the slave aligned to it; reset to "
-                "align again",
-            )
-            stopped = True
-        q_ref = self._align.step(goal, dt) if not stopped else self._align.q
-        tau = hold_torque(state.q, state.dq, q_ref, self._align.dq, self._align_kp, self._align_kd)
-        if stopped:
-            return tau
-        gap = float(np.max(np.abs(state.q - q_master)))
-        if self._align.reached(goal) and gap < self.startup.align_tolerance:
+        walk = self._align
+        tau = walk.step(state.q, state.dq, q_master, dt, stopped)
+        if walk.status is AlignStatus.FAILED and not stopped:
+            self._fault(Fault.STARTUP, walk.reason)
+        elif walk.status is AlignStatus.ALIGNED:
             self._enter(Phase.COUPLED, now)
-        elif elapsed > self.startup.phase_timeout_s:
-            self._fault(Fault.STARTUP, f"alignment did not converge (gap {gap:.3f} rad)")
         return tau
 
     def _take_peer_noise(self, peer: np.ndarray | None) -> None:
@@ -364,7 +357,7 @@ class ArmLoop:
             if self.awaiting is not motion and not self._confirmed:
                 self._await(motion)
             return False
-        check.advance(_CHECKS_PER_TICK)
+        check.advance(CHECKS_PER_TICK)
         if check.reason:
             self._fault(Fault.STARTUP, check.reason)
             return True
@@ -459,7 +452,15 @@ class ArmLoop:
             self._await(Motion.NONE)
         elif self._confirmed:
             self._await(Motion.NONE)
-            self._align = AlignReference(state.q, self.startup.align_speed)
+            self._align = AlignWalk(
+                state.q,
+                self._goal,
+                self.startup.align_speed,
+                self.startup.align_tolerance,
+                self._align_kp,
+                self._align_kd,
+                self.startup.phase_timeout_s,
+            )
             self._stage, self._since = "align", now
         return tau
 

@@ -34,6 +34,8 @@ from haptwin.task.layout import TaskLayout
 
 #: Largest joint change [rad] between two samples of a path.
 SAMPLE_STEP = 0.01
+#: Path samples checked per control tick (each costs a forward-kinematics pass).
+CHECKS_PER_TICK = 1
 #: Play [m] of the peg in a hole's column (position noise, the hole's clearance).
 _COLUMN_SLACK = 1e-3
 #: (label, frame, radius [m]) of the points checked, peg tip and fingertips first: the

@@ -88,6 +88,7 @@ def fill_row(
         row[_SL[f"tau_J_d_{suffix}"]] = rec[RECORD["tau_J_d"]]
         row[_SL[f"faults_{suffix}"]] = rec[RECORD["faults"]]
         row[_SL[f"errors_{suffix}"]] = rec[RECORD["errors"]]
+        row[_SL[f"phase_{suffix}"]] = rec[RECORD["phase"]]
     master = loop.side if isinstance(loop.side, MasterSide) else None
     out = loop.output if isinstance(loop.output, MasterOutput) else None
     if master is not None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from haptwin.control.ipc.lab_link import Phase
 from haptwin.control.ipc.layout import (
     CONDITION_CODES,
     ERROR_BITS,
@@ -25,6 +26,11 @@ def _segment(row: np.ndarray) -> str | None:
     return Segment(code).label if code in Segment._value2member_map_ else None
 
 
+def _phase(row: np.ndarray, name: str) -> str:
+    code = int(field(row, name))
+    return Phase(code).label if code in Phase._value2member_map_ else "unknown"
+
+
 def row_state(row: np.ndarray) -> dict:
     """The console's view of one telemetry row."""
     tau_err = np.abs(field(row, "tau_ext_m") + field(row, "tau_ext_s"))
@@ -41,6 +47,8 @@ def row_state(row: np.ndarray) -> dict:
         "trial_id": int(field(row, "trial_id")),
         "trial_clock_s": round(float(field(row, "trial_clock")), 3),
         "segment": _segment(row),
+        # each arm's lifecycle phase: "align" after a reset, then "coupled"
+        "phase": {"master": _phase(row, "phase_m"), "slave": _phase(row, "phase_s")},
         "autopilot": bool(field(row, "autopilot")),
         "faults": {
             "master": unbits(field(row, "faults_m"), FAULT_BITS),

@@ -304,6 +304,7 @@ def simulated_growth(
     d.qvel[master.dof_index] = start[n : 2 * n]
     d.qvel[slave.dof_index] = start[3 * n : 4 * n]
     mujoco.mj_forward(world.model, d)
+    session.lifecycle.engage()  # coupled from the displaced state: no align walk
     rng = np.random.default_rng([sim.seed, 0x3A])
     hand = Hand(participant, master.model, world.timestep, rng)
     session.interactive = StillHand(hand, q0)

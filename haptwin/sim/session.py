@@ -26,10 +26,13 @@ from haptwin.control.ipc.layout import (
 )
 from haptwin.control.latched import latched_faults, moves_an_arm, refuse_while_latched
 from haptwin.control.link import LinkConfig
-from haptwin.control.teleop import Teleoperation
+from haptwin.control.master_side import MasterOutput
+from haptwin.control.slave_side import SlaveOutput
+from haptwin.control.teleop import Teleoperation, TickResult
 from haptwin.control.torque_filter import calibrate
 from haptwin.errors import ConfigError, HaptwinError
 from haptwin.sim.hand import ELBOW_FRAME, Hand, InteractiveHand
+from haptwin.sim.lifecycle import SimLifecycle
 from haptwin.sim.normal_blocks import NormalBlocks
 from haptwin.sim.operator import SimulatedOperator, Status
 from haptwin.sim.participant import Participant
@@ -101,6 +104,9 @@ _LAYOUT_VERSION = INDEX["layout_version"]
 _TAU_J_D_M = slice(INDEX["tau_J_d_m"], INDEX["tau_J_d_m"] + 7)
 _TAU_J_D_S = slice(INDEX["tau_J_d_s"], INDEX["tau_J_d_s"] + 7)
 _TRIAL_CLOCK = INDEX["trial_clock"]
+_PHASE_M, _PHASE_S = INDEX["phase_m"], INDEX["phase_s"]
+_Z3, _Z7 = np.zeros(3), np.zeros(7)
+_Z3.flags.writeable = _Z7.flags.writeable = False
 
 
 class CommandRefused(HaptwinError):
@@ -172,9 +178,15 @@ class SimSession:
         self.tick_count = 0
         #: The trial state machine, judged on the slave's measured peg tip (``task.trial``).
         self.trial = Trial(TaskGeometry(self.layout))
+        #: The pair's lifecycle: ALIGN after every reset and trial start, then COUPLED.
+        self.lifecycle = SimLifecycle(
+            self.world.slave.model, self.layout, self.coupling.slave.kp, self.coupling.slave.kd
+        )
+        self._pending_target: np.ndarray | None = None
         self._build(participant_seed, autopilot, self.coupling)
         self.last_states = (self.world.master.read(), self.world.slave.read())
         self.last_view = self.world.task_view()
+        self._begin_align()
 
     # -- set-up ----------------------------------------------------------------------
 
@@ -210,12 +222,35 @@ class SimSession:
         )
 
     def reset(self) -> None:
-        """The operator's explicit reset: faults cleared, both arms to the neutral pose,
-        filters restarted; condition, weights, fixtures and obstacles stay. A trial still
-        armed or running is aborted first (reason "reset"), so its end is seen and
-        recorded; otherwise the trial goes idle."""
+        """The operator's explicit reset, as on a real pair: the arms' errors recovered,
+        faults cleared, filters restarted, and the align phase from where the arms stand
+        (they are not moved to the neutral pose; a trial's start does that). Condition,
+        weights, fixtures, obstacles and the puck stay. A trial still armed or running is
+        aborted first (reason "reset"), so its end is seen and recorded; otherwise the
+        trial goes idle."""
         ending = self.trial.abort(self.world.time, "reset")
-        self._to_start_pose(keep_faults=False, keep_trial=ending)
+        for arm in (self.world.master, self.world.slave):
+            arm.recover()
+        self._build(self.participant_seed, self.autopilot, self._current_coupling())
+        if not ending:
+            self.trial.clear()
+        self._begin_align()
+
+    def _begin_align(self) -> None:
+        """ALIGN from the arms' present states; the hands let go of the master."""
+        self.world.master.clear_wrenches()
+        self._pending_target = None
+        self.lifecycle.begin(self.world.master.read(), self.world.slave.read())
+
+    def _take_hold(self, master) -> None:
+        """Coupling engaged: the operator's hands take hold of the master where it is."""
+        if self.autopilot:
+            self.operator.start(master, self.world.task_view())
+        else:
+            self.interactive.grip(master)
+            if self._pending_target is not None:
+                self.interactive.set_target(self._pending_target, self.world.time)
+                self._pending_target = None
 
     def _to_start_pose(self, keep_faults: bool = True, keep_trial: bool = False) -> None:
         """Both arms to the neutral pose, filters restarted, trial idle (unless
@@ -231,6 +266,7 @@ class SimSession:
                     side.safety.latch(fault)
         if not keep_trial:
             self.trial.clear()
+        self._begin_align()
 
     def arm_trial(
         self, max_time_s: float = 180.0, max_armed_s: float = 60.0, trial_id: int | None = None
@@ -336,6 +372,7 @@ class SimSession:
         self.geometry = TaskGeometry(layout)
         self.operator.geometry = self.geometry
         self.trial.set_geometry(self.geometry)
+        self.lifecycle.set_layout(layout)
         self.layout_version += 1
 
     def _set_hand_target(self, target: np.ndarray) -> None:
@@ -346,12 +383,18 @@ class SimSession:
             raise ConfigError(
                 "hand_target", f"{target.round(3).tolist()} is outside the master's workspace"
             )
-        self.interactive.set_target(target, self.world.time)
+        if self.lifecycle.coupled:
+            self.interactive.set_target(target, self.world.time)
+        else:  # the hand takes hold once the arms are coupled, then moves there
+            self._pending_target = target
 
     def _set_autopilot(self, on: bool) -> None:
         if on == self.autopilot:
             return
         master = self.world.master.read()
+        if not self.lifecycle.coupled:
+            self.autopilot = on  # the hands take hold at coupling
+            return
         if on:
             self.operator.start(master, self.world.task_view())
         else:
@@ -371,16 +414,24 @@ class SimSession:
         t = m.time
         view = w.task_view()
         hand = self.operator if self.autopilot else self.interactive
-        tau_h = hand.step(m, view) if self.autopilot else hand.step(m)
-        out = self.teleop.tick(m, s, t)
+        coupled = self.lifecycle.coupled
+        phase = int(self.lifecycle.phase)  # the phase whose law commands this tick
+        if coupled:
+            tau_h = hand.step(m, view) if self.autopilot else hand.step(m)
+            hand_force, hand_reference = hand.force, hand.reference
+            out = self.teleop.tick(m, s, t)
+        else:
+            tau_h, hand_force, hand_reference = _Z7, _Z3, m.ee_position
+            out = self._align_tick(m, s)
         w.master.write(out.master.tau)
         w.slave.write(out.slave.tau)
-        # The hands push on the links they hold (τ_h = J_mᵀ w_h + J_elbowᵀ f_elbow is
-        # kept as the operator's true torque): a link-side torque sensor feels them.
-        hands = hand.hand
-        w.master.apply_wrench("ee", hands.wrench)
-        self._elbow_wrench[:3] = hands.elbow_force
-        w.master.apply_wrench(ELBOW_FRAME, self._elbow_wrench)
+        if coupled:
+            # The hands push on the links they hold (τ_h = J_mᵀ w_h + J_elbowᵀ f_elbow is
+            # kept as the operator's true torque): a link-side torque sensor feels them.
+            hands = hand.hand
+            w.master.apply_wrench("ee", hands.wrench)
+            self._elbow_wrench[:3] = hands.elbow_force
+            w.master.apply_wrench(ELBOW_FRAME, self._elbow_wrench)
         o = out.master
         self._step_trial(t, view, out, m, s)
 
@@ -404,8 +455,8 @@ class SimSession:
                 o.virtual,
                 o.mixed,
                 tau_h,
-                hand.force,
-                hand.reference,
+                hand_force,
+                hand_reference,
                 o.fixture_force,
                 w.master.tau_ext_true,
                 w.slave.tau_ext_true,
@@ -438,12 +489,37 @@ class SimSession:
         row[_TAU_J_D_M] = m.tau_J_d
         row[_TRIAL_CLOCK] = self.trial.clock(t)
         row[_TAU_J_D_S] = s.tau_J_d
+        row[_PHASE_M] = row[_PHASE_S] = phase
         self.teleop.write_link_telemetry(row)
         self.last_states = (m, s)
         self.last_view = view
         w.step()
         self.tick_count += 1
+        if not coupled and self.lifecycle.coupled:
+            self._take_hold(m)
         return row
+
+    def _align_tick(self, m, s) -> TickResult:
+        """Both arms' commands during ALIGN (``SimLifecycle.step``), as a tick's result
+        with the channels at zero."""
+        master, slave = self.teleop.master, self.teleop.slave
+        tau_m, tau_s = self.lifecycle.step(m, s, master.safety, slave.safety, self.world.timestep)
+        weights = master.weights
+        return TickResult(
+            master=MasterOutput(
+                tau=tau_m,
+                real=_Z7,
+                virtual=_Z7,
+                mixed=_Z7,
+                tau_ext_filtered=_Z7,
+                fixture_force=_Z3,
+                w_real=weights.real,
+                w_virtual=weights.virtual,
+                condition=master.condition,
+                faults=master.safety.faults,
+            ),
+            slave=SlaveOutput(tau=tau_s, pd=_Z7, faults=slave.safety.faults),
+        )
 
     def _mask(self, names: tuple[str, ...], table: tuple[str, ...]) -> int:
         """``bits(names, table)``, remembered: the same few tuples come back every tick."""

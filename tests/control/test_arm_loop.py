@@ -94,7 +94,7 @@ def test_the_slave_aligns_slowly_to_a_master_that_stands_elsewhere(model):
         )
         assert np.all(np.abs(tau) <= np.array(CouplingConfig().safety.limits.tau_max))
     # after 0.2 s the reference has moved at most 0.02 rad: no jump toward the master
-    assert np.max(np.abs(slave._align.q - NEUTRAL)) <= 0.1 * 0.2 + 1e-9
+    assert np.max(np.abs(slave._align.reference.q - NEUTRAL)) <= 0.1 * 0.2 + 1e-9
     assert slave.awaiting is Motion.NONE
     assert slave.phase is Phase.ALIGN
 

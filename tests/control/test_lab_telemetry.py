@@ -5,7 +5,7 @@ import pytest
 
 from haptwin.control.arm_loop import ArmLoop
 from haptwin.control.config import CouplingConfig
-from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH
+from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH, Phase
 from haptwin.control.ipc.layout import WIDTH, TrialState, field
 from haptwin.control.lab_config import StartupConfig
 from haptwin.control.model import ArmModel
@@ -46,3 +46,13 @@ def test_the_row_carries_the_trials_state_id_fine_flag_and_layout_version(loop):
 def test_without_a_trial_its_columns_are_left_alone(loop):
     row = fill_row(np.zeros(WIDTH), loop, np.zeros(RECORD_WIDTH), None, 0)
     assert (field(row, "trial_state"), field(row, "trial_id"), field(row, "fine")) == (0, 0, 0)
+
+
+def test_each_arms_phase_reaches_the_row_from_its_record(loop):
+    own, peer = np.zeros(RECORD_WIDTH), np.zeros(RECORD_WIDTH)
+    own[RECORD["phase"]], peer[RECORD["phase"]] = Phase.COUPLED, Phase.ALIGN
+    row = fill_row(np.zeros(WIDTH), loop, own, peer, 0)
+    assert (Phase(int(field(row, "phase_m"))), Phase(int(field(row, "phase_s")))) == (
+        Phase.COUPLED,
+        Phase.ALIGN,
+    )

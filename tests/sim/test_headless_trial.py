@@ -35,7 +35,9 @@ def test_an_interrupted_trial_keeps_what_it_recorded(monkeypatch):
     monkeypatch.setattr(operator_module.SimulatedOperator, "step", step)
     outcome, record = run_trial(TrialSpec(condition="torque"))
     assert outcome.reason.startswith("interrupted")
-    assert record.rows == 700
+    # the ALIGN ticks first (both arms placed at the neutral pose: the walk's two path
+    # samples are checked, one per tick, and it arrives at once), then the hands' 700
+    assert record.rows == 3 + 700
 
 
 def test_bad_specs_are_refused():

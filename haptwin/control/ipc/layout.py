@@ -80,6 +80,9 @@ FIELDS: tuple[tuple[str, int], ...] = (
     ("tau_J_d_m", 7),  # [N·m]; its rate limit's reference (tau_cmd_m is what we sent)
     ("tau_J_d_s", 7),  # the same for the slave
     ("trial_clock", 1),  # time on the trial's clock [s] (Trial.clock), 0 before it runs
+    # -- the arm lifecycle (lab_link.Phase codes): connecting … align, coupled ----------
+    ("phase_m", 1),
+    ("phase_s", 1),
 )
 
 CONDITION_CODES = ("none", "position", "torque")

@@ -1,0 +1,127 @@
+"""The simulated pair's align phase (``sim.lifecycle``), the lab's walk (``control.align``)."""
+
+import numpy as np
+import pytest
+
+from haptwin.control.ipc import commands as cmd
+from haptwin.control.ipc.lab_link import Phase
+from haptwin.control.ipc.layout import field
+from haptwin.control.lab_config import StartupConfig
+from haptwin.sim.session import SimSession
+
+STARTUP = StartupConfig()
+
+
+@pytest.fixture
+def session():
+    return SimSession(calibrate=False)
+
+
+def lifted(world):
+    """The slave's peg 16 cm above the table, clear of everything, and the master turned
+    0.15 rad further at its base (as after an e-stop while a hand moved it)."""
+    q_slave = world.neutral_q.copy()
+    q_slave[1] -= 0.25
+    q_master = q_slave.copy()
+    q_master[0] += 0.15
+    return q_slave, q_master
+
+
+def phases(row):
+    return Phase(int(field(row, "phase_m"))), Phase(int(field(row, "phase_s")))
+
+
+def ticks_to_couple(session, limit=6_000):
+    """Ticks with the slave in ALIGN until it is coupled; the row of the first coupled tick."""
+    for k in range(limit):
+        row = session.tick()
+        if phases(row)[1] is not Phase.ALIGN:
+            return k, row
+        assert not np.any(field(row, "f_h"))  # the hands are off during ALIGN
+    raise AssertionError("the align phase did not end")
+
+
+def test_the_first_ticks_align_and_then_the_arms_are_coupled(session):
+    # Both arms are placed at the neutral pose: its path is checked (a sample per tick),
+    # and the walk has nowhere to go.
+    ticks, row = ticks_to_couple(session)
+    assert 1 <= ticks <= 5
+    assert phases(row) == (Phase.COUPLED, Phase.COUPLED)
+    assert session.latched == []
+
+
+def test_after_a_reset_the_slave_walks_slowly_to_a_master_that_stands_elsewhere(session):
+    world = session.world
+    q_slave, q_master = lifted(world)
+    world.reset(q_master, q_slave)
+    session.apply(cmd.Reset())
+    slave_q = []
+    real_tick = session.tick
+
+    def tick():
+        row = real_tick()
+        slave_q.append(field(row, "q_s").copy())
+        return row
+
+    session.tick = tick
+    ticks, row = ticks_to_couple(session)
+    slave_q.pop()  # the coupled tick's
+    assert phases(row) == (Phase.COUPLED, Phase.COUPLED)
+    # the reference walked 0.15 rad at the align speed (0.1 rad/s): about 1.5 s of ALIGN
+    expected = 0.15 / STARTUP.align_speed / world.timestep
+    assert 0.95 * expected <= ticks <= 1.3 * expected
+    slave_q = np.array(slave_q)
+    speed = np.abs(np.diff(slave_q[:, 0])) / world.timestep
+    assert speed.max() < 2 * STARTUP.align_speed  # slowly, as the lab's slave does
+    m, s = field(row, "q_m"), field(row, "q_s")
+    assert abs(m[0] - q_master[0]) < STARTUP.align_tolerance  # the master held still
+    assert np.max(np.abs(s - m)) < STARTUP.align_tolerance
+    assert session.latched == []
+
+
+def test_a_master_pushed_away_during_align_latches_startup_until_a_reset(session):
+    world = session.world
+    q_slave, q_master = lifted(world)
+    world.reset(q_master, q_slave)
+    session.apply(cmd.Reset())
+    for _ in range(200):  # a hand shoves the master sideways while the slave aligns
+        session.tick()
+        world.master.apply_wrench("ee", np.array([0.0, 60.0, 0.0, 0.0, 0.0, 0.0]))
+    for _ in range(400):
+        session.tick()
+    assert session.latched == ["startup"]
+    assert phases(session.row) == (Phase.ALIGN, Phase.ALIGN)  # never coupled
+    world.master.clear_wrenches()
+    session.apply(cmd.Reset())
+    assert session.latched == []
+    _, row = ticks_to_couple(session)
+    assert phases(row) == (Phase.COUPLED, Phase.COUPLED)
+
+
+def test_a_trial_start_places_the_arms_and_couples_after_the_align_tick(session):
+    for _ in range(50):
+        session.tick()
+    reply = session.apply(cmd.StartTrial(participant_seed=0, autopilot=True))
+    assert reply["trial_id"] == 1
+    assert phases(session.tick())[1] is Phase.ALIGN
+    ticks, _ = ticks_to_couple(session)
+    assert ticks <= 5
+    for _ in range(300):
+        session.tick()
+    assert np.linalg.norm(field(session.row, "f_h")) > 0  # the simulated operator holds it
+
+
+def test_an_align_walk_through_the_start_holes_wall_is_refused_and_the_slave_holds(session):
+    # The slave's peg in the start hole, the master turned at its base: the walk would
+    # drag the peg through the hole's wall. The lab's path check refuses it.
+    world = session.world
+    q_master = world.neutral_q.copy()
+    q_master[0] += 0.15
+    world.reset(q_master, world.neutral_q)
+    session.apply(cmd.Reset())
+    for _ in range(300):
+        session.tick()
+    assert session.latched == ["startup"]
+    assert "align walk to the master's pose refused" in session.lifecycle.reason
+    assert "from the start hole block" in session.lifecycle.reason
+    np.testing.assert_allclose(field(session.row, "q_s"), world.neutral_q, atol=0.01)
