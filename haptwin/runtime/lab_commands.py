@@ -21,7 +21,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from haptwin.control.config import ChannelWeights, Condition, FixtureConfig
+from haptwin.control.design_commands import apply_design
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import ERROR_BITS, FAULT_BITS, TrialState, unbits
 from haptwin.control.latched import latched_faults, moves_an_arm, refuse_while_latched
@@ -78,13 +78,9 @@ class LabCommands:
 
     def apply(self, command: object) -> dict:
         """Apply one command; ``HaptwinError`` (and no change) when refused."""
+        if apply_design(self.master, command):
+            return {}
         match command:
-            case cmd.SetCondition(condition=c):
-                self.master.set_condition(Condition.parse(c))
-            case cmd.SetWeights(real=r, virtual=v):
-                self.master.set_weights(ChannelWeights(r, v))
-            case cmd.SetFixture(gain=g, distance=d):
-                self.master.set_fixture(FixtureConfig(g, d))
             case cmd.AddObstacle() | cmd.MoveObstacle() | cmd.RemoveObstacle():
                 layout = edited_layout(self.layout, command)
                 self.master.set_obstacles(layout.obstacle_centres())

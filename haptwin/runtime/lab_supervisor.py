@@ -24,7 +24,7 @@ from haptwin.control.arm_state import ArmMode
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.lab_link import RECORD, ROLES, LabLink, Motion, Phase
 from haptwin.control.ipc.layout import FAULT_BITS, unbits
-from haptwin.control.ipc.ring import ProcessState, TelemetryReader, TelemetryRing
+from haptwin.control.ipc.ring import TelemetryReader, TelemetryRing
 from haptwin.control.lab_config import LabConfig
 from haptwin.runtime.arm_process import ArmProcessConfig, arm_main
 from haptwin.runtime.process import ProcessConfig
@@ -33,8 +33,9 @@ from haptwin.runtime.supervisor import (
     ControlProcessDown,
     StillRunning,
     children_ignore_sigint,
+    loop_status,
     rejected,
-    row_latched,
+    ring_latched,
 )
 
 ARM_MODES = tuple(ArmMode)
@@ -193,8 +194,7 @@ class LabSupervisor:
 
     def latched(self) -> list[str]:
         """The stops latched on either arm in the newest telemetry row."""
-        ring = self.ring
-        return row_latched(TelemetryReader(ring).latest() if ring is not None else None)
+        return ring_latched(self.ring)
 
     def reason(self) -> str:
         """Why an arm process is not running ("" while both run)."""
@@ -222,18 +222,11 @@ class LabSupervisor:
         )
 
     def status(self) -> dict:
-        """What the console shows about the arm processes."""
-        ring = self.ring
+        """What the console shows about the arm processes: ``loop_status``, the overrun
+        policy (real arms always latch) and each arm's process and phase."""
         return {
-            "alive": self.alive,
-            "reason": self.reason(),
-            "ring": ring.name if ring is not None else None,
-            "pid": self.info.get("pid"),
-            "exitcode": self.exitcode,
-            "state": ProcessState.NAMES[ring.state] if ring is not None else "absent",
-            "rows_published": ring.published if ring is not None else 0,
-            "realtime_priority": self.info.get("realtime_priority", False),
-            "lateness_histogram": ring.histogram() if ring is not None else {},
+            **loop_status(self),
+            "overrun": "latch",
             "arms": {role: self.arm_status(role) for role in ROLES},
         }
 

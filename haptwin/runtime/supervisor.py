@@ -18,6 +18,7 @@ import time
 from collections.abc import Iterator
 
 from haptwin.control.ipc import commands as cmd
+from haptwin.control.ipc.lab_link import Phase
 from haptwin.control.ipc.layout import FAULT_BITS, field, unbits
 from haptwin.control.ipc.ring import ProcessState, TelemetryReader, TelemetryRing
 from haptwin.control.latched import StopLatched, latched_faults
@@ -46,6 +47,39 @@ def row_latched(row) -> list[str]:
         return []
     master, slave = (unbits(field(row, f"faults_{s}"), FAULT_BITS) for s in ("m", "s"))
     return latched_faults(master, slave)[0]
+
+
+def ring_latched(ring: TelemetryRing | None) -> list[str]:
+    """The stops latched on either arm in ``ring``'s newest row (none without a ring)."""
+    return row_latched(TelemetryReader(ring).latest() if ring is not None else None)
+
+
+def row_phases(row) -> dict[str, dict[str, str]]:
+    """Each arm's lifecycle phase in telemetry ``row`` (``{}`` without one)."""
+    if row is None:
+        return {}
+    out = {}
+    for role, suffix in (("master", "m"), ("slave", "s")):
+        code = int(field(row, f"phase_{suffix}"))
+        out[role] = {"phase": Phase(code).label if code in Phase._value2member_map_ else "?"}
+    return out
+
+
+def loop_status(supervisor) -> dict:
+    """What either supervisor reports of its loop process(es) and their telemetry ring,
+    in one shape (``ControlSupervisor``, ``lab_supervisor.LabSupervisor``)."""
+    ring = supervisor.ring
+    return {
+        "alive": supervisor.alive,
+        "reason": supervisor.reason(),
+        "ring": ring.name if ring is not None else None,
+        "pid": supervisor.info.get("pid"),
+        "exitcode": supervisor.exitcode,
+        "state": ProcessState.NAMES[ring.state] if ring is not None else "absent",
+        "rows_published": ring.published if ring is not None else 0,
+        "realtime_priority": supervisor.info.get("realtime_priority", False),
+        "lateness_histogram": ring.histogram() if ring is not None else {},
+    }
 
 
 def rejected(reply: cmd.Reply) -> HaptwinError:
@@ -180,7 +214,7 @@ class ControlSupervisor:
 
     def latched(self) -> list[str]:
         """The stops latched on either arm in the newest telemetry row."""
-        return row_latched(self.ring and TelemetryReader(self.ring).latest())
+        return ring_latched(self.ring)
 
     def reason(self) -> str:
         """Why the control process is not running ("" while it runs)."""
@@ -198,19 +232,13 @@ class ControlSupervisor:
         return f"the control process is not running ({why}){held}; restart it"
 
     def status(self) -> dict:
-        """What the console shows about the loop process."""
+        """What the console shows about the loop process: ``loop_status``, the overrun
+        policy and each simulated arm's phase."""
         ring = self.ring
         return {
-            "alive": self.alive,
-            "reason": self.reason(),
-            "ring": ring.name if ring is not None else None,
-            "pid": self.info.get("pid"),
-            "exitcode": self.exitcode,
-            "state": ProcessState.NAMES[ring.state] if ring is not None else "absent",
-            "rows_published": ring.published if ring is not None else 0,
-            "realtime_priority": self.info.get("realtime_priority", False),
-            "lateness_histogram": ring.histogram() if ring is not None else {},
+            **loop_status(self),
             "overrun": self.config.overrun,  # latch | report (``ProcessConfig.overrun``)
+            "arms": row_phases(TelemetryReader(ring).latest() if ring is not None else None),
         }
 
     def reader(self) -> TelemetryReader:

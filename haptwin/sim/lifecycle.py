@@ -13,7 +13,10 @@ check's reason), and then its reference walks toward the master's joint angles a
 more than ``align_speed``. The simulated operator needs no word that its hands are off,
 so the walk starts without the console's confirmation. Coupling engages once
 the two agree within ``align_tolerance``. An explicit reset does not move the arms: they
-align from wherever they stand, as a real pair does after an e-stop.
+align from wherever they stand, as a real pair does after an e-stop. When the walk from
+there is refused (``refused``), the lab's experimenter would guide the arms apart by
+hand; the simulation's next reset places both arms at the neutral pose instead, so the
+pair is never stuck.
 
 Both arms' torques pass through their side's safety stage (limits, rate limits, the
 damped stop of a latched fault), as the coupled torques do.
@@ -72,6 +75,11 @@ class SimLifecycle:
         self.keepout = Keepout.of(layout, self.startup.clearance)
 
     @property
+    def refused(self) -> bool:
+        """True when the path check refused the current walk (``startup`` is latched)."""
+        return self.check is not None and bool(self.check.reason)
+
+    @property
     def coupled(self) -> bool:
         return self.phase is Phase.COUPLED
 
@@ -124,7 +132,10 @@ class SimLifecycle:
             if not stopped and not check.reason:
                 check.advance(CHECKS_PER_TICK)
                 if check.reason:
-                    self._fail(slave_safety, check.reason)
+                    self._fail(
+                        slave_safety,
+                        f"{check.reason}; reset again to place both arms at the neutral pose",
+                    )
         else:
             tau_s = self.walk.step(slave.q, slave.dq, master.q, dt, stopped)
             if self.walk.status is AlignStatus.FAILED and not stopped:

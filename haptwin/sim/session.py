@@ -11,7 +11,8 @@ import dataclasses
 
 import numpy as np
 
-from haptwin.control.config import ChannelWeights, Condition, CouplingConfig, FixtureConfig
+from haptwin.control.config import Condition, CouplingConfig
+from haptwin.control.design_commands import apply_design
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import (
     CONDITION_CODES,
@@ -224,11 +225,15 @@ class SimSession:
     def reset(self) -> None:
         """The operator's explicit reset, as on a real pair: the arms' errors recovered,
         faults cleared, filters restarted, and the align phase from where the arms stand
-        (they are not moved to the neutral pose; a trial's start does that). Condition,
+        (they are not moved to the neutral pose; a trial's start does that, and so does the
+        reset after a refused walk, ``SimLifecycle.refused``). Condition,
         weights, fixtures, obstacles and the puck stay. A trial still armed or running is
         aborted first (reason "reset"), so its end is seen and recorded; otherwise the
         trial goes idle."""
         ending = self.trial.abort(self.world.time, "reset")
+        if self.lifecycle.refused:  # the walk from where they stand was refused: home them
+            self._to_start_pose(keep_faults=False, keep_trial=ending)
+            return
         for arm in (self.world.master, self.world.slave):
             arm.recover()
         self._build(self.participant_seed, self.autopilot, self._current_coupling())
@@ -328,13 +333,9 @@ class SimSession:
         master = self.teleop.master
         if moves_an_arm(command):
             self._refuse_while_latched()
+        if apply_design(master, command):
+            return {}
         match command:
-            case cmd.SetCondition(condition=c):
-                master.set_condition(Condition.parse(c))
-            case cmd.SetWeights(real=r, virtual=v):
-                master.set_weights(ChannelWeights(r, v))
-            case cmd.SetFixture(gain=g, distance=d):
-                master.set_fixture(FixtureConfig(g, d))
             case cmd.AddObstacle() | cmd.MoveObstacle() | cmd.RemoveObstacle():
                 self._set_layout(edited_layout(self.layout, command))
                 return {"layout_version": self.layout_version}

@@ -13,7 +13,7 @@ const FAULT_WORDS = {
   server_lost: "the console server stopped answering the control process",
   arm_fault: "an arm reported an error",
   peer_fault: "the other arm stopped",
-  startup: "the arms have not been reset since the control process started",
+  startup: "the start-up or the align phase failed (an arm not ready in time, a refused path, or the master moved while the slave aligned to it); reset to align again",
 };
 
 const live = {
@@ -65,7 +65,10 @@ function showFaults(state) {
     .map((arm) => [arm, [...state.faults[arm], ...state.errors[arm]]])
     .filter(([, list]) => list.length)
     .map(([arm, list]) => `${arm}: ${list.join(", ")}`);
-  badge("faults", problems.length ? "STOPPED — " + problems.join("; ") : "arms OK", problems.length ? "bad" : "ok");
+  const aligning = state.phase && state.phase.slave === "align";
+  badge("faults", problems.length ? "STOPPED — " + problems.join("; ")
+    : aligning ? "arms aligning: the slave walks slowly to the master, hands off" : "arms OK",
+  problems.length ? "bad" : aligning ? "warn" : "ok");
   $("estop").classList.toggle("latched", faults.includes("estop"));
   const stopped = faults.length > 0 || errors.length > 0;
   $("stopped_banner").hidden = !stopped;

@@ -67,6 +67,10 @@ def test_state_and_health(client):
     state = settle(client)
     assert state["condition"] in ("none", "position", "torque")
     assert len(state["master"]["q"]) == 7 and len(state["obstacles"]) == 3
+    # the simulated pair aligned at start-up and is coupled, as a real pair reports it
+    assert state["phase"] == {"master": "coupled", "slave": "coupled"}
+    arms = client.get("/api/health", headers=AUTH).json()["control"]["arms"]
+    assert {role: arm["phase"] for role, arm in arms.items()} == state["phase"]
 
 
 def test_condition_weights_and_fixture_take_effect(client):

@@ -111,7 +111,9 @@ def test_a_trial_start_places_the_arms_and_couples_after_the_align_tick(session)
     assert np.linalg.norm(field(session.row, "f_h")) > 0  # the simulated operator holds it
 
 
-def test_an_align_walk_through_the_start_holes_wall_is_refused_and_the_slave_holds(session):
+def test_a_walk_through_the_start_holes_wall_is_refused_and_the_next_reset_homes_the_arms(
+    session,
+):
     # The slave's peg in the start hole, the master turned at its base: the walk would
     # drag the peg through the hole's wall. The lab's path check refuses it.
     world = session.world
@@ -125,3 +127,9 @@ def test_an_align_walk_through_the_start_holes_wall_is_refused_and_the_slave_hol
     assert "align walk to the master's pose refused" in session.lifecycle.reason
     assert "from the start hole block" in session.lifecycle.reason
     np.testing.assert_allclose(field(session.row, "q_s"), world.neutral_q, atol=0.01)
+    # the simulation's way out: the next reset places both arms at the neutral pose
+    session.apply(cmd.Reset())
+    assert session.latched == []
+    _, row = ticks_to_couple(session)
+    np.testing.assert_allclose(field(row, "q_m"), world.neutral_q, atol=0.01)
+    np.testing.assert_allclose(field(row, "q_s"), world.neutral_q, atol=0.01)
