@@ -13,10 +13,12 @@ check's reason), and then its reference walks toward the master's joint angles a
 more than ``align_speed``. The simulated operator needs no word that its hands are off,
 so the walk starts without the console's confirmation. Coupling engages once
 the two agree within ``align_tolerance``. An explicit reset does not move the arms: they
-align from wherever they stand, as a real pair does after an e-stop. When the walk from
-there is refused (``refused``), the lab's experimenter would guide the arms apart by
-hand; the simulation's next reset places both arms at the neutral pose instead, so the
-pair is never stuck.
+align from wherever they stand, as a real pair does after an e-stop. When the path
+check refuses the walk from there (``walk_refusal``: after a trial the peg sits in the
+finish hole, and any walk sideways meets its wall), the lab's experimenter would guide
+the arms apart by hand; the simulation's reset places both arms at the neutral pose
+instead, so the pair is never stuck. A walk refused later latches ``startup`` and the
+next reset does the same.
 
 Both arms' torques pass through their side's safety stage (limits, rate limits, the
 damped stop of a latched fault), as the coupled torques do.
@@ -73,6 +75,15 @@ class SimLifecycle:
     def set_layout(self, layout) -> None:
         """What later walks keep clear of (a walk under way keeps its checked path)."""
         self.keepout = Keepout.of(layout, self.startup.clearance)
+
+    def walk_refusal(self, q_master: np.ndarray, q_slave: np.ndarray) -> str:
+        """Why the path check refuses the walk from ``q_slave`` to ``q_master`` (the whole
+        path at once, a few milliseconds: for a reset, between ticks); empty if it passes."""
+        path = align_walk(q_slave, q_master)
+        what = "align walk to the master's pose"
+        return PathCheck(
+            self.slave_model, self.keepout, path, self.limits, JOINT_MARGIN, what
+        ).run()
 
     @property
     def refused(self) -> bool:

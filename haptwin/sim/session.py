@@ -225,13 +225,15 @@ class SimSession:
     def reset(self) -> None:
         """The operator's explicit reset, as on a real pair: the arms' errors recovered,
         faults cleared, filters restarted, and the align phase from where the arms stand
-        (they are not moved to the neutral pose; a trial's start does that, and so does the
-        reset after a refused walk, ``SimLifecycle.refused``). Condition,
+        (they are not moved to the neutral pose; a trial's start does that, and so does a
+        reset from where the path check refuses the walk, ``SimLifecycle``). Condition,
         weights, fixtures, obstacles and the puck stay. A trial still armed or running is
         aborted first (reason "reset"), so its end is seen and recorded; otherwise the
         trial goes idle."""
         ending = self.trial.abort(self.world.time, "reset")
-        if self.lifecycle.refused:  # the walk from where they stand was refused: home them
+        m, s = self.world.master.read(), self.world.slave.read()
+        if self.lifecycle.refused or self.lifecycle.walk_refusal(m.q, s.q):
+            # no checked walk from where they stand (e.g. the peg in the finish hole)
             self._to_start_pose(keep_faults=False, keep_trial=ending)
             return
         for arm in (self.world.master, self.world.slave):

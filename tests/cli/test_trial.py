@@ -7,6 +7,7 @@ import sys
 import numpy as np
 import pytest
 
+from haptwin.control.ipc.lab_link import Phase
 from haptwin.control.ipc.layout import TrialState
 from haptwin.sim.participant import Participant
 from haptwin.study.measures import trial_measures
@@ -111,7 +112,11 @@ def test_the_log_has_one_row_per_tick_and_reproduces_the_measures(trial):
 def test_no_feedback_means_no_master_command(trial):
     _, result = trial
     columns, _ = read_log(result["log"])
-    commands = np.column_stack([columns[f"tau_cmd_m_{j}"] for j in range(7)])
+    # the master holds still with a joint PD while the slave aligns to it (the first few
+    # ticks, both arms placed at the neutral pose); the condition acts once coupled
+    coupled = columns["phase_m"] == Phase.COUPLED
+    assert coupled[0] == 0 and 0 < np.argmax(coupled) <= 5 and coupled[np.argmax(coupled) :].all()
+    commands = np.column_stack([columns[f"tau_cmd_m_{j}"] for j in range(7)])[coupled]
     if result["condition"] == "none":
         assert not commands.any()
     else:

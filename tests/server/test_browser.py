@@ -373,6 +373,16 @@ def test_the_autopilot_switch_and_the_trial_panel(bare):
 
 def test_the_task_layout_is_registered_at_the_peg_tip_from_the_page(bare, data_dir):
     page = bare.open()
+    # A reset leaves the arms where the earlier tests left them (they align there); a
+    # trial's start places the peg in the start hole. The hand then holds it there.
+    _clear_stop(page)
+    page.evaluate(
+        "api('POST', '/trials', {autopilot: false})"
+        ".then(() => api('POST', '/trials/current/stop', {reason: 'peg placed for registration'}))"
+    )
+    page.wait_for_selector("#trial_state.state-aborted")
+    page.wait_for_selector("#faults.ok")  # aligned and coupled
+    page.wait_for_timeout(500)
     page.click("#register button[data-p='start_hole']")
     page.wait_for_selector("#messages .msg.info:has-text('start hole registered at the peg tip')")
     assert "next start" in page.inner_text("#messages")

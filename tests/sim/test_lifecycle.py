@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from haptwin.control.ik import solve_ik
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.lab_link import Phase
 from haptwin.control.ipc.layout import field
@@ -111,25 +112,39 @@ def test_a_trial_start_places_the_arms_and_couples_after_the_align_tick(session)
     assert np.linalg.norm(field(session.row, "f_h")) > 0  # the simulated operator holds it
 
 
-def test_a_walk_through_the_start_holes_wall_is_refused_and_the_next_reset_homes_the_arms(
-    session,
-):
+def test_a_walk_through_the_start_holes_wall_is_refused_and_the_slave_holds(session):
     # The slave's peg in the start hole, the master turned at its base: the walk would
     # drag the peg through the hole's wall. The lab's path check refuses it.
     world = session.world
     q_master = world.neutral_q.copy()
     q_master[0] += 0.15
     world.reset(q_master, world.neutral_q)
-    session.apply(cmd.Reset())
+    session.lifecycle.begin(world.master.read(), world.slave.read())
     for _ in range(300):
         session.tick()
     assert session.latched == ["startup"]
     assert "align walk to the master's pose refused" in session.lifecycle.reason
     assert "from the start hole block" in session.lifecycle.reason
     np.testing.assert_allclose(field(session.row, "q_s"), world.neutral_q, atol=0.01)
-    # the simulation's way out: the next reset places both arms at the neutral pose
+    # the simulation's way out: the reset places both arms at the neutral pose
     session.apply(cmd.Reset())
     assert session.latched == []
     _, row = ticks_to_couple(session)
     np.testing.assert_allclose(field(row, "q_m"), world.neutral_q, atol=0.01)
+    np.testing.assert_allclose(field(row, "q_s"), world.neutral_q, atol=0.01)
+
+
+def test_a_reset_with_the_peg_in_the_finish_hole_places_the_arms_at_the_start(session):
+    world = session.world
+    finish = world.layout.finish_hole
+    tip, rotation = world.slave.model.ee_pose(world.neutral_q)
+    bottom = np.array([*finish.xy, world.layout.table_height + finish.height - finish.depth])
+    q_in = solve_ik(world.slave.model, bottom + [0, 0, 0.01], rotation, world.neutral_q)
+    q_master = q_in.copy()
+    q_master[0] += 0.05  # the master a little beside it, as after a trial
+    world.reset(q_master, q_in)
+    assert "refused" in session.lifecycle.walk_refusal(q_master, q_in)
+    session.apply(cmd.Reset())
+    assert session.latched == []
+    _, row = ticks_to_couple(session)
     np.testing.assert_allclose(field(row, "q_s"), world.neutral_q, atol=0.01)

@@ -7,6 +7,14 @@ complete batch is readable (``read_stream`` stops at a torn last batch). The str
 schema carries the metadata known when it was opened; ``finalize`` writes the whole
 trial to Parquet with the full metadata and removes the stream.
 
+The stream holds each batch as one column ``rows``, a fixed-size list of ``WIDTH``
+float64 per tick: the rows exactly as telemetry packed them, written without a copy.
+A batch of the telemetry's named columns would cost one Arrow array per column
+(about 240 of them) per flush, 2 ms a flush on a quiet machine, and that per-flush cost
+was what lapped the recorder under load. The readers (``StreamBatches``) give the named
+columns, converted in batches of ``READ_BATCH_ROWS`` rows; streams written before, with
+the named columns, are read as they are.
+
 A write that fails (a full disk: ``ENOSPC``) raises ``RecordingError``; what was synced
 before stays readable.
 """
@@ -28,6 +36,10 @@ from haptwin.errors import HaptwinError
 
 META_KEY = b"haptwin"
 STREAM_SUFFIX = ".arrows"
+#: The stream's one column: each tick's row as a fixed-size list of WIDTH float64.
+ROWS_COLUMN = "rows"
+#: Rows per named-column batch the readers yield (the conversion's cost is per batch).
+READ_BATCH_ROWS = 8192
 
 Opener = Callable[[Path], IO[bytes]]
 
@@ -36,9 +48,20 @@ class RecordingError(HaptwinError):
     """The log could not be written (e.g. the disk is full); what was synced is kept."""
 
 
+def columns_schema() -> pa.Schema:
+    """The telemetry's named float64 columns (what readers and Parquet files hold)."""
+    return pa.schema([pa.field(n, pa.float64()) for n in column_names()])
+
+
 def _schema(meta: dict[str, Any]) -> pa.Schema:
-    schema = pa.schema([pa.field(n, pa.float64()) for n in column_names()])
+    schema = pa.schema([pa.field(ROWS_COLUMN, pa.list_(pa.float64(), WIDTH))])
     return schema.with_metadata({META_KEY: json.dumps(meta).encode()})
+
+
+def _named(blocks: list[np.ndarray], schema: pa.Schema) -> pa.RecordBatch:
+    """One batch of named columns from row blocks (n, WIDTH)."""
+    columns = np.ascontiguousarray(np.concatenate(blocks, axis=0).T)
+    return pa.RecordBatch.from_arrays([pa.array(c) for c in columns], schema=schema)
 
 
 def _open_binary(path: Path) -> IO[bytes]:
@@ -83,11 +106,10 @@ class ChunkLog:
         """Write the buffered rows as one record batch and sync it to disk."""
         if self.closed or not self._pending:
             return
-        block = np.concatenate(self._pending, axis=0)
+        block = np.ascontiguousarray(np.concatenate(self._pending, axis=0))
         self._pending.clear()
-        batch = pa.RecordBatch.from_arrays(
-            [pa.array(block[:, i]) for i in range(WIDTH)], schema=self._schema
-        )
+        rows = pa.FixedSizeListArray.from_arrays(pa.array(block.ravel()), WIDTH)
+        batch = pa.RecordBatch.from_arrays([rows], schema=self._schema)
         try:
             self._writer.write_batch(batch)
             self._sync()
@@ -117,9 +139,10 @@ class ChunkLog:
 
 
 class StreamBatches:
-    """The record batches of a stream, one at a time (memory-mapped: a long trial is
-    never read into memory whole). ``complete`` turns ``False`` when iteration stopped
-    at a torn last batch (a killed writer); every complete batch before it is yielded."""
+    """The stream's rows as batches of named columns, one at a time (memory-mapped: a
+    long trial is never read into memory whole; ``schema`` is the named columns').
+    ``complete`` turns ``False`` when iteration stopped at a torn last batch (a killed
+    writer); every complete batch before it is yielded."""
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
@@ -129,20 +152,41 @@ class StreamBatches:
             self._reader = pa.ipc.open_stream(self._source)
         except (pa.ArrowInvalid, OSError) as exc:
             raise RecordingError(f"{self.path} is not an Arrow stream: {exc}") from exc
-        self.schema: pa.Schema = self._reader.schema
-        raw = (self.schema.metadata or {}).get(META_KEY)
+        stored = self._reader.schema
+        raw = (stored.metadata or {}).get(META_KEY)
         self.meta: dict[str, Any] = json.loads(raw) if raw else {}
+        self._packed = stored.names == [ROWS_COLUMN]
+        self.schema: pa.Schema = columns_schema() if self._packed else stored
+
+    def _raw(self) -> Iterator[pa.RecordBatch]:
+        while True:
+            try:
+                yield self._reader.read_next_batch()
+            except StopIteration:
+                return
+            except (pa.ArrowInvalid, OSError):
+                self.complete = False
+                return
 
     def __iter__(self) -> Iterator[pa.RecordBatch]:
         try:
-            while True:
-                try:
-                    yield self._reader.read_next_batch()
-                except StopIteration:
-                    return
-                except (pa.ArrowInvalid, OSError):
-                    self.complete = False
-                    return
+            if not self._packed:
+                yield from self._raw()
+                return
+            blocks: list[np.ndarray] = []
+            held = 0
+            for batch in self._raw():
+                values = batch.column(0).flatten().to_numpy()
+                blocks.append(values.reshape(-1, WIDTH))
+                held += batch.num_rows
+                if held >= READ_BATCH_ROWS:  # whole batches of READ_BATCH_ROWS rows
+                    rows = np.concatenate(blocks, axis=0)
+                    full = held - held % READ_BATCH_ROWS
+                    for start in range(0, full, READ_BATCH_ROWS):
+                        yield _named([rows[start : start + READ_BATCH_ROWS]], self.schema)
+                    blocks, held = [rows[full:]], held - full
+            if held:
+                yield _named(blocks, self.schema)
         finally:
             self._source.close()
 

@@ -7,8 +7,9 @@ the tick that completed or aborted it (or the tick it went idle: a reset) — in
 (the ``trial_id`` column), so no trial is missed whoever started it; whoever started
 it can ``annotate`` it with its configuration and study identifiers.
 
-When a trial ends, a second thread finalises it: Parquet with the metadata, a Rerun
-recording, the paper's measures; then ``on_finished`` gets a ``FinishedTrial``.
+When a trial ends, a second thread has it finalised (``finalize_worker``: in a worker
+process, off the console's GIL): Parquet with the metadata, a Rerun recording, the
+paper's measures; then ``on_finished`` gets a ``FinishedTrial``.
 Faults of the recording itself abort the trial in the control process and say why:
 a lapped reader (rows lost: the log would have a gap), a write that fails (a full
 disk), the control process gone. What was synced before stays on disk, and the last
@@ -42,8 +43,9 @@ from haptwin.control.ipc.ring import RingClosed
 from haptwin.errors import HaptwinError
 from haptwin.runtime.supervisor import ControlSupervisor
 from haptwin.serialize import to_jsonable
+from haptwin.study.recording import finalize_worker
 from haptwin.study.recording.chunk_log import ChunkLog, Opener, RecordingError, _open_binary
-from haptwin.study.recording.finalize import FinishedTrial, finalize_trial
+from haptwin.study.recording.finalize import FinishedTrial
 
 #: Longest gap between two synced chunks [s] (the issue's bound is 100 ms).
 DEFAULT_PERIOD_S = 0.05
@@ -130,6 +132,7 @@ class TrialRecorder:
     # -- lifecycle -------------------------------------------------------------------
 
     def start(self) -> TrialRecorder:
+        finalize_worker.start()  # its imports run while the first trial is recorded
         self._thread = threading.Thread(target=self._run, name="haptwin-recorder", daemon=True)
         self._thread.start()
         return self
@@ -353,7 +356,7 @@ class TrialRecorder:
 
     def _finalise(self, finished: FinishedTrial) -> None:
         try:
-            finalize_trial(finished, self.dt)
+            finalize_worker.finalize(finished, self.dt)
         except Exception as exc:  # noqa: BLE001 - the trial is reported whatever happens
             finished.error = finished.error or f"finalising failed: {exc}"
             self.storage_error = f"trial {finished.trial_id}: finalising failed: {exc}"

@@ -81,3 +81,40 @@ def test_a_wrong_shape_or_a_missing_file_is_refused(tmp_path):
     (tmp_path / "junk.arrows").write_bytes(b"junk")
     with pytest.raises(LogError):
         read_log(tmp_path / "junk.arrows")
+
+
+def test_rows_are_stored_packed_and_read_back_in_whole_batches_across_flushes(tmp_path):
+    import pyarrow as pa
+
+    from haptwin.study.recording.chunk_log import READ_BATCH_ROWS, ROWS_COLUMN, StreamBatches
+
+    log = ChunkLog(tmp_path / "log.arrows", {})
+    n = READ_BATCH_ROWS + 3 * 999  # flushes of 999 rows straddle the reader's batches
+    for k in range(0, n, 999):
+        log.append(rows(k, min(999, n - k)))
+        log.flush()
+    log.close()
+    with pa.ipc.open_stream(pa.memory_map(str(log.path))) as raw:
+        assert raw.schema.names == [ROWS_COLUMN]  # one packed column, not ~240 arrays
+    stream = StreamBatches(log.path)
+    sizes = [batch.num_rows for batch in stream]
+    assert sizes == [READ_BATCH_ROWS, 3 * 999] and stream.complete
+    assert stream.schema.names == column_names()
+    columns, _, _ = read_stream(log.path)
+    expected = np.concatenate([rows(k, min(999, n - k)) for k in range(0, n, 999)])
+    np.testing.assert_array_equal(np.column_stack([columns[c] for c in column_names()]), expected)
+
+
+def test_a_stream_of_named_columns_from_an_earlier_haptwin_still_reads(tmp_path):
+    import pyarrow as pa
+
+    schema = pa.schema([pa.field(c, pa.float64()) for c in column_names()])
+    block = rows(0, 50)
+    path = tmp_path / "log.arrows"
+    with pa.OSFile(str(path), "wb") as sink, pa.ipc.new_stream(sink, schema) as writer:
+        writer.write_batch(
+            pa.RecordBatch.from_arrays([pa.array(block[:, i]) for i in range(WIDTH)], schema=schema)
+        )
+    columns, _, clean = read_stream(path)
+    assert clean
+    np.testing.assert_array_equal(np.column_stack([columns[c] for c in column_names()]), block)

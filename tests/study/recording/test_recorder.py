@@ -202,7 +202,7 @@ def test_sigkill_of_the_console_mid_trial_leaves_a_readable_log(tmp_path):
         cwd=Path(__file__).parents[3],
     )
     try:
-        control_pid, stream, synced = proc.stdout.readline().split()
+        control_pid, stream, synced, worker_pid = proc.stdout.readline().split()
         time.sleep(0.3)
         proc.send_signal(signal.SIGKILL)
         proc.wait(10)
@@ -215,3 +215,16 @@ def test_sigkill_of_the_console_mid_trial_leaves_a_readable_log(tmp_path):
     columns, meta = read_log(Path(stream))
     assert len(columns["t"]) >= int(synced)
     assert_one_trial_without_gaps(columns, int(meta["trial_id"]))
+    # the console's finalising worker does not outlive it
+    deadline = time.monotonic() + 30
+    while Path(f"/proc/{worker_pid}").exists() and _alive(int(worker_pid)):
+        assert time.monotonic() < deadline, f"finalising worker {worker_pid} outlived its console"
+        time.sleep(0.1)
+
+
+def _alive(pid: int) -> bool:
+    """True while ``pid`` runs (a zombie awaiting its reaper counts as gone)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
