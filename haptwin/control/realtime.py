@@ -4,6 +4,10 @@ Each asks the kernel for one thing and reports whether it got it; none raises, s
 that the loop also runs where it is not permitted (no root, no such device).
 
 - ``fifo_priority``: ``SCHED_FIFO`` so that ordinary processes cannot preempt the loop.
+- ``raise_this_thread``: one thread of the console (the recorder, the heartbeat) at a low
+  ``SCHED_FIFO`` priority, below the loop's, or a negative nice value where that is all
+  that is permitted: measured under a browser test, Chromium's threads run at nice -8
+  and the loop at FIFO 50, and a recorder thread at nice -5 got 6 % of a core.
 - ``lock_memory``: ``mlockall(MCL_CURRENT | MCL_FUTURE)``, and glibc's ``mallopt`` told
   neither to return freed memory to the kernel nor to serve large blocks with fresh
   ``mmap`` s, so that the loop takes no page faults once running (measured: about 75
@@ -21,6 +25,7 @@ import ctypes
 import ctypes.util
 import os
 import struct
+import threading
 
 #: mlockall flags (linux/mman.h).
 MCL_CURRENT, MCL_FUTURE = 1, 2
@@ -48,6 +53,26 @@ def fifo_priority(priority: int = 50) -> bool:
         return True
     except (AttributeError, PermissionError, OSError):
         return False
+
+
+def raise_this_thread(fifo: int, nice: int) -> str:
+    """Raise the calling thread alone (Linux schedules threads one by one): to
+    ``SCHED_FIFO`` ``fifo``, else to nice ``nice``; say which (``"fifo 5"``, ``"nice -5"``,
+    ``"normal"``). Threads and processes it starts later get the normal policy back
+    (``SCHED_RESET_ON_FORK``), so that only this thread runs above the rest.
+    """
+    tid = threading.get_native_id()
+    try:
+        flags = os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0)
+        os.sched_setscheduler(tid, flags, os.sched_param(fifo))
+        return f"fifo {fifo}"
+    except (AttributeError, PermissionError, OSError):
+        pass
+    try:
+        os.setpriority(os.PRIO_PROCESS, tid, nice)
+        return f"nice {nice}"
+    except (AttributeError, PermissionError, OSError):
+        return "normal"
 
 
 def _libc() -> ctypes.CDLL | None:

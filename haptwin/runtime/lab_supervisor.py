@@ -26,9 +26,12 @@ from haptwin.control.ipc.lab_link import RECORD, ROLES, LabLink, Motion, Phase
 from haptwin.control.ipc.layout import FAULT_BITS, unbits
 from haptwin.control.ipc.ring import TelemetryReader, TelemetryRing
 from haptwin.control.lab_config import LabConfig
+from haptwin.control.realtime import raise_this_thread
 from haptwin.runtime.arm_process import ArmProcessConfig, arm_main
 from haptwin.runtime.process import ProcessConfig
 from haptwin.runtime.supervisor import (
+    HEARTBEAT_FIFO,
+    HEARTBEAT_NICE,
     HEARTBEAT_S,
     ControlProcessDown,
     StillRunning,
@@ -133,6 +136,7 @@ class LabSupervisor:
         }
 
     def _beat(self) -> None:
+        raise_this_thread(HEARTBEAT_FIFO, HEARTBEAT_NICE)
         while self._beating.is_set() and self.link is not None:
             self.link.beat()
             for ring in list(self.rings.values()):

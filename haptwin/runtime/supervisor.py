@@ -22,11 +22,15 @@ from haptwin.control.ipc.lab_link import Phase
 from haptwin.control.ipc.layout import FAULT_BITS, field, unbits
 from haptwin.control.ipc.ring import ProcessState, TelemetryReader, TelemetryRing
 from haptwin.control.latched import StopLatched, latched_faults
+from haptwin.control.realtime import raise_this_thread
 from haptwin.errors import HaptwinError
 from haptwin.runtime.process import ProcessConfig, Resume, control_main
 
 #: How often [s] the console tells the loop it is alive.
 HEARTBEAT_S = 0.2
+#: The heartbeat thread's SCHED_FIFO priority (below the loop's 50) and fallback nice
+#: value: a console starved by a loaded machine must not look dead to its loop.
+HEARTBEAT_FIFO, HEARTBEAT_NICE = 5, -5
 
 
 class ControlProcessDown(HaptwinError):
@@ -195,6 +199,7 @@ class ControlSupervisor:
             ) from None
 
     def _beat(self) -> None:
+        raise_this_thread(HEARTBEAT_FIFO, HEARTBEAT_NICE)
         while self._beating.is_set() and self.ring is not None:
             self.ring.beat()
             time.sleep(HEARTBEAT_S)

@@ -55,6 +55,7 @@ def create_app(
             port=0 if view is True else int(view),
             move_obstacle=console.move_obstacle,
             hand_target=console.hand_target,
+            watched=console.pages.someone_looks,
         )
         console.refresh_view()
     app = FastAPI(title="haptwin console", version="0.1.0", description=__doc__)

@@ -22,6 +22,7 @@ from haptwin.runtime.supervisor import (
 from haptwin.server import obstacle_store
 from haptwin.server import schemas as s
 from haptwin.server.auth import token_matches
+from haptwin.server.page_visibility import PageVisibility
 from haptwin.server.scene_view import SceneView, view_key_matches
 from haptwin.server.state_view import row_state
 from haptwin.server.study_desk import StudyDesk
@@ -64,6 +65,8 @@ class Console:
             ).start()
         self.token = token
         self.view = view
+        #: The open pages and which are on screen (their streams say so).
+        self.pages = PageVisibility()
         self.reader = supervisor.reader()
         layout = supervisor.config.sim.scene.layout
         self.obstacles = {

@@ -102,8 +102,13 @@ class SceneView:
         port: int = 0,
         move_obstacle: Callable[[str, float, float], str | None] | None = None,
         hand_target: Callable[[float, float, float], str | None] | None = None,
+        watched: Callable[[], bool] = lambda: True,
     ) -> None:
         self._latest = latest_row
+        self._watched = watched
+        #: Frames posed (sent to the clients) and frames skipped, no page being on screen.
+        self.frames_posed = 0
+        self.frames_unwatched = 0
         self._move_obstacle = move_obstacle
         self._hand_target = hand_target
         self._gizmos: dict[str, object] = {}
@@ -338,7 +343,9 @@ class SceneView:
         while not self._stop.is_set():
             start = time.monotonic()
             row = self._latest()
-            if row is not None:
+            if row is not None and not self._watched():
+                self.frames_unwatched += 1  # every page's tab is hidden: pose nothing
+            elif row is not None:
                 self.show(row)
             self._stop.wait(max(0.0, period - (time.monotonic() - start)))
 
@@ -352,6 +359,7 @@ class SceneView:
         if self._last_pose is not None and np.allclose(pose, self._last_pose, atol=1e-5):
             return
         self._last_pose = pose
+        self.frames_posed += 1
         with self._lock:
             d.qpos[w.master.qpos_index] = field(row, "q_m")
             d.qpos[w.slave.qpos_index] = field(row, "q_s")

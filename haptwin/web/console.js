@@ -177,6 +177,8 @@ async function refreshObstacles() {
 function connect() {
   const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/api/stream");
   ws.onopen = () => {
+    live.ws = ws;
+    tellVisibility();
     const wasLost = live.connected === false && live.everConnected;
     live.connected = true;
     live.everConnected = true;
@@ -321,7 +323,12 @@ $("ob_add").onclick = () => api("POST", "/obstacles", { name: $("ob_name").value
 $("messages_clear").onclick = () => dismissAll();
 $("plots_pause").onclick = () => plots.pause(!plots.paused);
 $("plots_csv").onclick = () => plots.csvSnapshot();
-document.addEventListener("visibilitychange", () => plots.draw(true));
+// The stream is told when this tab is hidden or shown: while no page is on screen the
+// 3D view is not posed, and a hidden page gets one message a second.
+function tellVisibility() {
+  if (live.ws && live.ws.readyState === WebSocket.OPEN) live.ws.send(JSON.stringify({ visible: !document.hidden }));
+}
+document.addEventListener("visibilitychange", () => { tellVisibility(); plots.draw(true); });
 
 plots.init($("plots"));
 api("GET", "/view", undefined, { quiet: true }).then((info) => { view.info = info; reloadView(); }, () => reloadView());

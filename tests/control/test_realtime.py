@@ -46,3 +46,33 @@ def test_fifo_priority_never_lowers_a_higher_one_libfranka_set(monkeypatch):
     assert realtime.fifo_priority(50) and calls[0][2].sched_priority == 50  # 10 raised
     monkeypatch.setattr(realtime.os, "sched_getscheduler", lambda pid: realtime.os.SCHED_OTHER)
     assert realtime.fifo_priority(50) and len(calls) == 2
+
+
+def test_raise_this_thread_raises_only_the_calling_thread():
+    # In a child process: the test runner's threads stay as they are.
+    code = """
+import os, threading
+from haptwin.control.realtime import raise_this_thread
+seen = {}
+def child():
+    seen["child"] = os.sched_getscheduler(threading.get_native_id())
+def raised():
+    seen["got"] = raise_this_thread(5, -5)
+    tid = threading.get_native_id()
+    seen["policy"] = os.sched_getscheduler(tid) & ~getattr(os, "SCHED_RESET_ON_FORK", 0)
+    seen["nice"] = os.getpriority(os.PRIO_PROCESS, tid)
+    t = threading.Thread(target=child); t.start(); t.join()
+t = threading.Thread(target=raised); t.start(); t.join()
+print(seen["got"], seen["policy"] == os.SCHED_FIFO, seen["nice"], seen["child"] == os.SCHED_OTHER,
+      os.sched_getscheduler(0) == os.SCHED_OTHER)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    got, *rest = out.stdout.rsplit(maxsplit=4)
+    fifo, nice, child_normal, main_normal = rest
+    assert child_normal == "True" and main_normal == "True"  # only the calling thread
+    if got == "fifo 5":
+        assert fifo == "True"
+    elif got == "nice -5":
+        assert fifo == "False" and nice == "-5"
+    else:
+        assert got == "normal" and fifo == "False" and nice == "0"

@@ -273,3 +273,56 @@ def test_dragging_in_the_3d_view_moves_obstacles_or_says_why(client):
         console.view.close()
         client.post("/api/reset", headers=AUTH)
         client.put("/api/obstacles/obstacle_3", json={"x": 0.46, "y": -0.06}, headers=AUTH)
+
+
+def _until(predicate, timeout=3.0):
+    deadline = time.monotonic() + timeout
+    while not predicate() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return predicate()
+
+
+def test_the_view_is_not_posed_while_every_page_is_hidden(client):
+    from starlette.websockets import WebSocketDisconnect
+
+    from haptwin.server.app import create_app as make
+
+    supervisor = client.app.state.console.supervisor
+    app = make(supervisor, TOKEN, view=True)
+    console, view = app.state.console, app.state.console.view
+    client.put("/api/autopilot", json={"on": False}, headers=AUTH)
+    x0 = settle(client)["master"]["x"]
+    up = {"x": x0[0], "y": x0[1], "z": x0[2] + 0.05}
+    try:
+        with TestClient(app) as c, c.websocket_connect(f"/api/stream?token={TOKEN}") as ws:
+            ws.receive_json()
+            assert _until(lambda: console.pages.counts() == {"pages": 1, "visible": 1})
+            ws.send_json({"visible": False})  # the page's tab is hidden
+            assert _until(lambda: not console.pages.someone_looks())
+            posed, skipped = view.frames_posed, view.frames_unwatched
+            assert c.put("/api/hand", json=up, headers=AUTH).status_code == 200
+            time.sleep(1.0)  # the master moves 5 cm: nothing is posed
+            assert view.frames_posed == posed and view.frames_unwatched > skipped
+            info = c.get("/api/view", headers=AUTH).json()
+            assert info["pages"] == {"pages": 1, "visible": 0}
+            assert info["frames_posed"] == posed
+            # A hidden page gets one message a second, not 30: once what was sent before
+            # is read, simulated time steps about 1 s from one message to the next.
+            start, times = time.monotonic(), []
+            while time.monotonic() - start < 2.5:
+                times.append(ws.receive_json()["t"])
+            assert times[-1] - times[-2] > 0.5, times[-5:]
+            ws.send_json({"visible": True})  # shown again: the view catches up
+            assert _until(lambda: view.frames_posed > posed)
+            # Anything else closes the stream and changes nothing.
+            ws.send_text("hidden")
+            with pytest.raises(WebSocketDisconnect) as closed:
+                for _ in range(200):
+                    ws.receive_json()
+            assert closed.value.code == 1003
+        assert _until(lambda: console.pages.counts()["pages"] == 0)
+        assert console.pages.someone_looks()  # no page: a view on its own is posed
+    finally:
+        view.close()
+        client.put("/api/hand", json={"x": x0[0], "y": x0[1], "z": x0[2]}, headers=AUTH)
+        client.post("/api/reset", headers=AUTH)

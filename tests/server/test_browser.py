@@ -1,14 +1,10 @@
 """The console in a real browser: headless Chromium driven by Playwright.
 
-The browser is ``$HAPTWIN_CHROMIUM``, else ``chromium``, ``chromium-browser`` or
-``google-chrome`` on PATH. Without one the tests skip and name ``apt-get install
-chromium``; with ``HAPTWIN_REQUIRE_BROWSER=1`` (as ``.ci/run`` sets) they fail instead.
+Which browser, and what happens without one: ``tests/server/browser_env.py``.
 Screenshots go to ``test-output/browser/``.
 """
 
 import json
-import os
-import shutil
 import socket
 import subprocess
 import sys
@@ -21,41 +17,18 @@ import pytest
 
 from haptwin.study.db import Database
 from haptwin.study.service import StudyService
+from tests.server.browser_env import require_chromium
 
 pytestmark = pytest.mark.browser
 
 TOKEN = "browser-test-token"
 OUT = Path(__file__).resolve().parents[2] / "test-output" / "browser"
-BROWSERS = ("chromium", "chromium-browser", "google-chrome")
-
-
-def chromium_path() -> str | None:
-    """The browser to drive: ``$HAPTWIN_CHROMIUM`` or the first of BROWSERS on PATH."""
-    named = os.environ.get("HAPTWIN_CHROMIUM")
-    if named:
-        return shutil.which(named) or (named if os.path.exists(named) else None)
-    return next((found for name in BROWSERS if (found := shutil.which(name))), None)
-
-
-def _missing(why: str) -> None:
-    message = f"{why}; to run the browser tests: apt-get install chromium"
-    if os.environ.get("HAPTWIN_REQUIRE_BROWSER") == "1":
-        pytest.fail(f"HAPTWIN_REQUIRE_BROWSER=1 but {message}", pytrace=False)
-    pytest.skip(message)
 
 
 @pytest.fixture(scope="module")
 def chromium() -> str:
     """The path of a Chromium to drive, or a skip (a failure under HAPTWIN_REQUIRE_BROWSER=1)."""
-    path = chromium_path()
-    if path is None:
-        named = os.environ.get("HAPTWIN_CHROMIUM")
-        _missing(f"no browser at HAPTWIN_CHROMIUM={named}" if named else "no chromium on PATH")
-    try:
-        import playwright.sync_api  # noqa: F401
-    except ImportError:
-        _missing("playwright is not installed")
-    return path
+    return require_chromium()
 
 
 def free_port() -> int:

@@ -33,3 +33,58 @@ def test_the_view_poses_every_geom_from_a_telemetry_row_and_draws_fixtures():
         assert view.port > 0
     finally:
         view.close()
+
+
+def _ndc(camera_pos, look_at, fov, points):
+    """Points in the default camera's normalised image coordinates (±1 at the edges of
+    a square frame; +z up, as the view is set)."""
+    forward = np.asarray(look_at, float) - np.asarray(camera_pos, float)
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    rel = np.asarray(points) - camera_pos
+    depth = rel @ forward
+    scale = np.tan(fov / 2) * depth
+    return np.stack([rel @ right / scale, rel @ up / scale], axis=1), depth
+
+
+def test_the_default_camera_frames_both_arms_whole():
+    sim = SimConfig()
+    view = SceneView(lambda: None, sim, port=0)
+    try:
+        row = np.zeros(WIDTH)
+        row[INDEX["q_m"] : INDEX["q_m"] + 7] = view.world.neutral_q
+        row[INDEX["q_s"] : INDEX["q_s"] + 7] = view.world.neutral_q
+        view.show(row)
+        camera = view.server.initial_camera
+        for arm in ("master", "slave"):
+            geoms = [g for g in view._nodes if view._arm_of(g) == arm]
+            assert len(geoms) > 10, arm
+            points = np.array([view.data.geom_xpos[g] for g in geoms])
+            xy, depth = _ndc(camera.position, camera.look_at, camera.fov, points)
+            assert (depth > 0).all(), arm  # in front of the camera
+            # Inside a square frame with a 10 % margin (a wide frame shows more at the sides).
+            assert np.abs(xy).max() < 0.9, (arm, np.abs(xy).max(axis=0))
+    finally:
+        view.close()
+
+
+def test_the_peg_trail_grows_while_running_and_clears_on_a_reset():
+    sim = SimConfig()
+    view = SceneView(lambda: None, sim, port=0)
+    try:
+        row = np.zeros(WIDTH)
+        row[INDEX["q_m"] : INDEX["q_m"] + 7] = view.world.neutral_q
+        row[INDEX["q_s"] : INDEX["q_s"] + 7] = view.world.neutral_q
+        row[INDEX["trial_state"]] = TrialState.RUNNING
+        for k in range(5):  # the tip moves 1 cm a frame
+            row[INDEX["x_s"] : INDEX["x_s"] + 3] = [0.5 + 0.01 * k, 0.0, 0.1]
+            row[INDEX["q_s"]] = 0.01 * k  # a changed pose, so that the frame is posed
+            view.show(row)
+        assert len(view._trail) == 5 and view._trail_node is not None
+        row[INDEX["trial_state"]] = TrialState.IDLE  # what a reset leaves
+        view.show(row)
+        assert view._trail == [] and view._trail_node is None
+    finally:
+        view.close()

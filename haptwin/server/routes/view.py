@@ -37,7 +37,14 @@ def _viser_page() -> str:
 def view_info(c: Auth) -> dict:
     if c.view is None:
         raise HTTPException(404, detail="this console runs without a 3D view")
-    return {"port": c.view.port, "key": view_key(c.token)}
+    return {
+        "port": c.view.port,
+        "key": view_key(c.token),
+        # posing: frames sent, frames skipped while no page was on screen
+        "frames_posed": c.view.frames_posed,
+        "frames_unwatched": c.view.frames_unwatched,
+        "pages": c.pages.counts(),
+    }
 
 
 @router.get("/view/", response_model=None)

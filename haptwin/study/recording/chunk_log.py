@@ -108,7 +108,10 @@ class ChunkLog:
             return
         block = np.ascontiguousarray(np.concatenate(self._pending, axis=0))
         self._pending.clear()
-        rows = pa.FixedSizeListArray.from_arrays(pa.array(block.ravel()), WIDTH)
+        # from_buffers: no copy, and no pandas (pa.array imports it on first use: 2.5 s
+        # on the recorder's thread, measured)
+        values = pa.Array.from_buffers(pa.float64(), block.size, [None, pa.py_buffer(block)])
+        rows = pa.FixedSizeListArray.from_arrays(values, WIDTH)
         batch = pa.RecordBatch.from_arrays([rows], schema=self._schema)
         try:
             self._writer.write_batch(batch)

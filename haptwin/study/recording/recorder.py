@@ -15,17 +15,17 @@ a lapped reader (rows lost: the log would have a gap), a write that fails (a ful
 disk), the control process gone. What was synced before stays on disk, and the last
 write failure is kept in ``storage_error`` for ``/api/health``.
 
-The recorder's thread asks for a higher priority (nice ``RECORDER_NICE``, where the
-console may raise it) than the rest of a loaded machine, so that the ring
-(``control.ipc.ring.RING_ROWS``) does not lap it; ``max_lag_rows`` is the largest
-backlog a poll found in the ring.
+The recorder's thread asks for a priority above the rest of a loaded machine and below
+the control loop's (``SCHED_FIFO`` ``RECORDER_FIFO``, else nice ``RECORDER_NICE``:
+``control.realtime.raise_this_thread``), so that the ring
+(``control.ipc.ring.RING_ROWS``) does not lap it; ``priority`` says which it got, and
+``max_lag_rows`` is the largest backlog a poll found in the ring.
 """
 
 from __future__ import annotations
 
 import datetime as dt
 import json
-import os
 import threading
 import time
 import uuid
@@ -40,6 +40,7 @@ import numpy as np
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import INDEX, TrialState
 from haptwin.control.ipc.ring import RingClosed
+from haptwin.control.realtime import raise_this_thread
 from haptwin.errors import HaptwinError
 from haptwin.runtime.supervisor import ControlSupervisor
 from haptwin.serialize import to_jsonable
@@ -53,8 +54,13 @@ _ID, _STATE = INDEX["trial_id"], INDEX["trial_state"]
 _TERMINAL = (int(TrialState.COMPLETED), int(TrialState.ABORTED))
 #: States that end the open trial's recording: a reset makes a trial idle.
 _ENDING = (*_TERMINAL, int(TrialState.IDLE))
-#: The recorder thread's nice value when the console may raise it (root, CAP_SYS_NICE).
+#: The recorder thread's SCHED_FIFO priority (the control loop runs at 50, libfranka at
+#: 99), and its nice value where only that is permitted.
+RECORDER_FIFO = 5
 RECORDER_NICE = -5
+#: Shortest pause between two polls [s]: a thread at FIFO priority that is catching up
+#: still leaves its CPU to the rest now and then.
+MIN_PAUSE_S = 0.002
 #: The reason a trial still open gets when the console stops or crashes.
 CONSOLE_STOPPED = "console stopped"
 
@@ -121,6 +127,8 @@ class TrialRecorder:
         self.storage_error = ""
         #: Largest number of rows one poll found waiting in the ring (its capacity laps).
         self.max_lag_rows = 0
+        #: The thread's scheduling (``raise_this_thread``), once it runs.
+        self.priority = "normal"
 
     def _finished_in_telemetry(self) -> set[int]:
         """The trial in telemetry when recording starts, unless it is still going."""
@@ -189,6 +197,7 @@ class TrialRecorder:
                 "lost_rows": self.reader.lost,
                 "max_lag_rows": self.max_lag_rows,
                 "ring_rows": self.reader.ring.capacity,
+                "priority": self.priority,
                 "folder": str(o.folder) if o else None,
                 "storage_error": self.storage_error,
             }
@@ -196,12 +205,12 @@ class TrialRecorder:
     # -- the polling thread ------------------------------------------------------------
 
     def _run(self) -> None:
-        _raise_this_thread()
+        self.priority = raise_this_thread(RECORDER_FIFO, RECORDER_NICE)
         while not self._stop.is_set():
             started = time.monotonic()
             with self._lock:
                 self.poll_once()
-            self._stop.wait(max(0.0, self.period_s - (time.monotonic() - started)))
+            self._stop.wait(max(MIN_PAUSE_S, self.period_s - (time.monotonic() - started)))
 
     def poll_once(self) -> None:
         """Take what telemetry published since the last poll (the thread calls this).
@@ -402,14 +411,6 @@ def write_json(path: Path, body: dict) -> None:
         tmp.replace(path)
     except OSError:
         pass
-
-
-def _raise_this_thread() -> None:
-    """Raise the calling thread's priority (Linux schedules threads one by one)."""
-    try:
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), RECORDER_NICE)
-    except (OSError, AttributeError):
-        pass  # not Linux, or not allowed: the ring's size is the margin left
 
 
 def sidecar(f: FinishedTrial) -> dict[str, Any]:
