@@ -189,6 +189,11 @@ class SceneView:
         ws.on_client_disconnect(forget)
         ws._handle_incoming_message = gated
 
+    @property
+    def clients(self) -> int:
+        """Browsers connected through the relay now."""
+        return len(self._relayed)
+
     def relayed(self, event: object) -> bool:
         """Whether a viser event comes from a client that connected through the relay."""
         return getattr(event, "client_id", None) in self._relayed

@@ -498,6 +498,164 @@ def test_a_study_trial_shows_who_and_what_and_locks_its_design(bare, console):
     assert not page.is_disabled("#condition button[data-c='none']")
 
 
+def _set_hidden(page, hidden: bool) -> None:
+    """What the browser does when the tab is hidden or shown again."""
+    page.evaluate(
+        """(h) => {
+          Object.defineProperty(document, "hidden", { configurable: true, get: () => h });
+          Object.defineProperty(document, "visibilityState",
+            { configurable: true, get: () => (h ? "hidden" : "visible") });
+          document.dispatchEvent(new Event("visibilitychange"));
+        }""",
+        hidden,
+    )
+
+
+def _wait_for(predicate, timeout=20.0):
+    deadline = time.monotonic() + timeout
+    while not (got := predicate()) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    return got
+
+
+def test_a_hidden_tab_stops_the_3d_view_posing(bare, console):
+    page = bare.open()
+    _clear_stop(page)
+    _api(console, "PUT", "/autopilot", {"on": False})
+    assert _wait_for(lambda: _api(console, "GET", "/view")["pages"]["visible"] >= 1)
+    _set_hidden(page, True)
+    assert _wait_for(lambda: _api(console, "GET", "/view")["pages"]["visible"] == 0)
+    before = _api(console, "GET", "/view")
+    x0 = _api(console, "GET", "/state")["master"]["x"]
+    _api(console, "PUT", "/hand", {"x": x0[0], "y": x0[1], "z": x0[2] + 0.05})
+    time.sleep(2.0)  # the master moves 5 cm: nothing is posed
+    hidden = _api(console, "GET", "/view")
+    assert _api(console, "GET", "/state")["master"]["x"][2] > x0[2] + 0.02
+    assert hidden["frames_posed"] == before["frames_posed"]
+    assert hidden["frames_unwatched"] > before["frames_unwatched"]
+    _set_hidden(page, False)
+    assert _wait_for(lambda: _api(console, "GET", "/view")["frames_posed"] > hidden["frames_posed"])
+    _api(console, "PUT", "/hand", {"x": x0[0], "y": x0[1], "z": x0[2]})
+
+
+def test_plots_autoscale_zoom_and_give_values_on_hover(bare):
+    page = bare.open()
+    _clear_stop(page)
+    page.wait_for_timeout(3000)
+    ranges = """(i) => { const { chart, data } = plots.items[i];
+      const ys = data.slice(1).flat().filter((v) => v != null), ts = data[0];
+      return { y: [chart.scales.y.min, chart.scales.y.max],
+               data: [Math.min(...ys), Math.max(...ys)],
+               x: [chart.scales.x.min, chart.scales.x.max], t: [ts[0], ts[ts.length - 1]] }; }"""
+    varying = 0
+    for i, name in enumerate(("error", "master", "slave", "channels", "lateness")):
+        r = page.evaluate(ranges, i)
+        print(f"plot {name}: {r}")
+        low, high = r["y"]
+        assert low <= r["data"][0] and high >= r["data"][1], (name, r)  # all data in view
+        span = r["data"][1] - r["data"][0]
+        if span > 0:  # (a constant is shown on uPlot's default range)
+            varying += 1
+            assert high - low <= 3 * span + 0.2 * max(abs(low), abs(high)), (name, r)
+    assert varying >= 3
+    # Drag across the master's plot: it zooms on that stretch and holds still.
+    box = page.locator("#plot_master .u-over").bounding_box()
+    y = box["y"] + box["height"] / 2
+    page.mouse.move(box["x"] + 0.3 * box["width"], y)
+    page.mouse.down()
+    page.mouse.move(box["x"] + 0.6 * box["width"], y, steps=6)
+    page.mouse.up()
+    zoomed = page.evaluate(ranges, 1)
+    assert page.evaluate("plots.paused")
+    full = zoomed["t"][1] - zoomed["t"][0]
+    assert zoomed["x"][1] - zoomed["x"][0] < 0.5 * full, zoomed
+    # Values on hover: the legend gives the time and each joint's torque under the cursor.
+    page.mouse.move(box["x"] + 0.45 * box["width"], y)
+    values = page.locator("#plot_master .u-legend .u-series .u-value").all_inner_texts()
+    assert len(values) == 8 and all(v != "–" for v in values), values
+    float(values[0]), float(values[1])  # t [s], τm1 [N·m]
+    page.screenshot(path=str(OUT / "plots_zoomed.png"), timeout=SHOT_MS)
+    page.dblclick("#plot_master .u-over")  # unzoom and go on
+    assert not page.evaluate("plots.paused")
+
+
+def test_the_overrun_banner_says_what_it_means_and_how_to_clear_it(bare):
+    page = bare.open()
+    # What the page shows for a latched overrun, from the stream's own message (the
+    # console runs with overrun "report", so its loop never latches one).
+    page.evaluate(
+        """() => { live.ws.onmessage = null;  // this message stays on screen
+          const m = structuredClone(live.last);
+          m.faults.master = ["overrun"]; m.faults.slave = ["overrun"];
+          m.loop.lateness_us = 812.4; m.loop.late_ticks = 14; m.loop.missed_ticks = 3;
+          show(m); }"""
+    )
+    banner = page.inner_text("#stopped_banner")
+    assert "overrun: the control loop ran late" in banner
+    assert "Lateness now 812 µs, late ticks (over 500 µs) 14, missed deadlines 3" in banner
+    assert "until you press reset" in banner
+    assert "STOPPED" in page.inner_text("#faults")
+    page.screenshot(path=str(OUT / "overrun.png"), timeout=SHOT_MS)
+
+
+def test_a_long_obstacle_table_stays_inside_its_panel(bare, console):
+    page = bare.open()
+    _clear_stop(page)
+    widths = (
+        "[...document.querySelectorAll('main.grid > .panel')]"
+        ".map((p) => p.getBoundingClientRect().width)"
+    )
+    before = page.evaluate(widths)
+    added = []
+    for k, (x, y) in enumerate(((0.40, 0.12), (0.55, 0.16), (0.35, 0.18), (0.58, -0.20))):
+        name = f"a_very_long_obstacle_name_number_{k}_xxxxx"[:40]
+        try:
+            _api(console, "POST", "/obstacles", {"name": name, "x": x, "y": y})
+            added.append(name)
+        except urllib.error.HTTPError:
+            pass  # a spot another obstacle holds
+    try:
+        assert added
+        page.wait_for_selector(f"#obstacles td:has-text('{added[-1][:20]}')")
+        assert page.evaluate(widths) == before  # the grid did not reflow
+        assert page.evaluate("document.documentElement.scrollWidth") <= SIZE["width"]
+        table = page.locator("#obstacles").bounding_box()
+        panel = (
+            page.locator("#obstacles")
+            .locator("xpath=ancestor::*[contains(@class,'panel')][1]")
+            .bounding_box()
+        )
+        assert table["x"] + table["width"] <= panel["x"] + panel["width"] + 1
+        page.screenshot(path=str(OUT / "obstacles_long.png"), timeout=SHOT_MS)
+    finally:
+        for name in added:
+            _api(console, "DELETE", f"/obstacles/{name}")
+
+
+def test_the_study_page_shows_a_trial_live_and_aborts_it(bare, console):
+    page = bare.open()
+    _clear_stop(page)
+    study = _api(console, "POST", "/studies", {"name": "live", "trials_per_condition": 1})
+    person = _api(console, "POST", f"/studies/{study['id']}/participants", {"code": "L01"})
+    trial = _api(console, "POST", f"/participants/{person['id']}/next-trial", {"autopilot": True})
+    page.goto(f"{console}/study")
+    page.wait_for_selector(f"#study option[value='{study['id']}']", state="attached")
+    page.select_option("#study", str(study["id"]))
+    first = page.locator(f"td:first-child:text-is('{trial['id']}')")
+    row = page.locator("#trials tbody tr").filter(has=first)
+    row.locator("td.status-armed, td.status-running").wait_for(timeout=60_000)
+    # The autopilot lifts the peg: the row and the badge say running, the recorder records.
+    row.locator("td.status-running").wait_for(timeout=90_000)
+    page.wait_for_selector(f"#live:has-text('console trial {trial['control_trial_id']}: running')")
+    page.wait_for_selector(
+        f"#recorder:has-text('recording console trial {trial['control_trial_id']}')"
+    )
+    page.screenshot(path=str(OUT / "study_live.png"), full_page=True, timeout=SHOT_MS)
+    row.locator("button.abort").click()
+    row.locator("td.status-aborted").wait_for(timeout=60_000)
+    assert "aborted from the study page" in row.inner_text()
+
+
 # -- the console with its 3D view open: last, since software WebGL keeps a 2-core machine
 # busy for as long as the page is open, and the tests above need a quiet control loop.
 
@@ -653,3 +811,49 @@ def test_plots_update_with_axes_and_units(page):
     assert page.locator("#plot_error .u-title").inner_text().startswith("Torque error")
     assert "N·m" in page.locator("#plot_master").inner_text()  # the y axis's unit
     assert "t [s]" in page.locator("#plot_master").inner_text()
+
+
+def _view_frame(page):
+    """The 3D view's frame, once its scene is drawn."""
+    page.wait_for_selector("#view[src]", state="attached")
+    page.frame_locator("#view").locator("canvas").first.wait_for(timeout=180_000)
+    return page.locator("#view").element_handle().content_frame()
+
+
+_COUNT_FRAMES = """() => new Promise((done) => { let n = 0; const t0 = performance.now();
+  const tick = () => { n += 1;
+    if (performance.now() - t0 < 3000) requestAnimationFrame(tick);
+    else done(n / ((performance.now() - t0) / 1000)); };
+  requestAnimationFrame(tick); })"""
+
+
+def test_the_view_caps_its_frame_rate(page, browser):
+    # (Its labels are drawn in WebGL, not as page text: tests/server/test_scene_view.py.)
+    throttle = (Path(__file__).parents[2] / "haptwin" / "web" / "view-throttle.js").read_text()
+    blank = browser.new_page()
+    try:
+        native = blank.evaluate(_COUNT_FRAMES)
+        blank.set_content(f"<script>{throttle}</script>")  # as the view's page runs it first
+        capped = blank.evaluate(_COUNT_FRAMES)
+    finally:
+        blank.close()
+    in_view = _view_frame(page).evaluate(_COUNT_FRAMES)
+    print(f"frames per second: blank page {native:.1f}, capped {capped:.1f}, 3D view {in_view:.1f}")
+    assert capped <= 10 * 1.3, capped  # ?fps= defaults to 10
+    assert in_view <= 10 * 1.3, in_view
+    if native > 20:  # the cap, not the machine, held it down
+        assert capped < native / 2
+
+
+def test_hide_3d_closes_the_view_and_shows_it_again(page, console):
+    page.wait_for_selector("#connection.ok")
+    page.set_checked("#view_on", True)
+    assert _wait_for(lambda: _api(console, "GET", "/view")["clients"] >= 1, timeout=120)
+    page.set_checked("#view_on", False)
+    assert page.is_hidden("#view") and page.get_attribute("#view", "src") == "about:blank"
+    assert "3D view switched off" in page.inner_text("#view_note")
+    assert _wait_for(lambda: _api(console, "GET", "/view")["clients"] == 0)  # no websocket
+    assert page.evaluate("document.documentElement.scrollWidth") <= SIZE["width"]
+    page.screenshot(path=str(OUT / "view_off.png"), timeout=SHOT_MS)
+    page.set_checked("#view_on", True)
+    assert _wait_for(lambda: _api(console, "GET", "/view")["clients"] >= 1, timeout=120)

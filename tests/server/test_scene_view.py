@@ -88,3 +88,25 @@ def test_the_peg_trail_grows_while_running_and_clears_on_a_reset():
         assert view._trail == [] and view._trail_node is None
     finally:
         view.close()
+
+
+def test_holes_arms_and_obstacles_are_labelled_and_the_gizmos_are_large():
+    sim = SimConfig()
+    view = SceneView(lambda: None, sim, port=0)
+    try:
+        view.set_layout(sim.scene.layout, 0.07)
+        nodes = view.server.scene._handle_from_node_name
+        texts = {
+            name: nodes[name].text for name in nodes if name.endswith(("_hole", "master", "slave"))
+        }
+        assert texts == {
+            "/labels/start_hole": "start hole",
+            "/labels/finish_hole": "finish hole",
+            "/labels/slave": "slave",
+            "/labels/master": "master",
+        }
+        for o in sim.scene.layout.obstacles:
+            assert nodes[f"/gizmos/{o.name}/label"].text == o.name
+            assert view._gizmos[o.name].scale >= 0.2  # 20 cm handles: easy to grab
+    finally:
+        view.close()

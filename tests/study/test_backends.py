@@ -1,10 +1,12 @@
 """The study backends: Ray and local processes give the same trials for the same seeds.
 
-The Ray test starts a local Ray itself (2 CPUs) and is skipped where Ray is not
-installed (``pip install -e ".[cluster]"``).
+The Ray test starts a local Ray itself (2 CPUs). Where Ray is not installed
+(``pip install -e ".[cluster]"``) it is skipped, saying so; with ``HAPTWIN_REQUIRE_RAY=1``
+(as ``.ci/run`` sets) it fails instead.
 """
 
 import importlib.util
+import os
 import sqlite3
 
 import pytest
@@ -14,9 +16,15 @@ from haptwin.errors import ConfigError
 from haptwin.study.backends import check_backend, run_all
 
 HAVE_RAY = importlib.util.find_spec("ray") is not None
-needs_ray = pytest.mark.skipif(
-    not HAVE_RAY, reason='Ray is not installed: pip install -e ".[cluster]"'
-)
+NO_RAY = 'Ray is not installed: pip install -e ".[cluster]"'
+
+
+@pytest.fixture
+def ray_installed():
+    if not HAVE_RAY:
+        if os.environ.get("HAPTWIN_REQUIRE_RAY") == "1":
+            pytest.fail(f"HAPTWIN_REQUIRE_RAY=1 but {NO_RAY}", pytrace=False)
+        pytest.skip(NO_RAY)
 
 
 def test_unknown_backends_and_stray_addresses_are_refused():
@@ -59,9 +67,8 @@ def _trials(db_path):
     return [dict(r) for r in rows]
 
 
-@needs_ray
 @pytest.mark.slow
-def test_ray_and_local_backends_give_identical_trials(tmp_path):
+def test_ray_and_local_backends_give_identical_trials(tmp_path, ray_installed):
     import ray
 
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)

@@ -44,6 +44,7 @@ def view_info(c: Auth) -> dict:
         "frames_posed": c.view.frames_posed,
         "frames_unwatched": c.view.frames_unwatched,
         "pages": c.pages.counts(),
+        "clients": c.view.clients,
     }
 
 

@@ -18,7 +18,7 @@ from haptwin.control.ipc.layout import TrialState
 from haptwin.runtime.process import ProcessConfig
 from haptwin.runtime.supervisor import ControlSupervisor
 from haptwin.study.measures import trial_measures
-from haptwin.study.recording.recorder import TrialRecorder
+from haptwin.study.recording.recorder import RECORDER_FIFO, RECORDER_NICE, TrialRecorder
 from haptwin.study.trial_log import read_log
 
 from .full_disk import opener
@@ -84,6 +84,20 @@ def test_a_completed_trial_is_recorded_tick_by_tick_and_finalised(supervisor, re
     assert Path(done.files["rrd"]).stat().st_size > 100_000
     sidecar = json.loads(Path(done.folder, "trial.json").read_text())
     assert sidecar["status"] == "completed" and sidecar["files"] == done.files
+
+
+def test_the_recorder_thread_runs_above_the_machine_and_below_the_loop(recorder):
+    deadline = time.monotonic() + 10
+    while recorder.priority == "normal" and time.monotonic() < deadline:
+        time.sleep(0.01)
+    got = recorder.status["priority"]
+    if os.geteuid() == 0:  # root, as here and in CI: SCHED_FIFO, below the loop's 50
+        assert got == f"fifo {RECORDER_FIFO}" and 0 < RECORDER_FIFO < 50
+        tid = recorder._thread.native_id
+        assert os.sched_getscheduler(tid) & ~os.SCHED_RESET_ON_FORK == os.SCHED_FIFO
+        assert os.sched_getscheduler(0) == os.SCHED_OTHER  # the thread alone
+    else:
+        assert got in (f"nice {RECORDER_NICE}", "normal")
 
 
 @pytest.mark.parametrize(
