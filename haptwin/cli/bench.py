@@ -119,6 +119,37 @@ def batch_trial(max_seconds: float | None) -> dict:
     }
 
 
+def rebuild(times: int) -> dict:
+    """The lateness of the ticks around each StartTrial and Reset in a live control
+    process (shared pacing), ``times`` of each: the rebuild runs in a tick's slack
+    after its row (``runtime.process.REBUILDS``), so the next tick is late only if the
+    rebuild outlasts the slack. Per command: the largest lateness of the three ticks
+    from the one whose row first shows it [µs], and how many were late (> 500 µs)."""
+    out: dict[str, Any] = {}
+    with ControlSupervisor(ProcessConfig(live=True, overrun="report")) as sup:
+        reader = sup.reader()
+        ticks: dict[str, list[int]] = {"start_trial": [], "reset": []}
+        rows = []
+        for k in range(times):
+            for name, command in (
+                ("start_trial", cmd.StartTrial(participant_seed=k % 3, autopilot=True)),
+                ("reset", cmd.Reset()),
+            ):
+                ticks[name].append(int(sup.send(command).data["tick"]))
+                time.sleep(0.3)  # the arms align, the operator lifts the peg
+                rows.append(reader.poll())
+        rows.append(reader.poll())
+    table = np.concatenate(rows)
+    lateness = dict(zip(field(table, "tick").astype(int), field(table, "lateness_us"), strict=True))
+    for name, at in ticks.items():
+        worst = np.array([max(lateness.get(t + d, 0.0) for d in range(3)) for t in at])
+        out[f"{name}_lateness_us"] = percentiles(worst, ("p50", "max"))
+        out[f"{name}_late"] = int(np.sum(worst > 500.0))
+    out["times"] = times
+    out["reader_lost_rows"] = int(reader.lost)
+    return out
+
+
 def telemetry_write(writes: int) -> dict:
     """One row into the ring [µs]."""
     ring = TelemetryRing.create(capacity=8192)
@@ -261,6 +292,7 @@ def run_bench(quick: bool, dedicated: bool = True) -> dict[str, Any]:
         for mode, r in ((SHARED, result["live"]), (DEDICATED, result["live_dedicated"]))
     }
     result["telemetry_write_us"] = telemetry_write(20_000 if quick else 100_000)
+    result["rebuild"] = rebuild(5 if quick else 30)
     # In the same run as the batch trial (issue 18); minutes, so not with --quick.
     result["study"] = {"skipped": "--quick"} if quick else simulated_study()
     result["targets"] = {
@@ -270,6 +302,8 @@ def run_bench(quick: bool, dedicated: bool = True) -> dict[str, Any]:
         "live.lateness_us.p99": 100.0,
         "live.late_ticks_per_100k": 10.0,
         "live_dedicated.late_ticks_per_100k": 10.0,
+        "rebuild.start_trial_late": 0,
+        "rebuild.reset_late": 0,
     }
     return result
 

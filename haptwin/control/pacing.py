@@ -92,15 +92,10 @@ class Pacer:
         self.lateness = lateness
         return lateness
 
-    def resync(self) -> None:
-        """Start the deadlines again from the next tick and forget the recent late ticks.
-
-        The control process calls it after an explicit reset (which clears a latched
-        overrun: the late ticks behind it must not latch it again on the next tick) and
-        after a trial's start, whose rebuild of the simulated session takes a few ms in
-        one tick by design, not a loop that cannot keep up.
-        """
-        self._next = None
+    def forget_late(self) -> None:
+        """Forget the recent late ticks (an explicit reset cleared a latched overrun: the
+        late ticks behind it must not latch it again); the deadlines go on as they were,
+        so a late tick after it still counts."""
         self._recent_late.clear()
 
     @property

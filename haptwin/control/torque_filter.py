@@ -12,6 +12,8 @@ equation; the loop runs that converged gain (``TorqueKalmanFilter``), and filter
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import scipy.linalg
 from filterpy.kalman import KalmanFilter
@@ -54,7 +56,22 @@ def measurement_covariance(variance: np.ndarray) -> np.ndarray:
 
 
 def steady_state(noise: KalmanNoise, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Converged (gain K (14, 7), prior covariance P⁻ (14, 14), posterior P⁺ (14, 14))."""
+    """Converged (gain K (14, 7), prior covariance P⁻ (14, 14), posterior P⁺ (14, 14)).
+
+    Solved once per noise model and period (the Riccati solution took 1.5 ms of each
+    trial start's rebuild, inside one tick); each call gets its own copies."""
+    return tuple(a.copy() for a in _steady_state(_noise_key(noise), float(dt)))
+
+
+def _noise_key(noise: KalmanNoise) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    return tuple(map(float, noise.process)), tuple(map(float, noise.measurement))
+
+
+@functools.lru_cache(maxsize=16)
+def _steady_state(
+    key: tuple[tuple[float, ...], tuple[float, ...]], dt: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    noise = KalmanNoise(process=key[0], measurement=key[1])
     f, h = transition(dt), observation()
     q, r = (
         process_covariance(np.asarray(noise.process), dt),

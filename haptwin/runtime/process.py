@@ -2,7 +2,9 @@
 
 Per tick: wait for the deadline (live) or not (batch), drain the command pipe, run
 the session's tick (read, both sides, safety, command, step), fill the loop-health
-columns and publish the row to the telemetry ring. Nothing here writes to disk or
+columns and publish the row to the telemetry ring. A ``Reset`` or ``StartTrial``
+(``REBUILDS``) is applied after the row is published, in the tick's slack; commands
+that came after it wait for the next tick. Nothing here writes to disk or
 logs text per tick; the console reads the ring.
 
 Safety around the loop: repeated overruns latch ``overrun`` on both sides (damped
@@ -47,6 +49,10 @@ from haptwin.sim.world import SimConfig
 
 #: Ticks the arms get to ramp down to a stop before the process exits [ticks].
 STOP_TICKS = 200
+#: Commands that rebuild the simulated session (its sides, the operator, the align
+#: phase): applied after the tick's row is written, in the time left before the next
+#: deadline, so that the tick that takes one is not late.
+REBUILDS = (cmd.Reset, cmd.StartTrial)
 
 
 @dataclass(frozen=True)
@@ -194,6 +200,19 @@ def control_main(
         ring.state = ProcessState.STOPPING
         return stop_at if stop_at is not None else session.tick_count + STOP_TICKS
 
+    def apply(envelope: cmd.Envelope) -> cmd.Reply:
+        try:
+            data = session.apply(envelope.command)
+            if isinstance(envelope.command, cmd.Reset):
+                pacer.forget_late()  # a reset clears a latched overrun: it must not relatch
+            # The command acts from this tick on: telemetry rows from it show it.
+            data = {**data, "tick": session.tick_count}
+            return cmd.Reply(envelope.id, True, data=data)
+        except StopLatched as exc:
+            return cmd.Reply(envelope.id, False, str(exc), {"latched": exc.latched})
+        except HaptwinError as exc:
+            return cmd.Reply(envelope.id, False, error=str(exc))
+
     ring.state = ProcessState.RUNNING
     _send(
         replies,
@@ -217,7 +236,8 @@ def control_main(
         while True:
             lateness = pacer.wait()
             start = clock()
-            while not console_gone and commands.poll():
+            rebuild = None  # a Reset or StartTrial: applied in this tick's slack, below
+            while not console_gone and rebuild is None and commands.poll():
                 try:
                     envelope = commands.recv()
                 except (EOFError, OSError):  # the console's end closed: it is gone
@@ -236,18 +256,10 @@ def control_main(
                         cmd.Reply(envelope.id, False, error="the control process is stopping"),
                     )
                     continue
-                try:
-                    data = session.apply(envelope.command)
-                    if isinstance(envelope.command, cmd.Reset | cmd.StartTrial):
-                        pacer.resync()  # the rebuild is no overrun; a reset clears one
-                    # The command acts from this tick on: telemetry rows from it show it.
-                    data = {**data, "tick": session.tick_count}
-                    reply = cmd.Reply(envelope.id, True, data=data)
-                except StopLatched as exc:
-                    reply = cmd.Reply(envelope.id, False, str(exc), {"latched": exc.latched})
-                except HaptwinError as exc:
-                    reply = cmd.Reply(envelope.id, False, error=str(exc))
-                _send(replies, reply)
+                if isinstance(envelope.command, REBUILDS):
+                    rebuild = envelope  # commands after it wait for the next tick
+                    continue
+                _send(replies, apply(envelope))
             if signals.requested and stop_at is None:
                 stop_at = ramp_down()
             if pacer.overrun and latch_overrun:
@@ -267,6 +279,8 @@ def control_main(
                     break
             row[row_health[0]] = (clock() - start) * 1e6
             ring.write(row)
+            if rebuild is not None:  # after this tick's row: the tick keeps its deadline
+                _send(replies, apply(rebuild))
             if stop_at is not None and session.tick_count >= stop_at:
                 break
             if config.max_ticks is not None and session.tick_count >= config.max_ticks:

@@ -60,7 +60,7 @@ from haptwin.sim.hand import ElbowPlanner, Hand
 from haptwin.sim.min_jerk import min_jerk, min_jerk_duration
 from haptwin.sim.normal_blocks import NormalBlocks
 from haptwin.sim.participant import Participant
-from haptwin.sim.path_planner import NoPath, plan_puck_path
+from haptwin.sim.path_planner import NoPath, plan_puck_path, planned_puck_path
 from haptwin.task.plan import Segment, TaskGeometry, TaskView
 
 #: Nominal peak speeds [m/s] (scaled by the participant's ``speed``).
@@ -152,7 +152,7 @@ class SimulatedOperator:
         self._elbow.grip(master)
         self.elbow_reference = self._elbow.elbow
         try:
-            self._planned_slide = plan_puck_path(
+            self._planned_slide = planned_puck_path(
                 self.geometry.layout,
                 view.puck[:2],
                 self.geometry.goal_xy,

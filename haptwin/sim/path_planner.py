@@ -14,6 +14,7 @@ steering around posts.
 
 from __future__ import annotations
 
+import functools
 import heapq
 import math
 
@@ -121,3 +122,21 @@ def plan_puck_path(
         path.append(raw[j])
         i = j
     return path
+
+
+def planned_puck_path(
+    layout: TaskLayout, start_xy: np.ndarray, goal_xy: np.ndarray, margin: float = 0.015
+) -> list[np.ndarray]:
+    """``plan_puck_path``, remembered per layout, start, goal and margin: every trial
+    starts from the same place, and planning took 2.4 ms of a trial start's rebuild,
+    inside one tick. Each call gets its own copies of the waypoints."""
+    start = tuple(float(v) for v in start_xy)
+    goal = tuple(float(v) for v in goal_xy)
+    return [p.copy() for p in _planned(layout, start, goal, float(margin))]
+
+
+@functools.lru_cache(maxsize=64)
+def _planned(
+    layout: TaskLayout, start: tuple[float, ...], goal: tuple[float, ...], margin: float
+) -> tuple[np.ndarray, ...]:
+    return tuple(plan_puck_path(layout, np.array(start), np.array(goal), margin=margin))

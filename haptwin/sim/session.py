@@ -212,9 +212,8 @@ class SimSession:
         )
         self.interactive = InteractiveHand(Hand(participant, w.master.model, w.timestep, rng))
         self.autopilot = autopilot
-        master = w.master.read()
-        self.operator.start(master, w.task_view())
-        self.interactive.grip(master)
+        # The operator starts (and plans its slide) when coupling engages: _take_hold.
+        self.interactive.grip(w.master.read())
 
     def _current_coupling(self) -> CouplingConfig:
         m = self.teleop.master

@@ -84,19 +84,18 @@ def test_repeated_lateness_is_an_overrun_and_sporadic_lateness_is_not(clock):
     assert pacer.overrun
 
 
-def test_a_resync_forgets_the_late_ticks_and_restarts_the_deadlines(clock):
+def test_forgetting_the_late_ticks_clears_the_overrun_but_not_the_deadlines(clock):
     pacer = Pacer(period=0.001, live=True)
     pacer.wait()
     for _ in range(OVERRUN_LATE_TICKS):
         clock.stall(0.0016)
         pacer.wait()
     assert pacer.overrun
-    pacer.resync()  # an explicit reset cleared the latched overrun
+    pacer.forget_late()  # an explicit reset cleared the latched overrun
     assert not pacer.overrun
-    clock.stall(0.005)  # a trial's start rebuilds the session within one tick
-    pacer.resync()
-    assert pacer.wait() < 0.0005  # the next deadline starts from now: not late
     for _ in range(OVERRUN_WINDOW):
         assert pacer.wait() < 0.0005
     assert not pacer.overrun
     assert pacer.late_ticks == OVERRUN_LATE_TICKS  # the counters keep their history
+    clock.stall(0.0018)  # a tick and a rebuild in its slack took 1.8 ms: it counts
+    assert pacer.wait() > 0.0005 and pacer.late_ticks == OVERRUN_LATE_TICKS + 1
