@@ -40,7 +40,10 @@ const plots = {
       const data = [[], ...spec.series.map(() => [])];
       const chart = new uPlot({
         width, height: 120, title: `${spec.title} [${spec.unit}]`,
-        scales: { x: { time: false } },
+        // y: the data's range with a margin; a constant (a zero command) gets ±1 around
+        // it, not uPlot's 0-100.
+        scales: { x: { time: false }, y: { range: (u, min, max) => (min === max
+          ? [min - 1, max + 1] : uPlot.rangeNum(min, max, 0.1, true)) } },
         cursor: { drag: { x: true, y: false, setScale: true } },
         legend: { live: true },
         series: [{ label: "t [s]", value: (u, v) => (v == null ? "–" : v.toFixed(2)) },

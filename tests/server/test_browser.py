@@ -554,9 +554,11 @@ def test_plots_autoscale_zoom_and_give_values_on_hover(bare):
         low, high = r["y"]
         assert low <= r["data"][0] and high >= r["data"][1], (name, r)  # all data in view
         span = r["data"][1] - r["data"][0]
-        if span > 0:  # (a constant is shown on uPlot's default range)
+        if span > 0:
             varying += 1
             assert high - low <= 3 * span + 0.2 * max(abs(low), abs(high)), (name, r)
+        else:  # a constant (a zero command): ±1 around it
+            assert (low, high) == (r["data"][0] - 1, r["data"][0] + 1), (name, r)
     assert varying >= 3
     # Drag across the master's plot: it zooms on that stretch and holds still.
     box = page.locator("#plot_master .u-over").bounding_box()
