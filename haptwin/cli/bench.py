@@ -121,9 +121,9 @@ def batch_trial(max_seconds: float | None) -> dict:
 
 def rebuild(times: int) -> dict:
     """The lateness of the ticks around each StartTrial and Reset in a live control
-    process (shared pacing), ``times`` of each: the rebuild runs in a tick's slack
-    after its row (``runtime.process.REBUILDS``), so the next tick is late only if the
-    rebuild outlasts the slack. Per command: the largest lateness of the three ticks
+    process (shared pacing), ``times`` of each: the rebuild runs in steps, one in each
+    tick's slack after its row (``runtime.process.REBUILDS``), so a tick is late only
+    if a step outlasts the slack. Per command: the largest lateness of the three ticks
     from the one whose row first shows it [µs], and how many were late (> 500 µs)."""
     out: dict[str, Any] = {}
     with ControlSupervisor(ProcessConfig(live=True, overrun="report")) as sup:

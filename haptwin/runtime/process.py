@@ -3,9 +3,9 @@
 Per tick: wait for the deadline (live) or not (batch), drain the command pipe, run
 the session's tick (read, both sides, safety, command, step), fill the loop-health
 columns and publish the row to the telemetry ring. A ``Reset`` or ``StartTrial``
-(``REBUILDS``) is applied after the row is published, in the tick's slack; commands
-that came after it wait for the next tick. Nothing here writes to disk or
-logs text per tick; the console reads the ring.
+(``REBUILDS``) runs in steps of a few hundred µs, one after each tick's row, in its
+slack; the commands behind it wait, and an E-STOP cancels it and acts at once.
+Nothing here writes to disk or logs text per tick; the console reads the ring.
 
 Safety around the loop: repeated overruns latch ``overrun`` on both sides (damped
 stop, until the operator's reset), unless ``overrun="report"`` asks only to count
@@ -24,6 +24,8 @@ from __future__ import annotations
 import gc
 import os
 import time
+from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 
@@ -50,9 +52,13 @@ from haptwin.sim.world import SimConfig
 #: Ticks the arms get to ramp down to a stop before the process exits [ticks].
 STOP_TICKS = 200
 #: Commands that rebuild the simulated session (its sides, the operator, the align
-#: phase): applied after the tick's row is written, in the time left before the next
-#: deadline, so that the tick that takes one is not late.
+#: phase): run in steps after the ticks' rows, in the time left before each next
+#: deadline, so that no tick waits for them (``SimSession.rebuild_steps``).
 REBUILDS = (cmd.Reset, cmd.StartTrial)
+
+
+class _NotYet(Exception):  # noqa: N818 - a control-flow signal, not an error
+    """A rebuild's step that was not its last (``control_main``)."""
 
 
 @dataclass(frozen=True)
@@ -200,18 +206,48 @@ def control_main(
         ring.state = ProcessState.STOPPING
         return stop_at if stop_at is not None else session.tick_count + STOP_TICKS
 
-    def apply(envelope: cmd.Envelope) -> cmd.Reply:
+    def replied(envelope: cmd.Envelope, run: Callable[[], dict]) -> cmd.Reply:
         try:
-            data = session.apply(envelope.command)
+            data = run()
             if isinstance(envelope.command, cmd.Reset):
                 pacer.forget_late()  # a reset clears a latched overrun: it must not relatch
             # The command acts from this tick on: telemetry rows from it show it.
-            data = {**data, "tick": session.tick_count}
-            return cmd.Reply(envelope.id, True, data=data)
+            return cmd.Reply(envelope.id, True, data={**data, "tick": session.tick_count})
         except StopLatched as exc:
             return cmd.Reply(envelope.id, False, str(exc), {"latched": exc.latched})
         except HaptwinError as exc:
             return cmd.Reply(envelope.id, False, error=str(exc))
+
+    # The commands in order. A Reset or StartTrial runs in steps, one in each tick's slack
+    # after its row (SimSession.rebuild_steps), while the commands behind it wait; an
+    # E-STOP or a stop of the process acts at once and cancels it (it has changed nothing
+    # before its last step).
+    waiting: deque[cmd.Envelope] = deque()
+    rebuild: list = []  # [envelope, steps] of the Reset or StartTrial under way
+
+    def cancel_rebuild(why: str) -> None:
+        if rebuild:
+            envelope, steps = rebuild
+            steps.close()
+            rebuild.clear()
+            _send(replies, cmd.Reply(envelope.id, False, error=why))
+
+    def step_rebuild() -> None:
+        envelope, steps = rebuild
+
+        def last_step() -> dict:
+            try:
+                next(steps)
+            except StopIteration as end:
+                return end.value
+            raise _NotYet
+
+        try:
+            reply = replied(envelope, last_step)
+        except _NotYet:
+            return
+        rebuild.clear()
+        _send(replies, reply)
 
     ring.state = ProcessState.RUNNING
     _send(
@@ -236,8 +272,7 @@ def control_main(
         while True:
             lateness = pacer.wait()
             start = clock()
-            rebuild = None  # a Reset or StartTrial: applied in this tick's slack, below
-            while not console_gone and rebuild is None and commands.poll():
+            while not console_gone and commands.poll():
                 try:
                     envelope = commands.recv()
                 except (EOFError, OSError):  # the console's end closed: it is gone
@@ -250,18 +285,27 @@ def control_main(
                     _send(replies, cmd.Reply(envelope.id, True))
                     stop_at = ramp_down()
                     continue
-                if stop_at is not None:  # nothing may lift the stop of a process that ends
+                if stop_at is None and isinstance(envelope.command, cmd.EStop):
+                    cancel_rebuild("interrupted by the E-STOP")
+                    _send(replies, replied(envelope, lambda e=envelope: session.apply(e.command)))
+                    continue
+                waiting.append(envelope)
+            while waiting and not rebuild and stop_at is None:
+                envelope = waiting.popleft()
+                if isinstance(envelope.command, REBUILDS):
+                    rebuild[:] = [envelope, session.rebuild_steps(envelope.command)]
+                else:
+                    _send(replies, replied(envelope, lambda e=envelope: session.apply(e.command)))
+            if signals.requested and stop_at is None:
+                stop_at = ramp_down()
+            if stop_at is not None:  # nothing may lift the stop of a process that ends
+                cancel_rebuild("the control process is stopping")
+                while waiting:
+                    envelope = waiting.popleft()
                     _send(
                         replies,
                         cmd.Reply(envelope.id, False, error="the control process is stopping"),
                     )
-                    continue
-                if isinstance(envelope.command, REBUILDS):
-                    rebuild = envelope  # commands after it wait for the next tick
-                    continue
-                _send(replies, apply(envelope))
-            if signals.requested and stop_at is None:
-                stop_at = ramp_down()
             if pacer.overrun and latch_overrun:
                 for side in (session.teleop.master, session.teleop.slave):
                     side.safety.latch(Fault.OVERRUN)
@@ -279,8 +323,8 @@ def control_main(
                     break
             row[row_health[0]] = (clock() - start) * 1e6
             ring.write(row)
-            if rebuild is not None:  # after this tick's row: the tick keeps its deadline
-                _send(replies, apply(rebuild))
+            if rebuild:  # after this tick's row: the tick keeps its deadline
+                step_rebuild()
             if stop_at is not None and session.tick_count >= stop_at:
                 break
             if config.max_ticks is not None and session.tick_count >= config.max_ticks:

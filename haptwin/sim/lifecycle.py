@@ -76,14 +76,17 @@ class SimLifecycle:
         """What later walks keep clear of (a walk under way keeps its checked path)."""
         self.keepout = Keepout.of(layout, self.startup.clearance)
 
-    def walk_refusal(self, q_master: np.ndarray, q_slave: np.ndarray) -> str:
-        """Why the path check refuses the walk from ``q_slave`` to ``q_master`` (the whole
-        path at once, a few milliseconds: for a reset, between ticks); empty if it passes."""
+    def walk_check(self, q_master: np.ndarray, q_slave: np.ndarray) -> PathCheck:
+        """The path check of the walk from ``q_slave`` to ``q_master``, not yet run: a
+        reset advances it a few samples at a time (``SimSession.rebuild_steps``)."""
         path = align_walk(q_slave, q_master)
         what = "align walk to the master's pose"
-        return PathCheck(
-            self.slave_model, self.keepout, path, self.limits, JOINT_MARGIN, what
-        ).run()
+        return PathCheck(self.slave_model, self.keepout, path, self.limits, JOINT_MARGIN, what)
+
+    def walk_refusal(self, q_master: np.ndarray, q_slave: np.ndarray) -> str:
+        """Why the path check refuses the walk from ``q_slave`` to ``q_master`` (the whole
+        path at once); empty if it passes."""
+        return self.walk_check(q_master, q_slave).run()
 
     @property
     def refused(self) -> bool:

@@ -8,6 +8,7 @@ The control process (``runtime.process``) runs it paced at 1 kHz or as fast as i
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Generator
 
 import numpy as np
 
@@ -28,6 +29,7 @@ from haptwin.control.ipc.layout import (
 from haptwin.control.latched import latched_faults, moves_an_arm, refuse_while_latched
 from haptwin.control.link import LinkConfig
 from haptwin.control.master_side import MasterOutput
+from haptwin.control.path_check import CHECKS_PER_TICK
 from haptwin.control.slave_side import SlaveOutput
 from haptwin.control.teleop import Teleoperation, TickResult
 from haptwin.control.torque_filter import calibrate
@@ -108,6 +110,25 @@ _TRIAL_CLOCK = INDEX["trial_clock"]
 _PHASE_M, _PHASE_S = INDEX["phase_m"], INDEX["phase_s"]
 _Z3, _Z7 = np.zeros(3), np.zeros(7)
 _Z3.flags.writeable = _Z7.flags.writeable = False
+
+
+@dataclasses.dataclass
+class _Hands:
+    """A participant's simulated operator and interactive hand, built ahead of use."""
+
+    participant_seed: int
+    geometry: TaskGeometry
+    operator: SimulatedOperator
+    interactive: InteractiveHand
+
+
+def _run_steps(steps: Generator[None, None, dict]) -> dict:
+    """Run a command's steps (``SimSession.rebuild_steps``) at once; its reply data."""
+    while True:
+        try:
+            next(steps)
+        except StopIteration as done:
+            return done.value
 
 
 class CommandRefused(HaptwinError):
@@ -192,9 +213,13 @@ class SimSession:
     # -- set-up ----------------------------------------------------------------------
 
     def _build(self, participant_seed: int, autopilot: bool, coupling: CouplingConfig) -> None:
+        """New sides and hands for ``coupling`` and the participant, at once."""
+        self._install(self._new_teleop(coupling), self._new_hands(participant_seed), autopilot)
+
+    def _new_teleop(self, coupling: CouplingConfig) -> Teleoperation:
+        """Both sides, for ``coupling`` (nothing of the running ones changes)."""
         w = self.world
-        self.geometry = TaskGeometry(self.layout)
-        self.teleop = Teleoperation(
+        return Teleoperation(
             w.master.model,
             w.slave.model,
             coupling,
@@ -203,17 +228,32 @@ class SimSession:
             link=self.link,
             passivity=self.passivity,
         )
-        self.participant_seed = participant_seed
+
+    def _new_hands(self, participant_seed: int) -> _Hands:
+        """The participant's simulated operator and interactive hand (not yet installed)."""
+        w = self.world
+        geometry = TaskGeometry(self.layout)
         participant = Participant.draw(participant_seed)
         # Both hands draw their tremor from one stream, in tick order, as before blocks.
         rng = NormalBlocks(np.random.default_rng([w.config.seed, participant_seed, 7]), 3)
-        self.operator = SimulatedOperator(
-            participant, self.geometry, w.master.model, w.timestep, rng, self.segment_timeout
+        operator = SimulatedOperator(
+            participant, geometry, w.master.model, w.timestep, rng, self.segment_timeout
         )
-        self.interactive = InteractiveHand(Hand(participant, w.master.model, w.timestep, rng))
+        interactive = InteractiveHand(Hand(participant, w.master.model, w.timestep, rng))
+        return _Hands(participant_seed, geometry, operator, interactive)
+
+    def _install(self, teleop: Teleoperation, hands: _Hands, autopilot: bool) -> None:
+        """Run from now on with ``teleop`` and ``hands``; the operator starts (and plans
+        its slide) when coupling engages (``_take_hold``)."""
+        self.teleop = teleop
+        self.participant_seed = hands.participant_seed
+        self.geometry, self.operator, self.interactive = (
+            hands.geometry,
+            hands.operator,
+            hands.interactive,
+        )
         self.autopilot = autopilot
-        # The operator starts (and plans its slide) when coupling engages: _take_hold.
-        self.interactive.grip(w.master.read())
+        self.interactive.grip(self.world.master.read())
 
     def _current_coupling(self) -> CouplingConfig:
         m = self.teleop.master
@@ -229,18 +269,53 @@ class SimSession:
         weights, fixtures, obstacles and the puck stay. A trial still armed or running is
         aborted first (reason "reset"), so its end is seen and recorded; otherwise the
         trial goes idle."""
+        _run_steps(self.rebuild_steps(cmd.Reset()))
+
+    def rebuild_steps(self, command: cmd.Reset | cmd.StartTrial) -> Generator[None, None, dict]:
+        """``command`` (a Reset or a StartTrial) in steps of a few hundred µs, for the
+        control loop to run in the slack of successive ticks (``runtime.process``).
+
+        The first step refuses (``HaptwinError``) before anything changes. The arms go on
+        under the running sides until the last step, which swaps in the new ones; its
+        return value is the command's reply data. ``_run_steps`` runs them all at once."""
+        if isinstance(command, cmd.StartTrial):
+            self._refuse_while_latched()
+            self.trial.refuse_while_live()
+            if command.trial_id is not None and command.trial_id == self.trial.id:
+                raise CommandRefused(f"trial {self.trial.id} has run already")
+            seed, autopilot = command.participant_seed, bool(command.autopilot)
+        else:
+            m, s = self.world.master.read(), self.world.slave.read()
+            check = self.lifecycle.walk_check(m.q, s.q)
+            while not check.advance(CHECKS_PER_TICK):
+                yield
+            # no checked walk from where they stand (e.g. the peg in the finish hole):
+            # the reset places them at the neutral pose
+            homing = self.lifecycle.refused or bool(check.reason)
+            seed, autopilot = self.participant_seed, self.autopilot
+        yield
+        teleop = self._new_teleop(self._current_coupling())
+        yield
+        hands = self._new_hands(seed)
+        yield
+        if isinstance(command, cmd.StartTrial):
+            self._to_start_pose(teleop, hands, autopilot)
+            return {
+                "trial_id": self.arm_trial(
+                    command.max_time_s, command.max_armed_s, command.trial_id
+                )
+            }
         ending = self.trial.abort(self.world.time, "reset")
-        m, s = self.world.master.read(), self.world.slave.read()
-        if self.lifecycle.refused or self.lifecycle.walk_refusal(m.q, s.q):
-            # no checked walk from where they stand (e.g. the peg in the finish hole)
-            self._to_start_pose(keep_faults=False, keep_trial=ending)
-            return
+        if homing:
+            self._to_start_pose(teleop, hands, autopilot, keep_faults=False, keep_trial=ending)
+            return {}
         for arm in (self.world.master, self.world.slave):
             arm.recover()
-        self._build(self.participant_seed, self.autopilot, self._current_coupling())
+        self._install(teleop, hands, autopilot)
         if not ending:
             self.trial.clear()
         self._begin_align()
+        return {}
 
     def _begin_align(self) -> None:
         """ALIGN from the arms' present states; the hands let go of the master."""
@@ -258,14 +333,21 @@ class SimSession:
                 self.interactive.set_target(self._pending_target, self.world.time)
                 self._pending_target = None
 
-    def _to_start_pose(self, keep_faults: bool = True, keep_trial: bool = False) -> None:
-        """Both arms to the neutral pose, filters restarted, trial idle (unless
-        ``keep_trial``). The sides are rebuilt; their latched faults are carried over
-        unless ``keep_faults`` is False, which only ``reset`` passes (a trial's start
-        refuses first while one is latched)."""
+    def _to_start_pose(
+        self,
+        teleop: Teleoperation,
+        hands: _Hands,
+        autopilot: bool,
+        keep_faults: bool = True,
+        keep_trial: bool = False,
+    ) -> None:
+        """Both arms to the neutral pose under the new ``teleop`` and ``hands`` (filters
+        restarted), trial idle (unless ``keep_trial``). The running sides' latched faults
+        are carried over unless ``keep_faults`` is False, which only a reset passes (a
+        trial's start refuses first while one is latched)."""
         faults = (self.teleop.master.safety.faults, self.teleop.slave.safety.faults)
         self.world.reset()
-        self._build(self.participant_seed, self.autopilot, self._current_coupling())
+        self._install(teleop, hands, autopilot)
         if keep_faults:
             for side, kept in zip((self.teleop.master, self.teleop.slave), faults, strict=True):
                 for fault in kept:
@@ -344,22 +426,12 @@ class SimSession:
                 self._set_hand_target(np.array([x, y, z]))
             case cmd.SetAutopilot(on=on):
                 self._set_autopilot(bool(on))
-            case cmd.StartTrial(
-                participant_seed=seed, autopilot=on, max_time_s=limit, max_armed_s=armed
-            ):
-                self.trial.refuse_while_live()
-                if command.trial_id is not None and command.trial_id == self.trial.id:
-                    raise CommandRefused(f"trial {self.trial.id} has run already")
-                self.participant_seed = seed
-                self.autopilot = bool(on)
-                self._to_start_pose()
-                return {"trial_id": self.arm_trial(limit, armed, command.trial_id)}
+            case cmd.StartTrial() | cmd.Reset():
+                return _run_steps(self.rebuild_steps(command))
             case cmd.GetTrial():
                 return self.trial_status()
             case cmd.StopTrial(reason=reason):
                 self.trial.stop(self.world.time, reason)
-            case cmd.Reset():
-                self.reset()
             case cmd.EStop():
                 self.teleop.estop()
                 self.trial.abort(self.world.time, "e-stop")

@@ -147,3 +147,56 @@ def test_killing_a_reader_leaves_the_loop_unaffected(sup):
     assert not unbits(field(rows[-1], "faults_m"), FAULT_BITS)
     assert not unbits(field(rows[-1], "faults_s"), FAULT_BITS)
     assert sup.alive
+
+
+def _send_together(sup, *commands, timeout=5.0):
+    """Send ``commands`` back to back, as a busy console may; their replies in the order
+    they came."""
+    with sup._lock:
+        ids = []
+        for k, command in enumerate(commands):
+            ids.append(10_000 + k)
+            sup._commands.send(cmd.Envelope(ids[-1], command))
+        got = []
+        deadline = time.monotonic() + timeout
+        while len(got) < len(ids) and time.monotonic() < deadline:
+            if sup._replies.poll(0.01):
+                reply = sup._replies.recv()
+                if reply.id in ids:
+                    got.append(reply)
+    assert len(got) == len(ids), got
+    return got
+
+
+def test_commands_behind_a_trial_start_wait_for_it(sup):
+    sup.send(cmd.Reset())
+    start, condition = _send_together(
+        sup,
+        cmd.StartTrial(participant_seed=0, autopilot=True),
+        cmd.SetCondition("position"),
+    )
+    assert start.ok and start.id < condition.id  # answered in order
+    assert condition.ok and condition.data["tick"] >= start.data["tick"]
+    assert sup.send(cmd.GetTrial()).data["state"] in ("armed", "running")
+    sup.send(cmd.StopTrial("test over"))
+    sup.send(cmd.SetCondition("none"))
+    sup.send(cmd.Reset())
+
+
+def test_an_estop_during_a_trial_start_cancels_it_and_latches(sup):
+    sup.send(cmd.Reset())
+    before = sup.send(cmd.GetTrial()).data
+    start, estop = sorted(
+        _send_together(sup, cmd.StartTrial(participant_seed=0, autopilot=True), cmd.EStop()),
+        key=lambda r: r.id,
+    )
+    # The E-STOP, a few µs behind, acts at once: it cancels the rebuild under way, or the
+    # start, still waiting, is then refused by the latched stop.
+    assert estop.ok
+    assert not start.ok and ("E-STOP" in start.error or "estop latched" in start.error), start
+    after = sup.send(cmd.GetTrial()).data
+    assert after["state"] == before["state"] != "armed"  # no trial started
+    reader = sup.reader()
+    rows = wait_rows(reader)
+    assert "estop" in unbits(int(field(rows[-1], "faults_m")), FAULT_BITS)
+    sup.send(cmd.Reset())

@@ -155,11 +155,21 @@ def _api(console, method, path, body=None):
 
 
 def _clear_stop(page):
-    """Reset from the STOPPED banner if a stop is latched (an overrun of this loaded
-    machine may have latched one), and wait for the arms to be clear."""
+    """Reset, and wait for the arms to be clear and coupled. A reset while the master
+    still moves (an earlier test's hand target) fails its align phase and latches
+    ``startup``, as on a real pair; then the next reset, from where it came to rest,
+    aligns."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
     page.wait_for_selector("#connection.ok")
-    # The banner may not be up yet when the page has just opened: reset unconditionally.
-    page.evaluate("api('POST', '/reset')")
+    for attempt in range(3):
+        # The banner may not be up yet when the page has just opened: reset unconditionally.
+        page.evaluate("api('POST', '/reset')")
+        try:
+            page.wait_for_selector("#faults.ok", timeout=40_000)
+            return
+        except PlaywrightTimeout:
+            print(f"after reset {attempt + 1}: {page.inner_text('#faults')}")
     page.wait_for_selector("#faults.ok")
 
 
@@ -536,6 +546,8 @@ def test_a_hidden_tab_stops_the_3d_view_posing(bare, console):
     _set_hidden(page, False)
     assert _wait_for(lambda: _api(console, "GET", "/view")["frames_posed"] > hidden["frames_posed"])
     _api(console, "PUT", "/hand", {"x": x0[0], "y": x0[1], "z": x0[2]})
+    # back where it was before the next test resets
+    assert _wait_for(lambda: abs(_api(console, "GET", "/state")["master"]["x"][2] - x0[2]) < 0.01)
 
 
 def test_plots_autoscale_zoom_and_give_values_on_hover(bare):

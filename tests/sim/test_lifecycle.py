@@ -6,8 +6,9 @@ import pytest
 from haptwin.control.ik import solve_ik
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.lab_link import Phase
-from haptwin.control.ipc.layout import field
+from haptwin.control.ipc.layout import TrialState, field
 from haptwin.control.lab_config import StartupConfig
+from haptwin.control.latched import StopLatched
 from haptwin.sim.session import SimSession
 
 STARTUP = StartupConfig()
@@ -148,3 +149,35 @@ def test_a_reset_with_the_peg_in_the_finish_hole_places_the_arms_at_the_start(se
     assert session.latched == []
     _, row = ticks_to_couple(session)
     np.testing.assert_allclose(field(row, "q_s"), world.neutral_q, atol=0.01)
+
+
+def test_a_trial_start_changes_nothing_before_its_last_step():
+    session = SimSession(autopilot=True)
+    for _ in range(50):
+        session.tick()
+    teleop, state = session.teleop, session.trial_state
+    steps = session.rebuild_steps(cmd.StartTrial(participant_seed=1, autopilot=True))
+    taken = 0
+    with pytest.raises(StopIteration) as done:
+        while True:
+            next(steps)
+            taken += 1
+            assert session.teleop is teleop and session.trial_state == state  # not yet
+            session.tick()  # the arms go on under the running sides meanwhile
+    assert taken == 3  # checks, the sides, the hands; the swap is the last step
+    assert done.value.value["trial_id"] == session.trial_id
+    assert session.teleop is not teleop and session.trial_state == TrialState.ARMED
+    assert session.participant_seed == 1
+
+
+def test_a_refused_or_cancelled_rebuild_changes_nothing():
+    session = SimSession(autopilot=True)
+    session.apply(cmd.EStop())
+    teleop = session.teleop
+    with pytest.raises(StopLatched):  # refused at its first step
+        next(session.rebuild_steps(cmd.StartTrial(participant_seed=0, autopilot=True)))
+    steps = session.rebuild_steps(cmd.Reset())
+    next(steps)
+    next(steps)
+    steps.close()  # what an E-STOP during it does
+    assert session.teleop is teleop and "estop" in session.latched
