@@ -73,6 +73,41 @@ def tick_compute(condition: Condition, ticks: int) -> dict:
     return percentiles(durations[ticks // 10 :] * 1e6)
 
 
+def _spin(n: int) -> float:
+    acc = 0.0
+    for i in range(n):
+        acc += i * 0.5
+    return acc
+
+
+def constant_work(ticks: int, target_us: float) -> dict:
+    """The timing of ``tick_compute`` around a workload of constant cost: a plain Python
+    loop calibrated to take ``target_us`` [µs], with a world step between runs as there.
+    Its spread (p99 over p50) is what this machine and the interleaved physics add to
+    any tick of that length (interrupts, the hypervisor, caches), not what the control
+    code varies by."""
+    clock = time.perf_counter
+    start = clock()
+    _spin(100_000)
+    n = max(1, round(100_000 * target_us * 1e-6 / (clock() - start)))
+    world = TwinWorld()
+    zero = np.zeros(7)
+    durations = np.empty(ticks)
+    gc.collect()
+    gc.disable()
+    try:
+        for k in range(ticks):
+            start = clock()
+            _spin(n)
+            durations[k] = clock() - start
+            world.master.write(zero)
+            world.slave.write(zero)
+            world.step()
+    finally:
+        gc.enable()
+    return percentiles(durations[ticks // 10 :] * 1e6)
+
+
 def world_step(steps: int) -> dict:
     """One world step with both drivers [µs]."""
     world = TwinWorld()
@@ -277,6 +312,7 @@ def run_bench(quick: bool, dedicated: bool = True) -> dict[str, Any]:
     ticks = 5_000 if quick else 30_000
     result: dict[str, Any] = {"quick": quick}
     result["tick_compute_us"] = {c.value: tick_compute(c, ticks) for c in Condition}
+    result["constant_work_us"] = constant_work(ticks, result["tick_compute_us"]["torque"]["p50"])
     result["world_step_us"] = world_step(ticks)
     batch = batch_trial(5.0 if quick else None)
     result["batch_tick_us"] = batch["tick_us"]

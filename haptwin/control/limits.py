@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from haptwin.control import kernels
 from haptwin.errors import ConfigError
 
 #: Margin [N·m/s] kept under the robot's torque rate limit, as libfranka's ``kLimitEps``
@@ -67,14 +68,15 @@ class TorqueLimits:
         return max(self.rate_max - RATE_MARGIN, 0.5 * self.rate_max) * dt
 
 
-def clamp_and_rate_limit(
+def clamp_and_rate_limit_reference(
     tau: np.ndarray,
     tau_last: np.ndarray,
     tau_max: np.ndarray,
     max_step: float,
     tau_min: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Clamp ``tau`` to ±``tau_max``, then move at most ``max_step`` from ``tau_last``.
+    """Clamp ``tau`` to ±``tau_max``, then move at most ``max_step`` from ``tau_last``
+    (in numpy: the law as it reads; ``clamp_and_rate_limit`` runs its compiled twin).
 
     As libfranka's ``limitRate`` and franka_ros's ``saturateTorqueRate``: the change
     from the last command is bounded after the magnitude clamp, so a command within the
@@ -95,6 +97,24 @@ def clamp_and_rate_limit(
     np.minimum(out, tau_last + max_step, out=out)
     np.maximum(out, tau_last - max_step, out=out)
     return out
+
+
+def clamp_and_rate_limit(
+    tau: np.ndarray,
+    tau_last: np.ndarray,
+    tau_max: np.ndarray,
+    max_step: float,
+    tau_min: np.ndarray | None = None,
+) -> np.ndarray:
+    """``clamp_and_rate_limit_reference`` (same arguments, same result, a new array),
+    through its compiled twin ``kernels.clamp_and_rate_limit`` for (7,) float vectors."""
+    tau = np.asarray(tau, dtype=float)
+    last = np.asarray(tau_last, dtype=float)
+    top = np.asarray(tau_max, dtype=float)
+    low = -top if tau_min is None else np.asarray(tau_min, dtype=float)
+    if tau.ndim == 1 and tau.shape == last.shape == top.shape == low.shape:
+        return kernels.clamp_and_rate_limit(tau, last, top, float(max_step), low)
+    return clamp_and_rate_limit_reference(tau, tau_last, tau_max, max_step, tau_min)
 
 
 # -- joint position limits, per robot type ---------------------------------------------

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from haptwin.control import kernels
 from haptwin.errors import ConfigError
 
 #: Regularisation λ² of (J Jᵀ) [m²]: negligible away from singularities, keeps it invertible.
@@ -80,21 +81,20 @@ def handle_force(tau: np.ndarray, jacobian: np.ndarray) -> np.ndarray:
     return wrench[:3]
 
 
-def cap_master_torque(
+def cap_scale_reference(
     tau: np.ndarray, jacobian: np.ndarray, tau_max: np.ndarray, force_max: float
-) -> tuple[np.ndarray, float]:
-    """(capped torque [N·m] (7,), scale s ∈ [0, 1]): ``s · tau`` with the largest ``s``
-    that keeps every |s τ_i| ≤ ``tau_max``_i and the handle force ≤ ``force_max`` [N].
+) -> float:
+    """The scale s ∈ [0, 1] of ``cap_master_torque``, in numpy: the law as it reads.
 
-    ``s == 1`` (``tau`` returned as is) when the cap does not bite. A non-finite
-    ``tau`` passes unchanged, for the safety stage to latch ``non_finite``; this never raises.
+    The loop runs its compiled twin, ``kernels.cap_scale``, which equals this
+    (``tests/control/test_kernels.py``).
     """
     tau = np.asarray(tau, dtype=float)
     if not np.all(np.isfinite(tau)):
-        return tau, 1.0
+        return 1.0
     biggest = np.abs(tau)
     if not np.any(biggest):
-        return tau, 1.0
+        return 1.0
     scale = 1.0
     over = biggest > tau_max
     if np.any(over):
@@ -104,9 +104,30 @@ def cap_master_torque(
     except np.linalg.LinAlgError:
         force = math.inf
     if not math.isfinite(force):  # a broken Jacobian bounds nothing: render nothing
-        scale = 0.0
-    elif force * scale > force_max:
+        return 0.0
+    if force * scale > force_max:
         scale = force_max / force
+    return min(scale, 1.0)
+
+
+def cap_master_torque(
+    tau: np.ndarray, jacobian: np.ndarray, tau_max: np.ndarray, force_max: float
+) -> tuple[np.ndarray, float]:
+    """(capped torque [N·m] (7,), scale s ∈ [0, 1]): ``s · tau`` with the largest ``s``
+    that keeps every |s τ_i| ≤ ``tau_max``_i and the handle force ≤ ``force_max`` [N]
+    (``cap_scale_reference``, here through its compiled twin ``kernels.cap_scale``).
+
+    ``s == 1`` (``tau`` returned as is) when the cap does not bite. A non-finite
+    ``tau`` passes unchanged, for the safety stage to latch ``non_finite``; a broken
+    Jacobian gives s = 0. This never raises.
+    """
+    tau = np.asarray(tau, dtype=float)
+    j = np.asarray(jacobian, dtype=float)
+    limit = np.asarray(tau_max, dtype=float)
+    if tau.shape == (7,) and j.shape == (6, 7) and limit.shape == (7,):
+        scale = kernels.cap_scale(tau, j, limit, float(force_max), _REGULARISATION)
+    else:
+        scale = cap_scale_reference(tau, j, limit, force_max)
     if scale >= 1.0:
         return tau, 1.0
     return tau * scale, scale

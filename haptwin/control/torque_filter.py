@@ -18,6 +18,7 @@ import numpy as np
 import scipy.linalg
 from filterpy.kalman import KalmanFilter
 
+from haptwin.control import kernels
 from haptwin.control.config import KalmanNoise
 from haptwin.control.finite import all_finite
 from haptwin.errors import ConfigError
@@ -106,7 +107,7 @@ class TorqueKalmanFilter:
     """The eq. 4-5 filter at its converged gain: ``x⁺ = x⁻ + K (z − H x⁻)``, ``x⁻ = F x⁺``.
 
     Per tick that is ``x ← A x + K z`` with ``A = (I − K H) F``: two small matrix
-    products and no allocation beyond numpy's temporaries.
+    products, run by the compiled ``kernels.affine_update``.
     """
 
     def __init__(self, noise: KalmanNoise, dt: float) -> None:
@@ -130,8 +131,8 @@ class TorqueKalmanFilter:
         the state.
         """
         z = np.asarray(z, dtype=float)
-        if all_finite(z):
-            self._x = self._a @ self._x + self.gain @ z
+        if z.shape == (N_JOINTS,) and all_finite(z):
+            self._x = kernels.affine_update(self._a, self._x, self.gain, z)
         else:
             self._x = transition(self.dt) @ self._x
         return self._x[:N_JOINTS]

@@ -16,6 +16,9 @@ def test_bench_quick_prints_every_figure_as_json():
     for condition in ("none", "position", "torque"):
         assert set(result["tick_compute_us"][condition]) == {"p50", "p99", "p999"}
         assert result["tick_compute_us"][condition]["p50"] > 0
+    # the control workload, calibrated to the torque tick's median
+    work, torque = result["constant_work_us"], result["tick_compute_us"]["torque"]
+    assert 0.3 * torque["p50"] < work["p50"] < 3.0 * torque["p50"] and work["p99"] >= work["p50"]
     assert set(result["world_step_us"]) == {"p50", "p99"}
     assert set(result["batch_tick_us"]) == {"p50", "p99"}
     assert result["batch_realtime_factor"] > 0

@@ -1,0 +1,143 @@
+"""Compiled (numba) versions of the loop's steps where a profile shows numpy's per-call
+overhead, not arithmetic, to be the cost.
+
+Each kernel computes exactly what a pure numpy function elsewhere defines, and that
+function stays the readable law; ``tests/control/test_kernels.py`` checks each pair on
+random and edge-case inputs. A profile of ``haptwin bench``'s torque tick (py-spy,
+30,000 ticks) put 30 % of the tick in the master cap alone, most of it in
+``np.linalg.solve``'s checks and ``np.eye`` on a 6 × 6 system, and 8 % in the clamp and
+rate limit's four ufunc calls on 7 numbers.
+
+The kernels are compiled for their one signature when this module is imported, from
+numba's cache when it has them (``cache=True``), so no first call inside the 1 kHz loop
+waits for a compiler.
+
+| kernel | pure definition |
+|---|---|
+| ``cap_scale`` | ``master_cap.cap_scale_reference`` |
+| ``clamp_and_rate_limit`` | ``limits.clamp_and_rate_limit_reference`` |
+| ``affine_update`` | ``A @ x + K @ z`` (``torque_filter.TorqueKalmanFilter.update``) |
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+# Inputs are typed read-only, any layout: writable arrays, views and the read-only ones
+# of cached gains all match the one compiled signature; outputs are new arrays.
+_VEC = numba.types.Array(numba.float64, 1, "A", readonly=True)
+_MAT = numba.types.Array(numba.float64, 2, "A", readonly=True)
+_OUT = numba.float64[::1]
+
+
+@numba.njit(numba.float64(_VEC, _MAT, _VEC, numba.float64, numba.float64), cache=True)
+def cap_scale(
+    tau: np.ndarray, jacobian: np.ndarray, tau_max: np.ndarray, force_max: float, lam2: float
+) -> float:
+    """The scale s ∈ [0, 1] of ``master_cap.cap_master_torque``: the largest s with every
+    |s τ_i| ≤ ``tau_max``_i and the handle force of s τ ≤ ``force_max`` [N]; 1 for a
+    non-finite or zero ``tau``, 0 for a Jacobian that bounds nothing.
+
+    The handle force solves (J Jᵀ + λ² I) w = J τ by Gaussian elimination with partial
+    pivoting (what ``np.linalg.solve``'s LAPACK ``gesv`` does) and takes ‖w_{1:3}‖.
+    """
+    n = tau.shape[0]
+    biggest = 0.0
+    for i in range(n):
+        if not math.isfinite(tau[i]):
+            return 1.0
+        biggest = max(biggest, abs(tau[i]))
+    if biggest == 0.0:
+        return 1.0
+    scale = 1.0
+    for i in range(n):
+        a = abs(tau[i])
+        if a > tau_max[i]:
+            scale = min(scale, tau_max[i] / a)
+    m = jacobian.shape[0]
+    system = np.empty((m, m + 1))
+    for r in range(m):
+        for c in range(m):
+            acc = 0.0
+            for k in range(n):
+                acc += jacobian[r, k] * jacobian[c, k]
+            system[r, c] = acc
+        system[r, r] += lam2
+        acc = 0.0
+        for k in range(n):
+            acc += jacobian[r, k] * tau[k]
+        system[r, m] = acc
+    singular = False
+    for col in range(m):
+        pivot = col
+        for r in range(col + 1, m):
+            if abs(system[r, col]) > abs(system[pivot, col]):
+                pivot = r
+        if system[pivot, col] == 0.0:
+            singular = True
+            break
+        if pivot != col:
+            for c in range(m + 1):
+                system[col, c], system[pivot, c] = system[pivot, c], system[col, c]
+        for r in range(col + 1, m):
+            f = system[r, col] / system[col, col]
+            for c in range(col, m + 1):
+                system[r, c] -= f * system[col, c]
+    force = math.inf
+    if not singular:
+        wrench = np.empty(m)
+        for r in range(m - 1, -1, -1):
+            acc = system[r, m]
+            for c in range(r + 1, m):
+                acc -= system[r, c] * wrench[c]
+            wrench[r] = acc / system[r, r]
+        force = math.sqrt(wrench[0] ** 2 + wrench[1] ** 2 + wrench[2] ** 2)
+    if not math.isfinite(force):
+        return 0.0
+    if force * scale > force_max:
+        scale = force_max / force
+    return min(scale, 1.0)
+
+
+@numba.njit(numba.float64(numba.float64, numba.float64), cache=True, inline="always")
+def _minimum(a: float, b: float) -> float:
+    """``np.minimum`` of two floats: NaN if either is NaN."""
+    return a if (a != a or a <= b) else b
+
+
+@numba.njit(numba.float64(numba.float64, numba.float64), cache=True, inline="always")
+def _maximum(a: float, b: float) -> float:
+    """``np.maximum`` of two floats: NaN if either is NaN."""
+    return a if (a != a or a >= b) else b
+
+
+@numba.njit(_OUT(_VEC, _VEC, _VEC, numba.float64, _VEC), cache=True)
+def clamp_and_rate_limit(
+    tau: np.ndarray, tau_last: np.ndarray, tau_max: np.ndarray, max_step: float, tau_min: np.ndarray
+) -> np.ndarray:
+    """``limits.clamp_and_rate_limit_reference``: clamp ``tau`` to [``tau_min``,
+    ``tau_max``], then move at most ``max_step`` from ``tau_last``; a new array."""
+    out = np.empty(tau.shape[0])
+    for i in range(tau.shape[0]):
+        v = _minimum(tau[i], tau_max[i])
+        v = _maximum(v, tau_min[i])
+        v = _minimum(v, tau_last[i] + max_step)
+        out[i] = _maximum(v, tau_last[i] - max_step)
+    return out
+
+
+@numba.njit(_OUT(_MAT, _VEC, _MAT, _VEC), cache=True)
+def affine_update(a: np.ndarray, x: np.ndarray, k: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """``a @ x + k @ z``, a new array (the steady Kalman filter's step, eqs. 4-5)."""
+    out = np.empty(a.shape[0])
+    for r in range(a.shape[0]):
+        acc = 0.0
+        for c in range(a.shape[1]):
+            acc += a[r, c] * x[c]
+        for c in range(k.shape[1]):
+            acc += k[r, c] * z[c]
+        out[r] = acc
+    return out
