@@ -6,6 +6,8 @@ side writes them to Parquet (``study.trial_log``).
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Mapping
+
 import numpy as np
 
 from haptwin.control.ipc.layout import WIDTH, column_names
@@ -29,12 +31,42 @@ class TrialRecord:
         self._row += 1
         self.rows += 1
 
+    def blocks(self) -> Iterator[np.ndarray]:
+        """The rows, in order, as the (≤ block_rows, WIDTH) blocks they are kept in (views)."""
+        yield from self._blocks[:-1]
+        yield self._blocks[-1][: self._row]
+
     def table(self) -> np.ndarray:
         """All rows as one (rows, WIDTH) array."""
-        full = self._blocks[:-1] + [self._blocks[-1][: self._row]]
-        return np.concatenate(full, axis=0)
+        return np.concatenate(list(self.blocks()), axis=0)
 
-    def columns(self) -> dict[str, np.ndarray]:
-        """Every column by name."""
-        table = self.table()
-        return {name: table[:, i] for i, name in enumerate(column_names())}
+    def columns(self) -> Mapping[str, np.ndarray]:
+        """Every column by name, each a contiguous array built when first asked for.
+
+        Not one (rows, WIDTH) copy: on a machine where fresh memory is slow to touch
+        (a virtual machine that hands freed pages back to its host), copying a 27 s
+        trial's 50 MB took 0.6 s; the columns an analysis reads cost a few ms."""
+        return _Columns(self)
+
+
+class _Columns(Mapping[str, np.ndarray]):
+    """``TrialRecord.columns``: each column concatenated from the blocks on first access."""
+
+    def __init__(self, record: TrialRecord) -> None:
+        self._blocks = list(record.blocks())
+        self._index = {name: i for i, name in enumerate(column_names())}
+        self._built: dict[str, np.ndarray] = {}
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        column = self._built.get(name)
+        if column is None:
+            i = self._index[name]
+            column = np.concatenate([block[:, i] for block in self._blocks])
+            self._built[name] = column
+        return column
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._index)
+
+    def __len__(self) -> int:
+        return len(self._index)

@@ -24,6 +24,7 @@ from haptwin.serialize import to_jsonable
 from haptwin.study.measures import trial_measures
 from haptwin.study.recording.chunk_log import META_KEY, StreamBatches
 from haptwin.study.recording.rrd import write_rrd
+from haptwin.study.trial_log import PARQUET_OPTIONS
 
 #: Rows per Parquet row group: the most the copy holds in memory at once (about 20 MB;
 #: the stream's own batches are one recorder poll, ~50 rows, too small for Parquet).
@@ -103,7 +104,7 @@ def finalize_trial(finished: FinishedTrial, dt: float, replay: bool = True) -> N
     kept_names = [n for n in _kept_columns() if n in stream.schema.names]
     kept: list[pa.RecordBatch] = []
     writer = pq.ParquetWriter(
-        tmp, stream.schema.remove_metadata(), compression="zstd", store_schema=False
+        tmp, stream.schema.remove_metadata(), store_schema=False, **PARQUET_OPTIONS
     )
     try:
         group: list[pa.RecordBatch] = []
