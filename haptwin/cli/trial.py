@@ -12,9 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from haptwin.cli.link_options import add_link_options, link_from_args
 from haptwin.control.config import Condition
-from haptwin.control.link import LinkConfig
-from haptwin.control.passivity import PassivityMode
 from haptwin.runtime.config_file import Settings, add_config_option, load_settings
 from haptwin.serialize import to_jsonable
 from haptwin.sim.headless_trial import TrialOutcome, TrialSpec, run_trial
@@ -178,17 +177,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         default=Direction.FORWARD.value,
         help="forward: start hole → finish hole; back: the other way (default forward)",
     )
-    p.add_argument("--delay-ms", type=float, default=0.0, help="one-way link delay [ms]")
-    p.add_argument(
-        "--jitter-ms", type=float, default=0.0, help="standard deviation of the delay [ms]"
-    )
-    p.add_argument("--loss", type=float, default=0.0, help="probability of losing a packet")
-    p.add_argument(
-        "--passivity",
-        choices=[m.value for m in PassivityMode],
-        default=PassivityMode.OFF.value,
-        help="energy accounting on both sides: off, tdpa (time-domain passivity), two-layer",
-    )
+    add_link_options(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=main)
 
@@ -211,12 +200,7 @@ def trial_spec(args: argparse.Namespace, settings: Settings) -> TrialSpec:
         sim=dataclasses.replace(settings.sim, sensor=sensor_config(args.sensor, args.bias_scale)),
         coupling=settings.coupling,
         direction=args.direction,
-        link=LinkConfig(
-            delay_s=args.delay_ms / 1000.0,
-            jitter_s=args.jitter_ms / 1000.0,
-            loss=args.loss,
-            seed=seed,
-        ),
+        link=link_from_args(args, seed),
         passivity=args.passivity,
     )
 

@@ -11,8 +11,10 @@ import signal
 import sys
 from pathlib import Path
 
+from haptwin.cli.link_options import add_link_options, link_from_args
 from haptwin.control import dedicated_core
 from haptwin.control.dedicated_core import DedicatedCoreRefused
+from haptwin.control.link import LinkConfig
 from haptwin.control.pacing import OVERRUN_POLICIES, PACING_MODES
 from haptwin.errors import ConfigError
 from haptwin.runtime.config_file import add_config_option, load_settings
@@ -66,6 +68,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="what a simulated loop that keeps running late does: latch a stop (the "
         "default, as the robot's library does) or report it in the loop's health only",
     )
+    add_link_options(p)
     p.add_argument(
         "--data",
         type=Path,
@@ -160,6 +163,13 @@ def main(args: argparse.Namespace) -> int:
         if lab is not None:
             raise ConfigError("--overrun", "real arms' loops are watched by their driver")
         config = dataclasses.replace(config, overrun=args.overrun)
+    link = link_from_args(args) if hasattr(args, "delay_ms") else None
+    if link is not None and (link != LinkConfig() or args.passivity != "off"):
+        if lab is not None:
+            raise ConfigError(
+                "--delay-ms", "the simulated link is the simulation's; real arms have their own"
+            )
+        config = dataclasses.replace(config, link=link, passivity=args.passivity)
     if config.dedicated and (refusal := dedicated_core.options().refusal()):
         raise DedicatedCoreRefused(refusal)  # before any process starts
     if lab is None:

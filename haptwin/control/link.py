@@ -17,8 +17,15 @@ from typing import Generic, TypeVar
 import numpy as np
 
 from haptwin.errors import ConfigError
+from haptwin.ranges import Range
 
 P = TypeVar("P")
+
+#: The simulated link's settings as the console and ``SetLink`` give them (``LinkConfig``
+#: checks the same bounds in seconds).
+LINK_DELAY_MS = Range(0.0, 1000.0, unit="ms")
+LINK_JITTER_MS = Range(0.0, 200.0, unit="ms")
+LINK_LOSS = Range(0.0, 0.5)
 
 #: Jitter draws are clipped at this many standard deviations (bounds the worst delay).
 JITTER_CLIP = 3.0
@@ -55,11 +62,19 @@ class LinkConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        _number("link.delay_s", self.delay_s, 0.0, 1.0)
-        _number("link.jitter_s", self.jitter_s, 0.0, 0.2)
-        _number("link.loss", self.loss, 0.0, 0.5)
+        _number("link.delay_s", self.delay_s, 0.0, LINK_DELAY_MS.high / 1000.0)
+        _number("link.jitter_s", self.jitter_s, 0.0, LINK_JITTER_MS.high / 1000.0)
+        _number("link.loss", self.loss, LINK_LOSS.low, LINK_LOSS.high)
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ConfigError("link.seed", f"must be an integer >= 0, got {self.seed!r}")
+
+    def settings(self) -> dict[str, float]:
+        """One-way delay and jitter [ms] and loss, as the console and ``SetLink`` give them."""
+        return {
+            "delay_ms": round(self.delay_s * 1000.0, 6),
+            "jitter_ms": round(self.jitter_s * 1000.0, 6),
+            "loss": self.loss,
+        }
 
     @property
     def worst_delay_s(self) -> float:

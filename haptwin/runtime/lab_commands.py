@@ -110,6 +110,11 @@ class LabCommands:
                     f"{type(command).__name__} drives the simulated operator, which real "
                     "arms do not have"
                 )
+            case cmd.SetLink():
+                raise LabCommandRefused(
+                    "the link's delay, jitter, loss and passivity are the simulation's; "
+                    "real arms talk over their own link"
+                )
             case _:
                 raise LabCommandRefused(f"unknown command {type(command).__name__}")
         return {}

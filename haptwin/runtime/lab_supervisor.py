@@ -225,6 +225,10 @@ class LabSupervisor:
             "haptwin up again"
         )
 
+    def link_settings(self) -> None:
+        """Real arms have no simulated link (``ControlSupervisor.link_settings``)."""
+        return None
+
     def status(self) -> dict:
         """What the console shows about the arm processes: ``loop_status``, the overrun
         policy (real arms always latch) and each arm's process and phase."""

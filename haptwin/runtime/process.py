@@ -35,6 +35,7 @@ from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import INDEX
 from haptwin.control.ipc.ring import ProcessState, TelemetryRing
 from haptwin.control.latched import StopLatched
+from haptwin.control.link import LinkConfig
 from haptwin.control.pacing import (
     DEDICATED,
     LATCH,
@@ -43,6 +44,7 @@ from haptwin.control.pacing import (
     SHARED,
     Pacer,
 )
+from haptwin.control.passivity import PassivityMode
 from haptwin.control.realtime import CpuLatencyRequest, fifo_priority, lock_memory
 from haptwin.control.safety import Fault
 from haptwin.errors import ConfigError, HaptwinError
@@ -54,7 +56,7 @@ STOP_TICKS = 200
 #: Commands that rebuild the simulated session (its sides, the operator, the align
 #: phase): run in steps after the ticks' rows, in the time left before each next
 #: deadline, so that no tick waits for them (``SimSession.rebuild_steps``).
-REBUILDS = (cmd.Reset, cmd.StartTrial)
+REBUILDS = (cmd.Reset, cmd.StartTrial, cmd.SetLink)
 
 
 class _NotYet(Exception):  # noqa: N818 - a control-flow signal, not an error
@@ -92,6 +94,9 @@ class ProcessConfig:
             both arms, as the robot's library aborts a loop that misses its packets;
             ``"report"``: they are counted in the loop's health and latch nothing (a
             simulation on a busy machine, the tests of everything but the latch).
+        link: the simulated link between the sides (``control.link``; ``None``: none),
+            changed live by ``SetLink``.
+        passivity: both sides' energy accounting (``control.passivity``), likewise.
     """
 
     sim: SimConfig = field(default_factory=SimConfig)
@@ -109,8 +114,11 @@ class ProcessConfig:
     pacing: str = SHARED
     dedicated_cpu: int | None = None
     overrun: str = LATCH
+    link: LinkConfig | None = None
+    passivity: str = "off"
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "passivity", PassivityMode.parse(self.passivity).value)
         if self.server_timeout_s is not None and not self.server_timeout_s > 0:
             raise ConfigError("server_timeout_s", "must be positive or None")
         if self.pacing not in PACING_MODES:
@@ -173,7 +181,12 @@ def control_main(
     ring = TelemetryRing.attach(ring_name)
     ring.pid = os.getpid()
     session = SimSession(
-        config.sim, config.coupling, config.participant_seed, autopilot=config.autopilot
+        config.sim,
+        config.coupling,
+        config.participant_seed,
+        autopilot=config.autopilot,
+        link=config.link,
+        passivity=config.passivity,
     )
     if resume is not None:
         for side in (session.teleop.master, session.teleop.slave):

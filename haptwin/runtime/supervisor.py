@@ -10,6 +10,7 @@ latched (or the e-stop when it had none): the operator's reset releases it.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import itertools
 import multiprocessing as mp
 import signal
@@ -22,6 +23,7 @@ from haptwin.control.ipc.lab_link import Phase
 from haptwin.control.ipc.layout import FAULT_BITS, field, unbits
 from haptwin.control.ipc.ring import ProcessState, TelemetryReader, TelemetryRing
 from haptwin.control.latched import StopLatched, latched_faults
+from haptwin.control.link import LinkConfig
 from haptwin.control.realtime import raise_this_thread
 from haptwin.errors import HaptwinError
 from haptwin.runtime.process import ProcessConfig, Resume, control_main
@@ -279,7 +281,17 @@ class ControlSupervisor:
                     raise ControlProcessDown("the control process did not answer in time")
         if not reply.ok:
             raise rejected(reply)
+        if isinstance(command, cmd.SetLink):  # a restarted process keeps the link
+            self.config = dataclasses.replace(
+                self.config, link=command.link_config(), passivity=command.passivity
+            )
         return reply
+
+    def link_settings(self) -> dict:
+        """The simulated link's settings the control process runs with: one-way delay
+        and jitter [ms], loss, passivity mode (``cmd.SetLink``)."""
+        link = self.config.link or LinkConfig()
+        return {**link.settings(), "passivity": self.config.passivity}
 
     def _down_reason(self) -> str:
         return self.reason() or "the control process is not running"

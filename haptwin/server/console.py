@@ -137,6 +137,10 @@ class Console:
             "obstacles are the study's design; stop or abort it first"
         )
 
+    def link_settings(self) -> dict | None:
+        """The simulated link's settings (``None`` with real arms)."""
+        return self.supervisor.link_settings()
+
     def refuse_during_a_study_trial(self) -> None:
         """409 with the reason while ``study_trial_lock`` holds (a change would be
         recorded as the design's)."""

@@ -8,6 +8,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from haptwin.control.config import FIXTURE_DISTANCE_M, FIXTURE_GAIN_N, WEIGHT, Condition
 from haptwin.control.ipc.commands import TRIAL_TIME_S
+from haptwin.control.link import LINK_DELAY_MS, LINK_JITTER_MS, LINK_LOSS
+from haptwin.control.passivity import PassivityMode
 from haptwin.task.layout import OBSTACLE_COORDINATE_M, OBSTACLE_HEIGHT_M, OBSTACLE_RADIUS_M
 from haptwin.task.registration import POINTS
 
@@ -21,12 +23,30 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
+#: The passivity modes (``PassivityMode``), as the API's enum.
+PassivityName = Literal[tuple(m.value for m in PassivityMode)]  # type: ignore[valid-type]
+
 #: The condition names (``Condition``), as the API's enum.
 ConditionName = Literal[tuple(c.value for c in Condition)]  # type: ignore[valid-type]
 
 
 class ConditionIn(Strict):
     condition: ConditionName
+
+
+class LinkIn(Strict):
+    """The simulated link between the sides and the passivity mode (``cmd.SetLink``)."""
+
+    delay_ms: float = Field(
+        0.0, **LINK_DELAY_MS.pydantic(), description=f"one-way delay, {LINK_DELAY_MS}"
+    )
+    jitter_ms: float = Field(
+        0.0, **LINK_JITTER_MS.pydantic(), description=f"its standard deviation, {LINK_JITTER_MS}"
+    )
+    loss: float = Field(
+        0.0, **LINK_LOSS.pydantic(), description=f"probability a packet is lost, {LINK_LOSS}"
+    )
+    passivity: PassivityName = "off"
 
 
 class WeightsIn(Strict):

@@ -31,6 +31,14 @@ def _phase(row: np.ndarray, name: str) -> str:
     return Phase(code).label if code in Phase._value2member_map_ else "unknown"
 
 
+def _per_side(row: np.ndarray, name: str, scale: float) -> dict:
+    """``name``'s value for each receiving side (``<name>_m``, ``<name>_s``), scaled."""
+    return {
+        "master": round(float(field(row, f"{name}_m")) * scale, 4),
+        "slave": round(float(field(row, f"{name}_s")) * scale, 4),
+    }
+
+
 def row_state(row: np.ndarray) -> dict:
     """The console's view of one telemetry row."""
     tau_err = np.abs(field(row, "tau_ext_m") + field(row, "tau_ext_s"))
@@ -81,6 +89,21 @@ def row_state(row: np.ndarray) -> dict:
         },
         "puck": _vec(row, "puck"),
         "hand_reference": _vec(row, "x_ref"),
+        # the link between the sides as each receiving side measured it (control.link),
+        # and each port's passivity energies (zeros with passivity off)
+        "link": {
+            "delay_ms": _per_side(row, "link_delay", 1000.0),
+            "jitter_ms": _per_side(row, "link_jitter", 1000.0),
+            "loss": _per_side(row, "link_loss", 1.0),
+            "energy_observed_min_j": {
+                "master": round(float(field(row, "energy_obs_m").min()), 6),
+                "slave": round(float(field(row, "energy_obs_s").min()), 6),
+            },
+            "energy_dissipated_j": {
+                "master": round(float(field(row, "energy_diss_m").sum()), 6),
+                "slave": round(float(field(row, "energy_diss_s").sum()), 6),
+            },
+        },
         "loop": {
             "lateness_us": float(field(row, "lateness_us")),
             "compute_us": float(field(row, "compute_us")),

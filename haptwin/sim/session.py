@@ -29,6 +29,7 @@ from haptwin.control.ipc.layout import (
 from haptwin.control.latched import latched_faults, moves_an_arm, refuse_while_latched
 from haptwin.control.link import LinkConfig
 from haptwin.control.master_side import MasterOutput
+from haptwin.control.passivity import PassivityMode
 from haptwin.control.path_check import CHECKS_PER_TICK
 from haptwin.control.slave_side import SlaveOutput
 from haptwin.control.teleop import Teleoperation, TickResult
@@ -216,8 +217,11 @@ class SimSession:
         """New sides and hands for ``coupling`` and the participant, at once."""
         self._install(self._new_teleop(coupling), self._new_hands(participant_seed), autopilot)
 
-    def _new_teleop(self, coupling: CouplingConfig) -> Teleoperation:
-        """Both sides, for ``coupling`` (nothing of the running ones changes)."""
+    def _new_teleop(
+        self, coupling: CouplingConfig, link: LinkConfig | None = None, passivity: str = ""
+    ) -> Teleoperation:
+        """Both sides, for ``coupling``, on ``link`` with ``passivity`` (by default the
+        session's own; nothing of the running sides changes)."""
         w = self.world
         return Teleoperation(
             w.master.model,
@@ -225,9 +229,13 @@ class SimSession:
             coupling,
             w.timestep,
             self.layout.obstacle_centres(),
-            link=self.link,
-            passivity=self.passivity,
+            link=link if link is not None else self.link,
+            passivity=passivity or self.passivity,
         )
+
+    def link_status(self) -> dict:
+        """The simulated link's settings: delay and jitter [ms], loss, passivity mode."""
+        return {**(self.link or LinkConfig()).settings(), "passivity": self.passivity}
 
     def _new_hands(self, participant_seed: int) -> _Hands:
         """The participant's simulated operator and interactive hand (not yet installed)."""
@@ -271,13 +279,34 @@ class SimSession:
         trial goes idle."""
         _run_steps(self.rebuild_steps(cmd.Reset()))
 
-    def rebuild_steps(self, command: cmd.Reset | cmd.StartTrial) -> Generator[None, None, dict]:
-        """``command`` (a Reset or a StartTrial) in steps of a few hundred µs, for the
-        control loop to run in the slack of successive ticks (``runtime.process``).
+    def rebuild_steps(
+        self, command: cmd.Reset | cmd.StartTrial | cmd.SetLink
+    ) -> Generator[None, None, dict]:
+        """``command`` (a Reset, a StartTrial or a SetLink) in steps of a few hundred µs,
+        for the control loop to run in the slack of successive ticks (``runtime.process``).
 
         The first step refuses (``HaptwinError``) before anything changes. The arms go on
         under the running sides until the last step, which swaps in the new ones; its
         return value is the command's reply data. ``_run_steps`` runs them all at once."""
+        link, passivity = self.link, self.passivity
+        if isinstance(command, cmd.SetLink):
+            self.trial.refuse_while_live()
+            link = command.link_config(self.link.seed if self.link is not None else 0)
+            passivity = PassivityMode.parse(command.passivity).value
+            yield
+            teleop = self._new_teleop(self._current_coupling(), link, passivity)
+            yield
+            # The sides change under arms that stand where they are: keep what is
+            # latched, and align again, the master held, the hands off it.
+            faults = (self.teleop.master.safety.faults, self.teleop.slave.safety.faults)
+            self.link, self.passivity = link, passivity
+            self.teleop = teleop
+            for side, kept in zip((teleop.master, teleop.slave), faults, strict=True):
+                for fault in kept:
+                    side.safety.latch(fault)
+            self.interactive.grip(self.world.master.read())
+            self._begin_align()
+            return {"link": self.link_status()}
         if isinstance(command, cmd.StartTrial):
             self._refuse_while_latched()
             self.trial.refuse_while_live()
@@ -426,7 +455,7 @@ class SimSession:
                 self._set_hand_target(np.array([x, y, z]))
             case cmd.SetAutopilot(on=on):
                 self._set_autopilot(bool(on))
-            case cmd.StartTrial() | cmd.Reset():
+            case cmd.StartTrial() | cmd.Reset() | cmd.SetLink():
                 return _run_steps(self.rebuild_steps(command))
             case cmd.GetTrial():
                 return self.trial_status()

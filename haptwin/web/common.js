@@ -9,7 +9,7 @@ const ACTIONS = [
   [/^POST \/estop$/, "E-STOP"], [/^POST \/reset$/, "Reset"], [/^POST \/trials$/, "Start trial"],
   [/^POST \/trials\/current\/stop$/, "Stop trial"], [/^PUT \/condition$/, "Condition"],
   [/^PUT \/weights$/, "Channel weights"], [/^PUT \/fixture$/, "Virtual fixtures"],
-  [/^PUT \/autopilot$/, "Autopilot"], [/^PUT \/hand$/, "Hand"],
+  [/^PUT \/autopilot$/, "Autopilot"], [/^PUT \/hand$/, "Hand"], [/^PUT \/link$/, "Network link"],
   [/^POST \/obstacles$/, "Add obstacle"], [/^PUT \/obstacles\//, "Move obstacle"],
   [/^DELETE \/obstacles\//, "Delete obstacle"], [/^POST \/control\/restart$/, "Restart control"],
   [/^POST \/participants\/\d+\/next-trial$/, "Next trial"], [/\/tlx$/, "TLX form"],
@@ -18,7 +18,8 @@ const ACTIONS = [
 ];
 const FIELDS = { x: "x", y: "y", radius: "radius r", height: "height", name: "name",
   gain: "gain k", distance: "distance d", real: "real weight", virtual: "virtual weight",
-  code: "participant code", age: "age", trials_per_condition: "trials per condition" };
+  code: "participant code", age: "age", trials_per_condition: "trials per condition",
+  delay_ms: "delay", jitter_ms: "jitter", loss: "loss", passivity: "passivity" };
 
 function actionName(method, path) {
   const key = `${method} ${path}`;

@@ -50,11 +50,33 @@ function show(state) {
   showFaults(state);
   showTrial(state);
   if (state.obstacles) showObstacles(state.obstacles);
+  if (state.link) showLink(state.link);
   $("lateness").textContent = state.loop.lateness_us.toFixed(1);
   $("compute").textContent = state.loop.compute_us.toFixed(0);
   $("late").textContent = state.loop.late_ticks;
   $("missed").textContent = state.loop.missed_ticks;
   plots.push(state);
+}
+
+// What each receiving side measures of the link, and each port's passivity energies.
+function showLink(link) {
+  const side = (v, f) => `master ${f(v.master)} · slave ${f(v.slave)}`;
+  const ms = (v) => `${v.toFixed(1)} ms`, pct = (v) => `${(100 * v).toFixed(1)} %`;
+  const j = (v) => `${(Math.abs(v) < 5e-4 ? 0 : v).toFixed(3)} J`;  // no "-0.000"
+  $("link_measured").textContent = `measured delay: ${side(link.delay_ms, ms)}; jitter: ${side(link.jitter_ms, ms)}; `
+    + `loss: ${side(link.loss, pct)}; lowest observed energy: ${side(link.energy_observed_min_j, j)}; `
+    + `dissipated: ${side(link.energy_dissipated_j, j)}`;
+}
+
+function showLinkSettings(settings) {
+  if (!settings) {  // real arms: no simulated link
+    $("link_panel").hidden = true;
+    return;
+  }
+  $("link_delay").value = settings.delay_ms;
+  $("link_jitter").value = settings.jitter_ms;
+  $("link_loss").value = settings.loss;
+  $("link_passivity").value = settings.passivity;
 }
 
 function showFaults(state) {
@@ -119,7 +141,7 @@ function showTrial(state) {
   // A study trial's condition, weights and obstacles are its design: locked while it runs.
   const locked = !!(trial && trial.study && ["armed", "running"].includes(state.trial_state));
   document.body.classList.toggle("study-running", locked);
-  document.querySelectorAll("#condition button, #w_real, #w_virtual, #gain, #distance, #fixture_apply, #obstacles input, #obstacles button, #ob_add")
+  document.querySelectorAll("#condition button, #w_real, #w_virtual, #gain, #distance, #fixture_apply, #link_panel input, #link_panel select, #link_apply, #obstacles input, #obstacles button, #ob_add")
     .forEach((el) => { el.disabled = locked; });
 }
 
@@ -283,6 +305,13 @@ for (const k of ["real", "virtual"]) {
 }
 document.querySelectorAll("#driver button").forEach((b) => { b.onclick = () => api("PUT", "/autopilot", { on: b.dataset.a === "true" }).catch(() => {}); });
 $("fixture_apply").onclick = () => api("PUT", "/fixture", { gain: +$("gain").value, distance: +$("distance").value }).catch(() => {});
+$("link_apply").onclick = () => {
+  const body = { delay_ms: +$("link_delay").value, jitter_ms: +$("link_jitter").value, loss: +$("link_loss").value, passivity: $("link_passivity").value };
+  api("PUT", "/link", body).then((r) => {
+    showLinkSettings(r.data.link);
+    say(`Link: ${body.delay_ms} ms delay, ${body.jitter_ms} ms jitter, ${100 * body.loss} % loss, passivity ${body.passivity}; the arms align again`, "info");
+  }, () => {});
+};
 $("start").onclick = () => api("POST", "/trials", { participant_seed: +$("participant").value, autopilot: true })
   .then((t) => say(`Trial ${t.id} armed: it starts when the peg leaves the start hole`, "info"), () => {});
 $("stop").onclick = () => api("POST", "/trials/current/stop").catch(() => {});
@@ -333,5 +362,6 @@ document.addEventListener("visibilitychange", () => { tellVisibility(); plots.dr
 plots.init($("plots"));
 api("GET", "/view", undefined, { quiet: true }).then((info) => { view.info = info; reloadView(); }, () => reloadView());
 refreshObstacles();
+api("GET", "/link", undefined, { quiet: true }).then((r) => showLinkSettings(r.settings), () => {});
 pollHealth();
 connect();

@@ -34,6 +34,8 @@ ROUTES = [
     ("put", "/api/condition", {"condition": "none"}),
     ("put", "/api/weights", {"real": 1, "virtual": 1}),
     ("put", "/api/fixture", {"gain": 4, "distance": 0.07}),
+    ("get", "/api/link", None),
+    ("put", "/api/link", {"delay_ms": 50}),
     ("get", "/api/obstacles", None),
     ("post", "/api/obstacles", {"name": "x", "x": 0.4, "y": 0.1}),
     ("put", "/api/obstacles/obstacle_1", {"x": 0.66, "y": -0.02}),
@@ -111,6 +113,35 @@ def test_bad_input_is_a_422_and_changes_nothing(client, path, body):
     assert response.json()["detail"]
     after = settle(client)
     assert after["condition"] == before["condition"] and after["weights"] == before["weights"]
+
+
+def test_the_link_takes_effect_and_each_side_measures_it(client):
+    response = client.put("/api/link", json={"delay_ms": 30, "passivity": "tdpa"}, headers=AUTH)
+    assert response.status_code == 200, response.text
+    try:
+        link = {"delay_ms": 30.0, "jitter_ms": 0.0, "loss": 0.0, "passivity": "tdpa"}
+        assert response.json()["data"]["link"] == link
+        time.sleep(0.5)
+        got = client.get("/api/link", headers=AUTH).json()
+        assert got["settings"] == link
+        assert got["measured"]["delay_ms"] == {"master": 30.0, "slave": 30.0}
+        assert got["measured"]["loss"] == {"master": 0.0, "slave": 0.0}
+        assert settle(client)["link"]["delay_ms"]["master"] == 30.0
+        for body in (
+            {"delay_ms": 5000},
+            {"loss": 0.9},
+            {"jitter_ms": "NaN"},
+            {"passivity": "magic"},
+            {"delay_ms": 10, "bandwidth": 3},
+        ):
+            refused = client.put("/api/link", json=body, headers=AUTH)
+            assert refused.status_code == 422 and refused.json()["detail"], body
+        assert client.get("/api/link", headers=AUTH).json()["settings"] == link
+    finally:
+        client.put("/api/link", json={}, headers=AUTH)
+    deadline = time.monotonic() + 10
+    while settle(client, 0.1)["phase"] != {"master": "coupled", "slave": "coupled"}:
+        assert time.monotonic() < deadline, "the arms did not couple again on the new link"
 
 
 def test_obstacles_add_move_refuse_and_delete(client):

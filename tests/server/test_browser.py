@@ -269,6 +269,28 @@ def test_messages_stay_until_dismissed_and_never_widen_the_grid(bare):
     message.wait_for(state="detached")
 
 
+def test_the_network_link_panel_sets_the_link_and_shows_what_the_sides_measure(bare, console):
+    page = bare.open()
+    try:
+        page.fill("#link_delay", "40")
+        page.select_option("#link_passivity", "tdpa")
+        page.click("#link_apply")
+        page.locator("#messages .msg", has_text="Link: 40 ms delay").wait_for()
+        page.wait_for_function(
+            "document.getElementById('link_measured').textContent"
+            ".includes('measured delay: master 40.0 ms · slave 40.0 ms')"
+        )
+        assert _api(console, "GET", "/link")["settings"]["passivity"] == "tdpa"
+        page.screenshot(path=str(OUT / "link_panel.png"), timeout=SHOT_MS)
+        page.fill("#link_loss", "0.9")  # past the bound: refused in plain words, nothing changes
+        page.click("#link_apply")
+        page.locator("#messages .msg", has_text="loss must be at most 0.5").wait_for()
+        assert _api(console, "GET", "/link")["settings"]["loss"] == 0.0
+    finally:
+        _api(console, "PUT", "/link", {})
+    _clear_stop(page)
+
+
 def test_every_api_call_carries_the_console_header(bare):
     seen = []
     bare.on("request", lambda r: seen.append(r) if "/api/" in r.url else None)

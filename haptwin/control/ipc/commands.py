@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from haptwin.control.config import ChannelWeights, Condition, FixtureConfig
+from haptwin.control.link import LinkConfig
+from haptwin.control.passivity import PassivityMode
 from haptwin.errors import ConfigError
 from haptwin.ranges import Range
 from haptwin.task.layout_edit import AddObstacle as AddObstacle
@@ -121,6 +123,30 @@ class GetTrial:
 
 
 @dataclass(frozen=True)
+class SetLink:
+    """The simulated link between the sides and both sides' passivity mode (issue 17):
+    one-way ``delay_ms`` and ``jitter_ms`` [ms] and the loss probability ``loss``, the
+    same both ways (``control.link.LinkConfig``), and ``passivity`` (``off``, ``tdpa``,
+    ``two-layer``). The sides are rebuilt on the new link and the arms align from where
+    they stand, as after a reset, with any latched fault kept. Refused while a trial is
+    armed or running."""
+
+    delay_ms: float = 0.0
+    jitter_ms: float = 0.0
+    loss: float = 0.0
+    passivity: str = "off"
+
+    def __post_init__(self) -> None:
+        _finite("link", self.delay_ms, self.jitter_ms, self.loss)
+        self.link_config()
+        PassivityMode.parse(self.passivity)
+
+    def link_config(self, seed: int = 0) -> LinkConfig:
+        """The link these numbers describe, its draws seeded by ``seed``."""
+        return LinkConfig(self.delay_ms / 1000.0, self.jitter_ms / 1000.0, self.loss, seed)
+
+
+@dataclass(frozen=True)
 class Reset:
     """Back to the neutral pose, faults cleared, trial idle."""
 
@@ -163,6 +189,7 @@ Command = (
     | StartTrial
     | StopTrial
     | GetTrial
+    | SetLink
     | Reset
     | EStop
     | ConfirmMotion

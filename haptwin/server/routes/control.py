@@ -69,6 +69,26 @@ def set_fixture(body: s.FixtureIn, c: Auth) -> s.Ack:
     return s.Ack(data=data)
 
 
+@router.get("/link")
+def get_link(c: Auth) -> dict:
+    """The simulated link's settings (``None`` with real arms) and what each receiving
+    side measures of it (``None`` before the first telemetry row)."""
+    try:
+        measured = c.latest()["link"]
+    except HTTPException:
+        measured = None
+    return {"settings": c.link_settings(), "measured": measured}
+
+
+@router.put("/link")
+def set_link(body: s.LinkIn, c: Auth) -> s.Ack:
+    """New delay, jitter, loss and passivity mode for the simulated link: the sides are
+    rebuilt on it and the arms align from where they stand, latched faults kept. 422
+    while a trial is armed or running, and with real arms."""
+    c.refuse_during_a_study_trial()
+    return s.Ack(data=c.send(cmd.SetLink(body.delay_ms, body.jitter_ms, body.loss, body.passivity)))
+
+
 @router.put("/autopilot")
 def set_autopilot(body: s.AutopilotIn, c: Auth) -> s.Ack:
     return s.Ack(data=c.send(cmd.SetAutopilot(body.on)))
