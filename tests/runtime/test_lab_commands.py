@@ -44,6 +44,8 @@ def test_refused_commands_change_nothing(lab):
         lab.apply(cmd.SetAutopilot(True))
     with pytest.raises(LabCommandRefused, match="real arms do not have"):
         lab.apply(cmd.SetHandTarget(0.5, -0.3, 0.2))
+    with pytest.raises(LabCommandRefused, match="real arms talk over their own link"):
+        lab.apply(cmd.SetLink(delay_ms=50.0))
     assert (lab.layout, lab.layout_version) == before
 
 
