@@ -9,12 +9,16 @@ running trial), the RMS joint velocity of both arms [rad/s], the lowest observed
 each port and the energy each dissipated [J].
 
 Usage: ``python bench/delay_sweep.py [--delays 0,10,50,100,200] [--couplings position,torque]
-[--passivity off,tdpa] [--jitter-ms J] [--loss P] [--seed S] [--max-time S] --json``.
+[--passivity off,tdpa] [--jitter-ms J] [--loss P] [--seed S] [--max-time S]
+[--figure delay_sweep.png] --json``. ``--figure`` also draws torque error and completion
+time against delay, a line per coupling and passivity mode; a trial that did not
+complete is a cross on the axis, its reason in the JSON.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import time
 
@@ -60,6 +64,36 @@ def point(coupling: str, passivity: str, delay_ms: float, args: argparse.Namespa
     return result
 
 
+def figure(points: list[dict], path: str) -> None:
+    """Torque error and completion time against delay, one line per coupling and mode."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    keys = sorted({(p["coupling"], p["passivity"]) for p in points})
+    styles = itertools.cycle(("o-", "s--", "^-", "v--", "d-", "x--"))
+    for (coupling, passivity), style in zip(keys, styles, strict=False):
+        run = [p for p in points if p["coupling"] == coupling and p["passivity"] == passivity]
+        label = f"{coupling}, passivity {passivity}"
+        for ax, name in zip(axes, ("torque_error_nm", "completion_time_s"), strict=True):
+            done = [p for p in run if p["completed"]]
+            line = ax.plot(
+                [p["delay_ms"] for p in done], [p[name] for p in done], style, label=label
+            )
+            failed = [p["delay_ms"] for p in run if not p["completed"]]
+            ax.plot(failed, [0.0] * len(failed), "x", color=line[0].get_color(), ms=10, mew=2)
+    axes[0].set(xlabel="one-way delay [ms]", ylabel="torque error [N·m]")
+    axes[1].set(xlabel="one-way delay [ms]", ylabel="completion time [s]")
+    axes[0].legend(fontsize=8)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.suptitle("headless task against link delay (× at 0: the trial did not complete)")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--delays", default="0,10,50,100,200", help="one-way delays [ms]")
@@ -69,6 +103,7 @@ def main() -> None:
     parser.add_argument("--loss", type=float, default=0.0)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--max-time", type=float, default=90.0, help="simulated limit [s]")
+    parser.add_argument("--figure", default=None, help="also draw the sweep to this file")
     parser.add_argument("--json", action="store_true", help="print JSON (the only output)")
     args = parser.parse_args()
     points = [
@@ -78,6 +113,8 @@ def main() -> None:
         for delay in args.delays.split(",")
     ]
     settings = {k: getattr(args, k) for k in ("jitter_ms", "loss", "seed", "max_time")}
+    if args.figure:
+        figure(points, args.figure)
     print(json.dumps({"settings": settings, "points": points}, indent=None if args.json else 2))
 
 

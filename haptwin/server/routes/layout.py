@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, HTTPException
 
+from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import TrialState, field
 from haptwin.server import layout_store
 from haptwin.server import schemas as s
@@ -36,7 +37,9 @@ def register(body: s.RegisterIn, c: Auth) -> dict:
     row = c.reader.latest()
     if row is None:
         raise HTTPException(503, detail="no telemetry yet")
-    if int(field(row, "trial_state")) in (TrialState.ARMED, TrialState.RUNNING):
+    # The control process's word, not the latest row: a trial armed a moment ago may
+    # not be in the telemetry yet.
+    if c.send(cmd.GetTrial())["state"] in (TrialState.ARMED.label, TrialState.RUNNING.label):
         raise HTTPException(409, detail="a trial is armed or running: stop it first")
     tip = field(row, "x_s")
     new = registered(c.registered or c.layout, body.point, tip)  # ConfigError: 422
