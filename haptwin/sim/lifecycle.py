@@ -26,6 +26,8 @@ damped stop of a latched fault), as the coupled torques do.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from haptwin.control.align import AlignStatus, AlignWalk
@@ -36,6 +38,16 @@ from haptwin.control.limits import JointLimits
 from haptwin.control.path_check import CHECKS_PER_TICK, Keepout, PathCheck, align_walk
 from haptwin.control.safety import JOINT_MARGIN, Fault
 from haptwin.control.startup import hold_torque
+
+
+@dataclass(frozen=True)
+class PreparedAlign:
+    """An align phase built for given poses (``SimLifecycle.prepare``), not yet entered."""
+
+    q_master: np.ndarray
+    q_slave: np.ndarray
+    check: PathCheck
+    walk: AlignWalk
 
 
 class SimLifecycle:
@@ -99,25 +111,37 @@ class SimLifecycle:
 
     def begin(self, master: ArmState, slave: ArmState) -> None:
         """Enter ALIGN from the arms' present states: the master holds where it stands."""
+        self.begin_prepared(self.prepare(master.q, slave.q))
+
+    def prepare(self, q_master: np.ndarray, q_slave: np.ndarray) -> PreparedAlign:
+        """The align phase from ``q_slave`` to ``q_master``, built but not entered: a
+        trial's start builds it for the neutral pose a tick before it places the arms
+        there (``SimSession.rebuild_steps``), so that its last step stays short."""
         s = self.startup
-        self.phase = Phase.ALIGN
-        self.reason = ""
-        self._hold_q = master.q.copy()
-        self._slave_hold_q = slave.q.copy()
-        path = align_walk(slave.q, master.q)
+        path = align_walk(q_slave, q_master)
         what = "align walk to the master's pose"
-        self.check = PathCheck(
-            self.slave_model, self.keepout, path, self.limits, JOINT_MARGIN, what
-        )
-        self.walk = AlignWalk(
-            slave.q,
-            master.q,
+        check = PathCheck(self.slave_model, self.keepout, path, self.limits, JOINT_MARGIN, what)
+        walk = AlignWalk(
+            q_slave,
+            q_master,
             s.align_speed,
             s.align_tolerance,
             self.slave_kp,
             self.slave_kd,
             s.phase_timeout_s,
         )
+        return PreparedAlign(
+            np.array(q_master, dtype=float), np.array(q_slave, dtype=float), check, walk
+        )
+
+    def begin_prepared(self, prepared: PreparedAlign) -> None:
+        """Enter ALIGN as ``prepared`` (``prepare``) describes it."""
+        self.phase = Phase.ALIGN
+        self.reason = ""
+        self._hold_q = prepared.q_master.copy()
+        self._slave_hold_q = prepared.q_slave.copy()
+        self.check = prepared.check
+        self.walk = prepared.walk
 
     def engage(self) -> None:
         """Couple now, without the walk: for analyses that start both arms in a state

@@ -36,7 +36,7 @@ from haptwin.control.teleop import Teleoperation, TickResult
 from haptwin.control.torque_filter import calibrate
 from haptwin.errors import ConfigError, HaptwinError
 from haptwin.sim.hand import ELBOW_FRAME, Hand, InteractiveHand
-from haptwin.sim.lifecycle import SimLifecycle
+from haptwin.sim.lifecycle import PreparedAlign, SimLifecycle
 from haptwin.sim.normal_blocks import NormalBlocks
 from haptwin.sim.operator import SimulatedOperator, Status
 from haptwin.sim.participant import Participant
@@ -289,6 +289,7 @@ class SimSession:
         under the running sides until the last step, which swaps in the new ones; its
         return value is the command's reply data. ``_run_steps`` runs them all at once."""
         link, passivity = self.link, self.passivity
+        homing = False  # a reset that places the arms at the neutral pose
         if isinstance(command, cmd.SetLink):
             self.trial.refuse_while_live()
             link = command.link_config(self.link.seed if self.link is not None else 0)
@@ -327,8 +328,14 @@ class SimSession:
         yield
         hands = self._new_hands(seed)
         yield
+        prepared = None
+        if isinstance(command, cmd.StartTrial) or homing:
+            # the align phase at the start pose, built before the arms are placed there
+            neutral = self.world.neutral_q
+            prepared = self.lifecycle.prepare(neutral, neutral)
+            yield
         if isinstance(command, cmd.StartTrial):
-            self._to_start_pose(teleop, hands, autopilot)
+            self._to_start_pose(teleop, hands, autopilot, prepared=prepared)
             return {
                 "trial_id": self.arm_trial(
                     command.max_time_s, command.max_armed_s, command.trial_id
@@ -336,7 +343,9 @@ class SimSession:
             }
         ending = self.trial.abort(self.world.time, "reset")
         if homing:
-            self._to_start_pose(teleop, hands, autopilot, keep_faults=False, keep_trial=ending)
+            self._to_start_pose(
+                teleop, hands, autopilot, keep_faults=False, keep_trial=ending, prepared=prepared
+            )
             return {}
         for arm in (self.world.master, self.world.slave):
             arm.recover()
@@ -346,11 +355,15 @@ class SimSession:
         self._begin_align()
         return {}
 
-    def _begin_align(self) -> None:
-        """ALIGN from the arms' present states; the hands let go of the master."""
+    def _begin_align(self, prepared: PreparedAlign | None = None) -> None:
+        """ALIGN from the arms' present states (or as ``prepared`` for the pose they
+        were just placed at); the hands let go of the master."""
         self.world.master.clear_wrenches()
         self._pending_target = None
-        self.lifecycle.begin(self.world.master.read(), self.world.slave.read())
+        if prepared is not None:
+            self.lifecycle.begin_prepared(prepared)
+        else:
+            self.lifecycle.begin(self.world.master.read(), self.world.slave.read())
 
     def _take_hold(self, master) -> None:
         """Coupling engaged: the operator's hands take hold of the master where it is."""
@@ -369,11 +382,13 @@ class SimSession:
         autopilot: bool,
         keep_faults: bool = True,
         keep_trial: bool = False,
+        prepared: PreparedAlign | None = None,
     ) -> None:
         """Both arms to the neutral pose under the new ``teleop`` and ``hands`` (filters
         restarted), trial idle (unless ``keep_trial``). The running sides' latched faults
         are carried over unless ``keep_faults`` is False, which only a reset passes (a
-        trial's start refuses first while one is latched)."""
+        trial's start refuses first while one is latched). ``prepared``: the align phase
+        at the neutral pose, if already built (``SimLifecycle.prepare``)."""
         faults = (self.teleop.master.safety.faults, self.teleop.slave.safety.faults)
         self.world.reset()
         self._install(teleop, hands, autopilot)
@@ -383,7 +398,7 @@ class SimSession:
                     side.safety.latch(fault)
         if not keep_trial:
             self.trial.clear()
-        self._begin_align()
+        self._begin_align(prepared)
 
     def arm_trial(
         self, max_time_s: float = 180.0, max_armed_s: float = 60.0, trial_id: int | None = None

@@ -155,7 +155,7 @@ def test_a_trial_start_changes_nothing_before_its_last_step():
     session = SimSession(autopilot=True)
     for _ in range(50):
         session.tick()
-    teleop, state = session.teleop, session.trial_state
+    teleop, state, walk = session.teleop, session.trial_state, session.lifecycle.walk
     steps = session.rebuild_steps(cmd.StartTrial(participant_seed=1, autopilot=True))
     taken = 0
     with pytest.raises(StopIteration) as done:
@@ -163,8 +163,11 @@ def test_a_trial_start_changes_nothing_before_its_last_step():
             next(steps)
             taken += 1
             assert session.teleop is teleop and session.trial_state == state  # not yet
+            assert session.lifecycle.walk is walk  # the prepared align is not entered yet
             session.tick()  # the arms go on under the running sides meanwhile
-    assert taken == 3  # checks, the sides, the hands; the swap is the last step
+    # checks, the sides, the hands, the align at the start pose; the swap is the last step
+    assert taken == 4
+    assert session.lifecycle.walk is not walk and session.lifecycle.phase is Phase.ALIGN
     assert done.value.value["trial_id"] == session.trial_id
     assert session.teleop is not teleop and session.trial_state == TrialState.ARMED
     assert session.participant_seed == 1
