@@ -74,7 +74,7 @@ def figure(points: list[dict], path: str) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
     keys = sorted({(p["coupling"], p["passivity"]) for p in points})
     styles = itertools.cycle(("o-", "s--", "^-", "v--", "d-", "x--"))
-    for (coupling, passivity), style in zip(keys, styles, strict=False):
+    for index, ((coupling, passivity), style) in enumerate(zip(keys, styles, strict=False)):
         run = [p for p in points if p["coupling"] == coupling and p["passivity"] == passivity]
         label = f"{coupling}, passivity {passivity}"
         for ax, name in zip(axes, ("torque_error_nm", "completion_time_s"), strict=True):
@@ -82,7 +82,10 @@ def figure(points: list[dict], path: str) -> None:
             line = ax.plot(
                 [p["delay_ms"] for p in done], [p[name] for p in done], style, label=label
             )
-            failed = [p["delay_ms"] for p in run if not p["completed"]]
+            # side by side, so that no series' cross hides another's
+            failed = [
+                p["delay_ms"] + 3.0 * (index - len(keys) / 2) for p in run if not p["completed"]
+            ]
             ax.plot(failed, [0.0] * len(failed), "x", color=line[0].get_color(), ms=10, mew=2)
     axes[0].set(xlabel="one-way delay [ms]", ylabel="torque error [N·m]")
     axes[1].set(xlabel="one-way delay [ms]", ylabel="completion time [s]")
