@@ -1,18 +1,20 @@
-"""Standard normal draws taken from a generator a thousand ticks at a time."""
+"""Standard normal draws taken from a generator a hundred ticks at a time."""
 
 from __future__ import annotations
 
 import numpy as np
 
-#: Ticks of draws fetched per refill.
-BLOCK_TICKS = 1000
+#: Ticks of draws fetched per refill: a refill costs about 11 µs per 100 ticks. A
+#: thousand at once (106 µs) fell on the same tick as both sensors' refills and made
+#: the slowest ticks of a live loop.
+BLOCK_TICKS = 100
 
 
 class NormalBlocks:
     """``next()`` gives what ``rng.standard_normal(width)`` would, call after call.
 
     numpy's ``Generator`` fills an array element by element from the same stream, so
-    one ``standard_normal((1000, width))`` holds the next 1000 per-call draws in order;
+    one ``standard_normal((100, width))`` holds the next 100 per-call draws in order;
     a row of it costs a fraction of a call. Every consumer of ``rng`` must draw through
     one ``NormalBlocks`` (two hands sharing a generator share one), or the order changes.
 

@@ -62,6 +62,11 @@ class SensorConfig:
         return float(self.bias_scale) if self.bias else 0.0
 
 
+#: Ticks of sensor noise drawn at once: the same stream as one draw per tick, 9 µs per
+#: refill (a thousand at once took 91 µs, on one tick, for each arm).
+NOISE_BLOCK_TICKS = 100
+
+
 class TorqueSensorModel:
     """Seeded white noise of one arm's seven torque sensors."""
 
@@ -76,8 +81,8 @@ class TorqueSensorModel:
         """What the sensor reports [N·m], (7,), for the true link-side torque."""
         out = np.array(tau_true, dtype=float)
         if self.config.noise:
-            if self._next_noise == len(self._noise):  # draw 1000 ticks of noise at once
-                self._noise = self._noise_std * self._rng.standard_normal((1000, 7))
+            if self._next_noise == len(self._noise):  # draw NOISE_BLOCK_TICKS at once
+                self._noise = self._noise_std * self._rng.standard_normal((NOISE_BLOCK_TICKS, 7))
                 self._next_noise = 0
             out += self._noise[self._next_noise]
             self._next_noise += 1
