@@ -205,8 +205,9 @@ def test_the_watchdog_counts_the_robots_milliseconds_not_the_wall_clocks(lab, ro
     assert wait_for(lambda: "stale_packet" in faults(lab)["slave"], 2.0), why(lab)
     reason = lab.status()["arms"]["slave"]["reason"]
     assert "no news from the master arm" in reason and "robot's clock" in reason, reason
+    # The reason rounds to whole milliseconds: an age just past 100 ms reads "100 ms".
     waited_ms = float(reason.split(" for ")[1].split(" ms")[0])
-    assert waited_ms > 1000 * FRANKY_SIM_WATCHDOG_S, reason
+    assert waited_ms >= 1000 * FRANKY_SIM_WATCHDOG_S, reason
     # The master stops too (the slave's stop; at times its own lost-command watch as well,
     # from its first state after the pause): let every latch land before the reset.
     assert wait_for(lambda: faults(lab)["master"] != [], 2.0), why(lab)
