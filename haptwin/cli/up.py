@@ -180,9 +180,18 @@ def main(args: argparse.Namespace) -> int:
 
         supervisor = LabSupervisor(config, lab)
         arms = ", ".join(
-            f"{r} {lab.arm(r).robot} at {lab.arm(r).address}" for r in ("master", "slave")
+            f"{r} {lab.arm(r).robot} at {lab.arm(r).address}" for r in supervisor.roles
         )
         print(f"haptwin: connecting to the real arms ({arms}) ...", flush=True)
+        if lab.link is not None and lab.link.here != "both":
+            if lab.link.here == "master":
+                where = f"listening at {lab.link.listen_endpoint}"
+            else:
+                where = f"connecting to {lab.link.endpoint}"
+            print(
+                f"haptwin: this host runs the {lab.link.here} arm; the network link is {where}",
+                flush=True,
+            )
     app = None
     try:
         supervisor.start()

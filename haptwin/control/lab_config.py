@@ -169,6 +169,79 @@ class StartupConfig:
         _positive("startup.clearance", self.clearance, 0.05)
 
 
+#: Where the network link listens by default (Zenoh's own port).
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+#: Longest one-way delay [ms] a lab may declare for its network link.
+MAX_LINK_DELAY_MS = 500.0
+#: Which arm processes a host runs (``NetLinkConfig.here``).
+HOST_SIDES = ("both", "master", "slave")
+
+
+def _endpoint(name: str, value: object) -> None:
+    ok = isinstance(value, str) and value.startswith("tcp/")
+    host, _, port = value[4:].rpartition(":") if ok else ("", "", "")
+    if not (ok and host and port.isdigit() and 0 < int(port) < 65536):
+        raise ConfigError(name, f"must be tcp/<host>:<port>, got {value!r}")
+
+
+@dataclass(frozen=True)
+class NetLinkConfig:
+    """The network link between the two arm processes (``[link]``, ``control.ipc.net_peer``).
+
+    Without it the arm processes exchange their records through shared memory.
+
+    Attributes:
+        endpoint: the Zenoh endpoint the slave's process connects to, where the master's
+            listens, ``tcp/<host>:<port>``.
+        listen: the endpoint the master's process listens on; ``None``: ``endpoint``
+            (give it when the slave reaches the master through another address, e.g.
+            ``tcp/0.0.0.0:7447``).
+        here: which arm processes this host runs: ``"both"`` (one PC, the link over
+            loopback), or ``"master"`` or ``"slave"`` (two PCs, each with its robot and
+            its console; the master's console takes the commands and the reset).
+        max_delay_ms: the longest one-way delay [ms] the link is expected to have; the
+            stale-packet watchdog waits this much longer (every record is at least that
+            old when it arrives).
+        key_file: a file holding the link key (at least 32 hex digits), the same on
+            both hosts; ``None``: ``$HAPTWIN_LINK_KEY``, else a fresh key per start.
+    """
+
+    endpoint: str = DEFAULT_ENDPOINT
+    listen: str | None = None
+    here: str = "both"
+    max_delay_ms: float = 10.0
+    key_file: str | None = None
+
+    def __post_init__(self) -> None:
+        _endpoint("link.endpoint", self.endpoint)
+        if self.listen is not None:
+            _endpoint("link.listen", self.listen)
+        if self.here not in HOST_SIDES:
+            raise ConfigError("link.here", f"must be one of {list(HOST_SIDES)}, got {self.here!r}")
+        if not (_real(self.max_delay_ms) and 0 <= self.max_delay_ms <= MAX_LINK_DELAY_MS):
+            raise ConfigError(
+                "link.max_delay_ms",
+                f"must lie in [0, {MAX_LINK_DELAY_MS}], got {self.max_delay_ms!r}",
+            )
+        if self.key_file is not None and not (isinstance(self.key_file, str) and self.key_file):
+            raise ConfigError("link.key_file", f"must be a file's path, got {self.key_file!r}")
+
+    @property
+    def local_roles(self) -> tuple[str, ...]:
+        """The arms whose processes run on this host."""
+        return ("master", "slave") if self.here == "both" else (self.here,)
+
+    @property
+    def listen_endpoint(self) -> str:
+        """Where the master's process listens."""
+        return self.endpoint if self.listen is None else self.listen
+
+    def watchdog_s(self, watchdog_s: float) -> float:
+        """The stale-packet watchdog [s] over this link: ``watchdog_s`` counted from the
+        longest expected delay (capped at the 1 s a ``SafetyConfig`` allows)."""
+        return min(1.0, watchdog_s + self.max_delay_ms / 1000.0)
+
+
 @dataclass(frozen=True)
 class LabConfig:
     """Two real arms.
@@ -179,6 +252,7 @@ class LabConfig:
         startup: the start-up sequence and the watch.
         payload: what the slave carries, told to its robot (``setLoad``) and to our
             model; ``None``: the task's peg.
+        link: the network link between the arm processes; ``None``: shared memory.
     """
 
     master: ArmSpec
@@ -186,6 +260,7 @@ class LabConfig:
     collision: CollisionConfig = field(default_factory=CollisionConfig)
     startup: StartupConfig = field(default_factory=StartupConfig)
     payload: Payload | None = None
+    link: NetLinkConfig | None = None
 
     def __post_init__(self) -> None:
         if (self.master.robot, self.master.address) == (self.slave.robot, self.slave.address):

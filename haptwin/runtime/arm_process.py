@@ -25,6 +25,7 @@ heartbeat stops latches ``server_lost`` and the process exits ``exit_after_s`` l
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import os
 import time
@@ -35,12 +36,14 @@ import numpy as np
 
 from haptwin.control.arm_loop import ArmLoop
 from haptwin.control.arm_state import ArmMode, ArmState
+from haptwin.control.config import CouplingConfig
 from haptwin.control.drivers.errors import DriverError
 from haptwin.control.drivers.factory import make_driver
 from haptwin.control.dropped_commands import DroppingDriver, drops_from_env
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH, LabLink, Phase
 from haptwin.control.ipc.layout import FAULT_BITS, INDEX, WIDTH, unbits
+from haptwin.control.ipc.net_peer import NetPeer
 from haptwin.control.ipc.ring import ProcessState, TelemetryRing
 from haptwin.control.lab_config import LabConfig
 from haptwin.control.latched import StopLatched
@@ -67,6 +70,17 @@ class ArmProcessConfig:
     role: str
     lab: LabConfig
     process: ProcessConfig
+    #: the network link's key (``runtime.link_key``), with ``lab.link`` only
+    link_key: bytes = b""
+
+    def coupling(self) -> CouplingConfig:
+        """The coupling, its watchdog counted from the network link's longest delay."""
+        coupling, link = self.process.coupling, self.lab.link
+        if link is None:
+            return coupling
+        safety = coupling.safety
+        safety = dataclasses.replace(safety, watchdog_s=link.watchdog_s(safety.watchdog_s))
+        return dataclasses.replace(coupling, safety=safety)
 
 
 def lab_models(config: ArmProcessConfig) -> dict[str, ArmModel]:
@@ -135,6 +149,26 @@ def _connect(config: ArmProcessConfig):
     return driver, neutral, info, models, noise
 
 
+def open_net_peer(config: ArmProcessConfig) -> NetPeer | None:
+    """This arm's end of the network link (the master listens, the slave connects), or
+    ``None`` when the arms share memory."""
+    link = config.lab.link
+    if link is None:
+        return None
+    if config.role == "master":
+        return NetPeer(config.role, config.link_key, listen=(link.listen_endpoint,))
+    return NetPeer(config.role, config.link_key, connect=(link.endpoint,))
+
+
+def write_link_stats(record: np.ndarray, net: NetPeer) -> np.ndarray:
+    """The link as this arm's end measured it, in its record (and so in both arms'
+    telemetry, ``lab_telemetry.fill_row``)."""
+    record[RECORD["link_delay"]] = net.stats.delay_s
+    record[RECORD["link_jitter"]] = net.stats.jitter_s
+    record[RECORD["link_loss"]] = net.stats.loss
+    return record
+
+
 def _tell(pipe: Connection, message: object) -> None:
     """Send to the console, which may be gone: the loop carries on without it."""
     try:
@@ -171,12 +205,14 @@ def arm_main(
     link.publish(role, record)
     pc = config.process
     layout = pc.sim.scene.layout
+    net: NetPeer | None = None
     try:
+        net = open_net_peer(config)
         driver, neutral, info, models, noise = _connect(config)
         loop = ArmLoop(  # a descent the IK cannot follow is refused here
             role,
             driver,
-            pc.coupling,
+            config.coupling(),
             config.lab.startup,
             neutral,
             obstacles=layout.obstacle_centres() if role == "master" else (),
@@ -186,10 +222,14 @@ def arm_main(
     except HaptwinError as exc:
         record[RECORD["phase"]] = Phase.FAILED
         link.publish(role, record)
+        if net is not None:
+            net.publish(record)
         status.send({"ok": False, "role": role, "error": str(exc)})
         ring.state = ProcessState.EXITED
         ring.close()
         link.close()
+        if net is not None:
+            net.close()
         os._exit(EXIT_STARTUP_FAILED)
     peer_buf = np.zeros(RECORD_WIDTH)
     lab_commands = (
@@ -208,6 +248,13 @@ def arm_main(
         driver.trial = lambda: lab_commands.trial.state
         driver.enabled = lambda: loop.phase is Phase.COUPLED and not loop.safety.faults
     estops, resets, confirms = link.estops, link.resets, link.confirms
+    # Two hosts: this host's console sees the other arm through the record mirrored into
+    # its lab link, and the slave takes its resets from the master's console, through
+    # the master's record (the master acts on its console's reset first, and a slave
+    # that followed its own console's count would be out of step with it).
+    remote = config.lab.link is not None and config.lab.link.here != "both"
+    follow_resets = remote and role == "slave"
+    mirrored, followed_boot = -1, None
     loop.resets_seen = resets
     row = np.zeros(WIDTH)
     # SCHED_FIFO when permitted: the loop blocks in the driver's read between ticks, so it
@@ -263,7 +310,8 @@ def arm_main(
                 loop.estop()
                 if lab_commands is not None:
                     lab_commands.estopped()
-            if link.resets != resets and stop_at is None:  # no reset lifts an ending's stop
+            if link.resets != resets and stop_at is None and not follow_resets:
+                # no reset lifts an ending's stop
                 resets = link.resets
                 if lab_commands is not None:
                     lab_commands.reset()
@@ -279,7 +327,24 @@ def arm_main(
                     loop.safety.latch(Fault.SERVER_LOST)
                 if lost_at is not None and now - lost_at > pc.exit_after_s:
                     break
-            peer = link.read(peer_role, out=peer_buf)
+            if net is None:
+                peer = link.read(peer_role, out=peer_buf)
+            else:
+                peer = net.read(peer_buf)
+                if remote and peer is not None and net.latest_seq != mirrored:
+                    mirrored = net.latest_seq
+                    link.publish(peer_role, peer)
+                if follow_resets and peer is not None:
+                    theirs = int(peer[RECORD["resets_seen"]])
+                    if net.peer_boot != followed_boot:  # a master process (re)started
+                        followed_boot, resets = net.peer_boot, theirs
+                        loop.resets_seen = theirs  # in step with it; no stop is cleared
+                    elif theirs > resets and stop_at is None:  # the master's console's reset
+                        resets = theirs
+                        try:
+                            loop.reset(state, now, resets)
+                        except DriverError as exc:
+                            loop.reason = str(exc)
             tau = loop.step(state, peer, now)
             driver.write(tau)
             if lab_commands is not None:
@@ -297,7 +362,12 @@ def arm_main(
             if now - window_start >= 1.0:
                 rate = window_ticks / (now - window_start)
                 window_start, window_ticks = now, 0
-            link.publish(role, fill_record(record, loop, state, tau, tick, rate))
+            fill_record(record, loop, state, tau, tick, rate)
+            if net is not None:
+                write_link_stats(record, net)
+            link.publish(role, record)
+            if net is not None:
+                net.publish(record)
             version = lab_commands.layout_version if lab_commands is not None else 0
             trial = lab_commands.trial if lab_commands is not None else None
             fill_row(row, loop, record, peer, version, trial)
@@ -316,3 +386,5 @@ def arm_main(
         ring.state = ProcessState.EXITED
         ring.close()
         link.close()
+        if net is not None:
+            net.close()

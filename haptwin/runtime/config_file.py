@@ -41,6 +41,10 @@ drives the robots instead of the simulation (``control.lab_config``)::
     mass = 0.1                    # kg; com [m] and inertia [kg·m²] in the TCP frame
     [collision]                   # torque_lower/upper (7) [N·m], force_lower/upper (6) [N]
     [startup]                     # neutral_q (7), neutral_speed, align_speed, ... (StartupConfig)
+    [link]                        # the arm processes over the network (Zenoh), not shared memory
+    endpoint = "tcp/127.0.0.1:7447"   # where the master's process listens
+    max_delay_ms = 10             # longest expected one-way delay: the watchdog waits longer
+    key_file = "link.key"         # the link key (>= 32 hex digits); default $HAPTWIN_LINK_KEY
     [layout]                      # task layout fields, e.g. table_height = -0.1,
     start_hole = { xy = [0.5, -0.3] }   # start_hole, finish_hole, puck, peg as tables
 
@@ -75,7 +79,13 @@ from haptwin.control.config import (
     SafetyConfig,
     TorqueCouplingConfig,
 )
-from haptwin.control.lab_config import ArmSpec, CollisionConfig, LabConfig, StartupConfig
+from haptwin.control.lab_config import (
+    ArmSpec,
+    CollisionConfig,
+    LabConfig,
+    NetLinkConfig,
+    StartupConfig,
+)
 from haptwin.control.limits import TorqueLimits
 from haptwin.control.pacing import LATCH, OVERRUN_POLICIES
 from haptwin.control.payload import Payload
@@ -91,7 +101,7 @@ from haptwin.task.layout import (
     TaskLayout,
 )
 
-_LAB = {"master", "slave", "collision", "startup", "payload"}
+_LAB = {"master", "slave", "collision", "startup", "payload", "link"}
 _TOP = {"seed", "autopilot", "overrun", "coupling", "obstacles", "limits", "layout"} | _LAB
 _COUPLING = {"condition", "weights", "fixture", "slave", "position", "torque", "master_cap"}
 _LIMITS = {"tau_max", "rate_max", "watchdog_s", "stop_damping"}
@@ -339,6 +349,7 @@ def _lab(data: dict) -> LabConfig | None:
         collision=_build(CollisionConfig, data.get("collision", {}), "collision"),
         startup=_build(StartupConfig, data.get("startup", {}), "startup"),
         payload=None if payload is None else _payload(payload),
+        link=None if "link" not in data else _build(NetLinkConfig, data["link"], "link"),
     )
 
 

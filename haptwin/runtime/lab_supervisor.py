@@ -7,6 +7,12 @@ slave's); e-stop, reset and shutdown are words in the shared lab link that both 
 on, written here directly so that they work even when one process is gone; other
 commands go to the master's process through its pipe.
 
+With the arms on two hosts (``[link] here``), each host's supervisor runs its own arm's
+process and shows the other arm from the record that process receives over the network
+link. E-stop reaches the other arm as this arm's fault; the reset and the commands
+belong to the master's console (the slave follows the master's resets); each host's
+console confirms its own arm's start-up motions, where someone stands by that arm.
+
 A lost arm process is not restarted from the console: a new one would run the start-up
 sequence (the move to the neutral pose) on an arm nobody has checked. ``restart``
 refuses and says so; the arms stay in their damped stop until ``haptwin up`` is started
@@ -28,6 +34,7 @@ from haptwin.control.ipc.ring import TelemetryReader, TelemetryRing
 from haptwin.control.lab_config import LabConfig
 from haptwin.control.realtime import raise_this_thread
 from haptwin.runtime.arm_process import ArmProcessConfig, arm_main
+from haptwin.runtime.link_key import link_key
 from haptwin.runtime.process import ProcessConfig
 from haptwin.runtime.supervisor import (
     HEARTBEAT_FIFO,
@@ -42,6 +49,13 @@ from haptwin.runtime.supervisor import (
 )
 
 ARM_MODES = tuple(ArmMode)
+#: The other host's arm counts as alive while its record moved this recently [s].
+REMOTE_FRESH_S = 1.0
+
+
+_MASTERS_CONSOLE = (
+    "this host runs the slave arm only: send {what} from the master's console, on the master's host"
+)
 
 
 class LabSupervisor:
@@ -55,7 +69,10 @@ class LabSupervisor:
     def __init__(self, config: ProcessConfig, lab: LabConfig) -> None:
         self.config = config
         self.lab = lab
+        #: the arms whose processes run here (both, unless the lab spans two hosts)
+        self.roles: tuple[str, ...] = ROLES if lab.link is None else lab.link.local_roles
         self.link: LabLink | None = None
+        self._remote_seen: dict[str, tuple[int, float]] = {}
         self.rings: dict[str, TelemetryRing] = {}
         self.processes: dict[str, mp.process.BaseProcess] = {}
         self.info: dict = {}
@@ -72,12 +89,13 @@ class LabSupervisor:
     # -- lifecycle -------------------------------------------------------------------
 
     def start(self, timeout: float = 120.0) -> None:
-        """Spawn both arm processes and wait until both report their start-up checks."""
+        """Spawn this host's arm processes and wait until each reports its start-up checks."""
         ctx = mp.get_context("spawn")
         self.link = LabLink.create()
         self.link.beat()
+        key = b"" if self.lab.link is None else link_key(self.lab.link)
         statuses = {}
-        for role in ROLES:
+        for role in self.roles:
             self.rings[role] = TelemetryRing.create()
             status_recv, status_send = ctx.Pipe(duplex=False)
             kwargs = {}
@@ -88,7 +106,7 @@ class LabSupervisor:
             proc = ctx.Process(
                 target=arm_main,
                 args=(
-                    ArmProcessConfig(role, self.lab, self.config),
+                    ArmProcessConfig(role, self.lab, self.config, link_key=key),
                     self.link.name,
                     self.rings[role].name,
                     status_send,
@@ -131,7 +149,7 @@ class LabSupervisor:
             self.stop()
             raise ControlProcessDown("; ".join(errors))
         self.info = {
-            "pid": self.arm_info["master"]["pid"],
+            "pid": self.arm_info[self.roles[0]]["pid"],
             "realtime_priority": all(a["realtime_priority"] for a in self.arm_info.values()),
         }
 
@@ -153,14 +171,16 @@ class LabSupervisor:
         if not self.rings:
             return None
         master = self.processes.get("master")
-        if master is not None and not master.is_alive() and "slave" in self.rings:
+        if (master is None or not master.is_alive()) and "slave" in self.rings:
             return self.rings["slave"]
         return self.rings.get("master")
 
     @property
     def alive(self) -> bool:
-        """True while both arm processes run."""
-        return len(self.processes) == 2 and all(p.is_alive() for p in self.processes.values())
+        """True while this host's arm processes run."""
+        return len(self.processes) == len(self.roles) and all(
+            p.is_alive() for p in self.processes.values()
+        )
 
     @property
     def exitcode(self) -> int | None:
@@ -176,13 +196,16 @@ class LabSupervisor:
         except (EOFError, OSError):
             pass
         proc = self.processes.get(role)
-        out = {
-            "reason": self.reasons[role],
-            "alive": proc is not None and proc.is_alive(),
-            "exitcode": None if proc is None else proc.exitcode,
-            **{k: v for k, v in self.arm_info.get(role, {}).items() if k != "ok"},
-        }
         record = self.link.read(role) if self.link is not None else None
+        if role in self.roles:
+            out = {
+                "reason": self.reasons[role],
+                "alive": proc is not None and proc.is_alive(),
+                "exitcode": None if proc is None else proc.exitcode,
+                **{k: v for k, v in self.arm_info.get(role, {}).items() if k != "ok"},
+            }
+        else:  # the other host's arm, as its records arrive here
+            out = {"remote": True, "reason": "", "alive": self._remote_fresh(role, record)}
         if record is not None:
             out.update(
                 phase=Phase(int(record[RECORD["phase"]])).label,
@@ -195,6 +218,16 @@ class LabSupervisor:
                 awaiting=Motion(int(record[RECORD["awaiting"]])).label,
             )
         return out
+
+    def _remote_fresh(self, role: str, record) -> bool:
+        """Whether the other host's arm's record moved in the last ``REMOTE_FRESH_S``."""
+        if record is None:
+            return False
+        tick, now = int(record[RECORD["tick"]]), time.monotonic()
+        seen = self._remote_seen.get(role)
+        if seen is None or seen[0] != tick:
+            self._remote_seen[role] = seen = (tick, now)
+        return now - seen[1] < REMOTE_FRESH_S
 
     def latched(self) -> list[str]:
         """The stops latched on either arm in the newest telemetry row."""
@@ -254,7 +287,10 @@ class LabSupervisor:
         if isinstance(command, cmd.EStop):
             self.link.estop()
             return cmd.Reply(0, True)
+        master_here = "master" in self.roles
         if isinstance(command, cmd.Reset):
+            if not master_here:
+                raise rejected(cmd.Reply(0, False, _MASTERS_CONSOLE.format(what="the reset")))
             self.link.request_reset()
             return cmd.Reply(0, True)
         if isinstance(command, cmd.Shutdown):
@@ -262,6 +298,8 @@ class LabSupervisor:
             return cmd.Reply(0, True)
         if isinstance(command, cmd.ConfirmMotion):
             return self._confirm(Motion.parse(command.phase))
+        if not master_here:
+            raise rejected(cmd.Reply(0, False, _MASTERS_CONSOLE.format(what="commands")))
         with self._lock:
             master = self.processes.get("master")
             if master is None or not master.is_alive():
@@ -301,6 +339,14 @@ class LabSupervisor:
         if latched:
             error = f"a stop is latched ({', '.join(where)}): reset before confirming a motion"
             raise rejected(cmd.Reply(0, False, error, {"latched": latched}))
+        here = {role: waiting[role] for role in self.roles}
+        if motion not in here.values() and motion in waiting.values():
+            there = ", ".join(r for r, m in waiting.items() if m is motion and r not in here)
+            error = (
+                f"the {there} arm waits for {motion.label}: confirm it at the console of "
+                "its own host, where someone stands by that arm"
+            )
+            raise rejected(cmd.Reply(0, False, error))
         if motion not in waiting.values():
             now = ", ".join(
                 f"the {role} waits for {m.label if m else 'nothing'}" for role, m in waiting.items()

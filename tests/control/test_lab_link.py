@@ -4,6 +4,19 @@ import pytest
 from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH, LabLink, LinkError
 
 
+def lab_without_processes(link, here: str = "both"):
+    """A lab's supervisor with ``link`` as its lab link and no arm process started."""
+    from haptwin.control.lab_config import ArmSpec, LabConfig, NetLinkConfig
+    from haptwin.runtime.lab_supervisor import LabSupervisor
+    from haptwin.runtime.process import ProcessConfig
+
+    net = None if here == "both" else NetLinkConfig(here=here)
+    lab = LabConfig(ArmSpec("fr3", "10.0.0.2"), ArmSpec("fr3", "10.0.0.3"), link=net)
+    supervisor = LabSupervisor(ProcessConfig(), lab)
+    supervisor.link = link
+    return supervisor
+
+
 @pytest.fixture
 def link():
     made = LabLink.create()
@@ -54,12 +67,10 @@ def test_a_confirmation_reaches_only_an_arm_that_waits_for_that_motion(link):
     from haptwin.control.ipc import commands as cmd
     from haptwin.control.ipc.lab_link import Motion
     from haptwin.errors import ConfigError, HaptwinError
-    from haptwin.runtime.lab_supervisor import LabSupervisor
 
     with pytest.raises(ConfigError, match="unknown motion 'jump'.*approach"):
         cmd.ConfirmMotion("jump")
-    supervisor = LabSupervisor.__new__(LabSupervisor)  # its link only, no arm processes
-    supervisor.link = link
+    supervisor = lab_without_processes(link)
     master, slave = np.zeros(RECORD_WIDTH), np.zeros(RECORD_WIDTH)
     slave[RECORD["awaiting"]] = Motion.DESCEND
     link.publish("master", master)
@@ -80,10 +91,8 @@ def test_a_confirmation_is_refused_while_a_stop_is_latched(link):
     from haptwin.control.ipc.lab_link import Motion
     from haptwin.control.ipc.layout import FAULT_BITS, bits
     from haptwin.control.latched import StopLatched
-    from haptwin.runtime.lab_supervisor import LabSupervisor
 
-    supervisor = LabSupervisor.__new__(LabSupervisor)
-    supervisor.link = link
+    supervisor = lab_without_processes(link)
     slave = np.zeros(RECORD_WIDTH)
     slave[RECORD["awaiting"]] = Motion.ALIGN
     slave[RECORD["faults"]] = bits(["estop"], FAULT_BITS)
@@ -92,3 +101,33 @@ def test_a_confirmation_is_refused_while_a_stop_is_latched(link):
     with pytest.raises(StopLatched, match="slave: estop"):
         supervisor.send(cmd.ConfirmMotion("align"))
     assert link.confirms == 0
+
+
+def test_a_slave_hosts_console_leaves_the_reset_and_commands_to_the_masters(link):
+    """Two hosts: the slave's host e-stops and confirms its own arm's motions; the reset
+    and the commands belong to the master's console, and a motion only the other host's
+    arm waits for is confirmed there, where someone stands by that arm."""
+    from haptwin.control.ipc import commands as cmd
+    from haptwin.control.ipc.lab_link import Motion
+    from haptwin.errors import HaptwinError
+
+    supervisor = lab_without_processes(link, here="slave")
+    assert supervisor.roles == ("slave",)
+    master, slave = np.zeros(RECORD_WIDTH), np.zeros(RECORD_WIDTH)
+    master[RECORD["awaiting"]] = Motion.APPROACH
+    link.publish("master", master)  # the master's record, as the slave's process mirrors it
+    link.publish("slave", slave)
+    with pytest.raises(HaptwinError, match="reset from the master's console"):
+        supervisor.send(cmd.Reset())
+    with pytest.raises(HaptwinError, match="commands from the master's console"):
+        supervisor.send(cmd.SetCondition("torque"))
+    with pytest.raises(HaptwinError, match="the master arm waits for approach: confirm it at"):
+        supervisor.send(cmd.ConfirmMotion("approach"))
+    assert (link.resets, link.confirms) == (0, 0)  # nothing sent
+    slave[RECORD["awaiting"]] = Motion.APPROACH
+    link.publish("slave", slave)
+    assert supervisor.send(cmd.ConfirmMotion("approach")).ok  # its own arm's motion
+    assert link.confirms == 1
+    assert supervisor.send(cmd.EStop()).ok and link.estops == 1  # always, on any host
+    status = supervisor.arm_status("master")
+    assert status["remote"] and status["phase"] == "connecting" and status["alive"]

@@ -1,8 +1,11 @@
 import numpy as np
 import pytest
 
+from haptwin.control.lab_config import NetLinkConfig
 from haptwin.errors import ConfigError
+from haptwin.runtime.arm_process import ArmProcessConfig
 from haptwin.runtime.config_file import load_config, load_process_config
+from haptwin.runtime.link_key import ENV, link_key
 
 LAB = """
 seed = 2
@@ -96,3 +99,59 @@ def test_a_bad_lab_value_is_refused_with_its_name(tmp_path, text, match):
     path.write_text(text)
     with pytest.raises(ConfigError, match=match):
         load_config(path)
+
+
+def test_a_lab_file_may_put_the_arm_processes_on_a_network_link(tmp_path):
+    key = tmp_path / "link.key"
+    key.write_text("ab" * 32 + "\n")
+    path = tmp_path / "lab.toml"
+    path.write_text(
+        ARMS + f'[limits]\nwatchdog_s = 0.02\n[link]\nendpoint = "tcp/10.0.0.1:7447"\n'
+        f'max_delay_ms = 30\nkey_file = "{key}"\n'
+    )
+    config, lab = load_config(path)
+    assert lab.link.endpoint == "tcp/10.0.0.1:7447" and lab.link.max_delay_ms == 30
+    # the watchdog waits the link's longest delay longer
+    arm = ArmProcessConfig("slave", lab, config, link_key=link_key(lab.link))
+    assert arm.coupling().safety.watchdog_s == pytest.approx(0.05)
+    assert arm.link_key == bytes.fromhex("ab" * 32)
+    # without [link] the arms share memory and keep the watchdog
+    _, plain = load_config(_written(tmp_path, ARMS))
+    assert plain.link is None
+
+
+def _written(tmp_path, text: str):
+    path = tmp_path / "plain.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(
+    ("link", "match"),
+    [
+        ('endpoint = "udp/10.0.0.1:7447"', "link.endpoint"),
+        ('endpoint = "tcp/10.0.0.1:70000"', "link.endpoint"),
+        ('endpoint = "tcp/:7447"', "link.endpoint"),
+        ("max_delay_ms = -1", "link.max_delay_ms"),
+        ("max_delay_ms = 5000", "link.max_delay_ms"),
+        ('max_delay_ms = "ten"', "link.max_delay_ms"),
+        ("port = 7447", "port"),
+    ],
+)
+def test_a_bad_link_value_is_refused_with_its_name(tmp_path, link, match):
+    with pytest.raises(ConfigError, match=match):
+        load_config(_written(tmp_path, ARMS + "[link]\n" + link + "\n"))
+
+
+def test_the_link_key_comes_from_its_file_or_the_environment_and_a_bad_one_is_refused(tmp_path):
+    assert link_key(NetLinkConfig(), {ENV: "0f" * 16}) == bytes.fromhex("0f" * 16)
+    fresh = link_key(NetLinkConfig(), {})
+    assert len(fresh) == 32 and fresh != link_key(NetLinkConfig(), {})
+    with pytest.raises(ConfigError, match="link.key_file.*cannot read"):
+        link_key(NetLinkConfig(key_file=str(tmp_path / "missing.key")), {})
+    short = tmp_path / "short.key"
+    short.write_text("abcd")
+    with pytest.raises(ConfigError, match="at least 32 hex digits"):
+        link_key(NetLinkConfig(key_file=str(short)), {})
+    with pytest.raises(ConfigError, match="hexadecimal"):
+        link_key(NetLinkConfig(), {ENV: "not a key at all, not hex"})

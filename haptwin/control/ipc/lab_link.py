@@ -29,7 +29,7 @@ import numpy as np
 from haptwin.errors import HaptwinError
 
 MAGIC = 0x4C41424C  # "LABL"
-VERSION = 3
+VERSION = 4
 ROLES = ("master", "slave")
 
 #: (name, width) of a side's record, in order.
@@ -55,6 +55,9 @@ RECORD_FIELDS: tuple[tuple[str, int], ...] = (
     ("noise_r", 7),  # this arm's sensor variance at rest [(N·m)²] (KalmanNoise), 0: none
     ("noise_q", 7),  # the filter's process density for it [(N·m)²/s³]
     ("tau_J_d", 7),  # the last command the robot received, as it reports it [N·m]
+    ("link_delay", 1),  # the network link as this arm received it (net_peer): delay [s],
+    ("link_jitter", 1),  # its jitter [s]
+    ("link_loss", 1),  # and the fraction lost; 0 over shared memory
 )
 RECORD_WIDTH = sum(w for _, w in RECORD_FIELDS)
 _starts = np.cumsum([0] + [w for _, w in RECORD_FIELDS]).tolist()
