@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import socket
 import time
 
 import numpy as np
@@ -11,6 +10,7 @@ import pytest
 from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH
 from haptwin.control.ipc.net_peer import HEADER, MESSAGE_BYTES, NetPeer
 from haptwin.errors import ConfigError
+from tests.ports import free_port
 
 KEY = bytes(range(32))
 
@@ -138,14 +138,8 @@ def test_a_short_key_is_refused():
         NetPeer("observer", KEY)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def test_two_ends_over_zenoh_tcp_exchange_records_and_measure_the_link():
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     master = NetPeer("master", KEY, listen=(endpoint,))
     slave = NetPeer("slave", KEY, connect=(endpoint,))
     try:

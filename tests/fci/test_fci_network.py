@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import time
 
 import numpy as np
@@ -31,21 +30,16 @@ from tests.fci.test_fci import (
     wait_for,
     why,
 )
+from tests.ports import free_port
 
 pytestmark = pytest.mark.fci
 
 KEY = "5a" * 32
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def net_lab(robot):
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     config = LabConfig(
         ArmSpec("fr3", "127.0.0.1"),
         ArmSpec("fr3", "127.0.0.2"),

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -20,17 +19,12 @@ from haptwin.control.config import SafetyConfig
 from haptwin.control.ipc.layout import FAULT_BITS, field
 from haptwin.control.ipc.ring import ProcessState, TelemetryRing
 from haptwin.runtime.process import STOP_TICKS
+from tests.ports import free_port
 
 TOKEN = "stop-path-token"
 ESTOP = 1 << FAULT_BITS.index("estop")
 DAMPING = np.asarray(SafetyConfig().stop_damping)
 TAU_MAX = np.asarray(SafetyConfig().limits.tau_max)
-
-
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 class Console:

@@ -5,7 +5,6 @@ Screenshots go to ``test-output/browser/``.
 """
 
 import json
-import socket
 import subprocess
 import sys
 import time
@@ -17,6 +16,7 @@ import pytest
 
 from haptwin.study.db import Database
 from haptwin.study.service import StudyService
+from tests.ports import free_port
 from tests.server.browser_env import require_chromium
 
 pytestmark = pytest.mark.browser
@@ -29,12 +29,6 @@ OUT = Path(__file__).resolve().parents[2] / "test-output" / "browser"
 def chromium() -> str:
     """The path of a Chromium to drive, or a skip (a failure under HAPTWIN_REQUIRE_BROWSER=1)."""
     return require_chromium()
-
-
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,6 @@ messages themselves are right. The relay refuses a foreign Origin and a missing 
 import asyncio
 import json
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -25,16 +24,11 @@ import websockets
 from viser import _messages as vm
 
 from haptwin.sim.scene import SceneConfig
+from tests.ports import free_port
 
 TOKEN = "view-access-token"
 PROTOCOL = f"viser-v{viser.__version__}"
 MASTER_BASE = np.array(SceneConfig().master_base)
-
-
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 @pytest.fixture(scope="module")
