@@ -73,7 +73,7 @@ def figure(points: list[dict], path: str) -> None:
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
     keys = sorted({(p["coupling"], p["passivity"]) for p in points})
-    styles = itertools.cycle(("o-", "s--", "^-", "v--", "d-", "x--"))
+    styles = itertools.cycle(("o-", "s--", "^-", "v--", "d-", "P--"))  # no x: a cross is a failure
     for index, ((coupling, passivity), style) in enumerate(zip(keys, styles, strict=False)):
         run = [p for p in points if p["coupling"] == coupling and p["passivity"] == passivity]
         label = f"{coupling}, passivity {passivity}"

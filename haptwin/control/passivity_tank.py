@@ -16,9 +16,13 @@ with the port's power into the arm p(n) = τ(n) q̇(n):
 - the command is saturated so that the tank never falls below H_low plus the reserve
   that the torque-rate limit's ramp to zero would spend (as in ``control.passivity``):
   when Δt p_d(n) exceeds what is left, τ = τ_d · (H − H_low − R) / (Δt p_d);
-- a tank below H_d extracts energy from its arm by a damping b · (H_d − H)/H_d on the
-  joint (on the master: from the operator, Franken et al.'s energy injection; b = 0 on
-  the slave, which should not be slowed);
+- a tank below full extracts energy from its arm by a damping b · λ on the joint, with
+  λ = 1 up to H_d, falling linearly to 0 at H_max (on the master: from the operator,
+  Franken et al.'s energy injection; b = 0 on the slave, which should not be slowed).
+  The master harvests while it is below full, not only below H_d: it sends only the
+  surplus above H_d, so a harvest that stopped at H_d would send the slave almost
+  nothing, and under joint torque coupling (k_τ < 1, eqs. 4–6) the operator's work
+  against the rendered torque alone is less than the slave's PD spends;
 - a tank above H_max discards the excess (the bound that keeps a long free motion from
   storing energy that a sudden contact could release); that is the ``dissipated`` energy.
 
@@ -42,7 +46,7 @@ class TankPort:
         low: H_low, the level the tank keeps [J].
         high: H_max [J].
         share: β, the fraction of the surplus above H_d sent per tick.
-        harvest_damping: b [N·m·s/rad] while the tank is below H_d (0 on the slave).
+        harvest_damping: b [N·m·s/rad], full up to H_d and none at H_max (0 on the slave).
     """
 
     def __init__(
@@ -52,7 +56,7 @@ class TankPort:
         initial: float = 0.1,
         low: float = 0.005,
         high: float = 1.0,
-        share: float = 0.02,
+        share: float = 0.2,
         harvest_damping: float = 0.0,
     ) -> None:
         if not (isinstance(dt, float) and 0.0 < dt <= 0.1):
@@ -96,7 +100,8 @@ class TankPort:
         tau = np.asarray(tau, dtype=float)
         dq = np.asarray(dq, dtype=float)
         if self.harvest_damping > 0:
-            lack = np.clip((self.desired - self.level) / self.desired, 0.0, 1.0)
+            span = max(self.high - self.desired, 1e-12)  # H_d = H_max: a step at H_max
+            lack = np.clip((self.high - self.level) / span, 0.0, 1.0)
             tau = tau - self.harvest_damping * lack * dq
         need = tau * dq * self.dt
         reserve = self._half_over_rate * self._last * self._last * np.abs(dq)

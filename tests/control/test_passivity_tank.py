@@ -55,11 +55,17 @@ def test_energy_above_the_ceiling_is_discarded_as_dissipated():
     assert tank.dissipated[0] == pytest.approx(0.2)
 
 
-def test_a_low_master_tank_damps_the_operator_to_refill():
-    tank = TankPort(DT, initial=0.1, low=0.0, share=0.0, harvest_damping=2.0)
-    tank.account(joint0(0.5), joint0(1.0))  # spent half: level 0.05, half empty
-    tau = tank.shape(np.zeros(7), joint0(1.0), None)
-    assert tau[0] == pytest.approx(-2.0 * 0.5 * 1.0)
+def test_a_master_tank_below_full_damps_the_operator_to_refill():
+    """Full damping up to H_d, half of it halfway to H_max, none at H_max."""
+    tank = TankPort(DT, initial=0.1, low=0.0, high=0.5, share=0.0, harvest_damping=2.0)
+    tank.account(joint0(0.5), joint0(1.0))  # spent 0.05 J: level 0.05, below H_d
+    assert tank.shape(np.zeros(7), joint0(1.0), None)[0] == pytest.approx(-2.0 * 1.0)
+    tank.level[0] = 0.3  # halfway from H_d = 0.1 to H_max = 0.5
+    assert tank.shape(np.zeros(7), joint0(1.0), None)[0] == pytest.approx(-2.0 * 0.5)
+    tank.level[0] = 0.5
+    assert tank.shape(np.zeros(7), joint0(1.0), None)[0] == 0.0
+    full = TankPort(DT, initial=0.5, low=0.0, high=0.5, share=0.0, harvest_damping=2.0)
+    assert full.shape(np.zeros(7), joint0(1.0), None)[0] == 0.0  # H_d = H_max: no division
 
 
 def test_an_impossible_tank_is_refused():

@@ -84,3 +84,31 @@ def test_with_passivity_both_arms_come_to_rest_and_no_port_generates_energy(runs
     assert not errors and ticks == round(SECONDS / 0.001)
     assert rms < 0.01  # measured 0.0007 rad/s (tdpa), 0.0031 rad/s (two-layer)
     assert lowest.min() >= -0.01
+
+
+@pytest.mark.slow
+def test_the_two_layer_tanks_keep_the_task_stable_where_the_delayed_coupling_is_not():
+    """The whole headless task under joint torque coupling over a 200 ms one-way link:
+    without passivity the master's arm stops on a joint velocity violation; over the
+    two-layer tanks the task completes and no port's tank runs dry (H ≥ H_low ≥ 0)."""
+    from haptwin.sim.headless_trial import TrialSpec, run_trial
+
+    def trial(passivity: str):
+        spec = TrialSpec(
+            condition="torque",
+            seed=0,
+            participant_seed=0,
+            max_time=60.0,
+            link=LinkConfig(delay_s=0.2),
+            passivity=passivity,
+        )
+        return run_trial(spec)
+
+    unstable, _ = trial("off")
+    assert not unstable.completed and "joint_velocity_violation" in unstable.reason
+    stable, record = trial("two-layer")
+    assert stable.completed, stable.reason
+    columns = record.columns()
+    for side in "ms":
+        lowest = min(float(np.min(columns[f"energy_obs_{side}_{j}"])) for j in range(7))
+        assert lowest >= 0.0, (side, lowest)
