@@ -194,8 +194,8 @@ class NetLinkConfig:
         endpoint: the Zenoh endpoint the slave's process connects to, where the master's
             listens, ``tcp/<host>:<port>``.
         listen: the endpoint the master's process listens on; ``None``: ``endpoint``
-            (give it when the slave reaches the master through another address, e.g.
-            ``tcp/0.0.0.0:7447``).
+            (give it when the slave reaches the master through another address; keep
+            it on the lab network's interface, not ``0.0.0.0``).
         here: which arm processes this host runs: ``"both"`` (one PC, the link over
             loopback), or ``"master"`` or ``"slave"`` (two PCs, each with its robot and
             its console; the master's console takes the commands and the reset).
