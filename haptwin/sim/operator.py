@@ -39,7 +39,18 @@ the tip is above the floor, without leak, and never pulls up while it is down), 
 then presses f_slide past that level:
 
     ċ_z = −k_c max(z_tip − z_floor, FLOOR_SEEN) while z_tip > z_floor, else ċ_z = 0;
-    p_z → −f_slide / K once the tip has been on the floor in this slide. The forces
+    p_z → −f_slide / K once the tip has been on the floor in this slide.
+
+Inserting, the same holds down a hole: joint friction and the slave's lag can stop the
+peg part-way down while the hand presses f_press / K past the plan (under coupling the
+master's friction and the rendered feedback take the press). The person sees that the
+peg is not down and keeps pushing: inside the hole the vertical correction winds down
+while the tip lags the plan and is more than ``BOTTOM_TOLERANCE`` above the bottom,
+without leak, and is held once the tip is there,
+
+    ċ_z = k_c min(0, z_plan − z_tip) while z_tip − z_bottom ≥ BOTTOM_TOLERANCE, else 0,
+
+while the sideways correction, which the walls make pointless, only leaks. The forces
 f_press, f_slide and f_wall are the participant's (``sim.participant``, from published
 human data). The hand then holds the peg at a hole's bottom for its reaction time before
 moving on, the finish hole included. The slide is planned with the participant's own
@@ -61,7 +72,7 @@ from haptwin.sim.min_jerk import min_jerk, min_jerk_duration
 from haptwin.sim.normal_blocks import NormalBlocks
 from haptwin.sim.participant import Participant
 from haptwin.sim.path_planner import NoPath, plan_puck_path, planned_puck_path
-from haptwin.task.plan import Segment, TaskGeometry, TaskView
+from haptwin.task.plan import BOTTOM_TOLERANCE, Segment, TaskGeometry, TaskView
 
 #: Nominal peak speeds [m/s] (scaled by the participant's ``speed``).
 VERTICAL_SPEED = 0.04
@@ -290,8 +301,9 @@ class SimulatedOperator:
             self.elbow_reference = self._elbow.update(self.reference)
         # c ← clip(c + Δt (k_c (x_plan − x_peg) − c / T_leak), ±c_max), per axis in plain
         # floats (the vector formula's operations in its order, without numpy's call cost).
-        # Inside a hole the peg sits where the walls and the bottom keep it: the person
-        # sees it there and does not wind up a correction, which only leaks.
+        # Inside a hole the walls keep the peg where it is sideways: the person sees it
+        # there and does not wind up a sideways correction, which only leaks. Down the
+        # hole's axis the correction keeps lowering until the tip is at the bottom.
         planned, peg = self.reference.tolist(), view.peg_tip.tolist()
         dt, bound = self.dt, CORRECTION_MAX
         inside = self.status is Status.RUNNING and self._inside_hole(view)
@@ -302,6 +314,8 @@ class SimulatedOperator:
         ]
         if self.status is Status.RUNNING and self.segment is Segment.SLIDE:
             correction[2] = self._floor_correction(self.correction[2], view)
+        elif inside:
+            correction[2] = self._bottom_correction(self.correction[2], planned[2], view)
         self.correction[:] = correction
         # p ← p + Δt / T_push (p_target − p)
         rate = dt / PUSH_TIME_CONSTANT
@@ -321,6 +335,21 @@ class SimulatedOperator:
             self._on_floor = True
             return c_z
         return max(c_z - self.dt * CORRECTION_GAIN * max(gap, FLOOR_SEEN), -CORRECTION_MAX)
+
+    def _bottom_correction(self, c_z: float, planned_z: float, view: TaskView) -> float:
+        """Vertical correction [m] inside a hole: lowered while the peg's tip lags the plan
+        and is not yet at the hole's bottom, never raised, without leak (module
+        docstring): the person sees that the peg is not down and keeps pushing."""
+        tip_z = float(view.peg_tip[2])
+        if tip_z - self._hole_bottom_z(view) < BOTTOM_TOLERANCE:
+            return c_z
+        return max(c_z + self.dt * CORRECTION_GAIN * min(0.0, planned_z - tip_z), -CORRECTION_MAX)
+
+    def _hole_bottom_z(self, view: TaskView) -> float:
+        """Height [m] of the bottom of the hole this segment inserts into."""
+        if self.segment is Segment.INSERT_PUCK:
+            return float(view.puck_bottom[2])
+        return float(self.geometry.finish_bottom[2])
 
     def _inside_hole(self, view: TaskView) -> bool:
         """The peg is down in the hole this segment inserts into."""

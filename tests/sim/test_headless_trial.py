@@ -58,3 +58,15 @@ def test_a_trial_going_back_starts_in_the_finish_hole_and_says_so():
     np.testing.assert_allclose(outcome.puck_final[:2], layout.puck.goal_xy, atol=2e-3)
     with pytest.raises(ValueError, match="direction"):
         TrialSpec(direction="up")
+
+
+@pytest.mark.slow
+def test_a_peg_that_friction_stops_part_way_down_a_hole_is_pushed_to_the_bottom():
+    """Under joint torque coupling the slave's joint friction can stop the peg a few
+    millimetres above a hole's bottom while the hand presses its intended force past the
+    plan; the person sees it is not down and keeps pushing (``sim.operator``). This
+    participant's peg stopped 3.4 mm above the puck's floor until the segment timed out
+    while the vertical correction only leaked inside a hole."""
+    outcome, _ = run_trial(TrialSpec(condition="torque", seed=2, participant_seed=2))
+    assert outcome.completed, outcome.reason
+    assert outcome.milestones["peg_at_puck_bottom"] is not None

@@ -61,3 +61,23 @@ def test_sliding_the_hand_lowers_the_peg_until_it_is_on_the_floor_and_never_lift
     assert operator._floor_correction(-0.004, view(-0.0001)) == -0.004
     assert operator._on_floor is True
     assert operator._floor_correction(-0.0399999, view(0.01)) == -CORRECTION_MAX
+
+
+def test_down_a_hole_the_hand_keeps_pushing_until_the_peg_is_at_the_bottom(operator):
+    operator.segment = Segment.INSERT_FINISH
+    bottom = float(operator.geometry.finish_bottom[2])
+    # Stopped 6 mm above the bottom with the plan at it: lowered by 1.5 · 0.006 · 0.001.
+    assert operator._bottom_correction(-0.002, bottom, view(bottom + 0.006)) == pytest.approx(
+        -0.002009
+    )
+    # The plan still above the tip (the peg keeps up): held, neither raised nor leaked.
+    assert operator._bottom_correction(-0.002, bottom + 0.01, view(bottom + 0.006)) == -0.002
+    # Within BOTTOM_TOLERANCE (2 mm) of the bottom: held.
+    assert operator._bottom_correction(-0.002, bottom, view(bottom + 0.0015)) == -0.002
+    assert operator._bottom_correction(-0.0399999, bottom, view(bottom + 0.03)) == -CORRECTION_MAX
+    # The puck's hole: its bottom comes from the view, where the puck is.
+    operator.segment = Segment.INSERT_PUCK
+    assert operator._bottom_correction(0.0, 0.05, view(0.054, floor_z=0.05)) == pytest.approx(
+        -0.000006
+    )
+    assert operator._bottom_correction(0.0, 0.05, view(0.0515, floor_z=0.05)) == 0.0
