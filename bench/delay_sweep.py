@@ -9,7 +9,7 @@ running trial), the RMS joint velocity of both arms [rad/s], the lowest observed
 each port and the energy each dissipated [J].
 
 Usage: ``python bench/delay_sweep.py [--delays 0,10,50,100,200] [--couplings position,torque]
-[--passivity off,tdpa] [--jitter-ms J] [--loss P] [--seed S] [--max-time S]
+[--passivity off,tdpa,two-layer] [--jitter-ms J] [--loss P] [--seed S] [--max-time S]
 [--figure delay_sweep.png] --json``. ``--figure`` also draws torque error and completion
 time against delay, a line per coupling and passivity mode; a trial that did not
 complete is a cross on the axis, its reason in the JSON.
@@ -64,8 +64,9 @@ def point(coupling: str, passivity: str, delay_ms: float, args: argparse.Namespa
     return result
 
 
-def figure(points: list[dict], path: str) -> None:
-    """Torque error and completion time against delay, one line per coupling and mode."""
+def figure(points: list[dict], path: str, link: str = "") -> None:
+    """Torque error and completion time against delay, one line per coupling and mode;
+    ``link`` names the rest of the link's settings in the title."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -92,7 +93,10 @@ def figure(points: list[dict], path: str) -> None:
     axes[0].legend(fontsize=8)
     for ax in axes:
         ax.grid(alpha=0.3)
-    fig.suptitle("headless task against link delay (× at 0: the trial did not complete)")
+    fig.suptitle(
+        f"headless task against link delay{link} (× at 0: the trial did not complete)",
+        fontsize=10,
+    )
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
@@ -101,7 +105,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--delays", default="0,10,50,100,200", help="one-way delays [ms]")
     parser.add_argument("--couplings", default="position,torque")
-    parser.add_argument("--passivity", default="off,tdpa")
+    parser.add_argument("--passivity", default="off,tdpa,two-layer")
     parser.add_argument("--jitter-ms", type=float, default=0.0)
     parser.add_argument("--loss", type=float, default=0.0)
     parser.add_argument("--seed", type=int, default=0)
@@ -117,7 +121,8 @@ def main() -> None:
     ]
     settings = {k: getattr(args, k) for k in ("jitter_ms", "loss", "seed", "max_time")}
     if args.figure:
-        figure(points, args.figure)
+        link = f", jitter {args.jitter_ms:g} ms, loss {100 * args.loss:g} %, seed {args.seed}"
+        figure(points, args.figure, link)
     print(json.dumps({"settings": settings, "points": points}, indent=None if args.json else 2))
 
 

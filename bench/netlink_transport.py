@@ -9,7 +9,8 @@ and the root namespace's routing, as two hosts; needs root, iproute2 and nftable
 ``delay_ms`` takes the other's record once per tick, as the arm processes do, so up to
 one tick of each side's wait is part of the round trip; ``clock_delay_ms`` polls every
 50 µs between the sends and subtracts the sender's clock from the arrival (one machine:
-one clock), which is the transport's own one-way delay.
+one clock), which is the transport's own one-way delay. ``publish_us`` is what each send
+cost the sending loop [µs].
 
 Usage: ``python bench/netlink_transport.py [--seconds 10] [--paths loopback,netns] --json``
 """

@@ -3,7 +3,9 @@
 Sends a record every millisecond and takes the other end's as the arm processes do
 (``NetPeer.read`` once per tick), for ``--seconds``; then prints one JSON object: the
 records received and lost, and the one-way delay (half the round trip) of each new one
-[ms], as percentiles. With ``--poll-us P`` it also takes records every P µs between its
+[ms], as percentiles, and what each send cost the sending loop (``publish_us``: a full
+Zenoh queue makes ``put`` wait up to its ``wait_before_drop`` before dropping). With
+``--poll-us P`` it also takes records every P µs between its
 sends and gives ``clock_delay_ms``: arrival minus the sender's clock, which means
 something only when both ends share a clock (one machine, namespaces included), and
 then is the transport's own delay without the tick's wait (the round trip then loses
@@ -52,7 +54,7 @@ def main() -> None:
         connect=(args.connect,) if args.connect else (),
     )
     record = np.zeros(RECORD_WIDTH)
-    delays, clock_delays, seen = [], [], -1
+    delays, clock_delays, publish_us, seen = [], [], [], -1
     poll = None if args.poll_us is None else args.poll_us * 1e-6
     start = time.monotonic()
     deadline = start + args.wait
@@ -79,7 +81,10 @@ def main() -> None:
             begun = now  # the other end is here: measure from now on
         if (begun is None and now > deadline) or (begun and now - begun > args.seconds):
             break
+        sent = time.perf_counter()
         peer.publish(record)
+        if begun is not None:
+            publish_us.append((time.perf_counter() - sent) * 1e6)
         take()
         while poll is not None and time.monotonic() < tick:  # poll between the sends
             time.sleep(poll)
@@ -99,6 +104,7 @@ def main() -> None:
                 "delay_ms": _percentiles(delays),
                 "jitter_ms": stats.jitter_s * 1000.0,
                 "clock_delay_ms": _percentiles(clock_delays),
+                "publish_us": _percentiles(publish_us),
             }
         ),
         flush=True,
