@@ -164,7 +164,8 @@ class TdpaPort:
 #: Damping [N·m·s/rad] by which the master's tank draws energy from the operator while
 #: below full. 1.0 left the slave short under joint torque coupling (the headless task
 #: stopped at the puck's insertion for seeds 0–4 at 100 ms, 20 ms jitter, 5 % loss);
-#: 5.0 completes 4 of those 5 and every delay up to 200 ms at seed 0.
+#: 5.0 completes all 5 and every delay up to 200 ms at seed 0, with and without 20 ms
+#: jitter and 5 % loss (``bench/delay_sweep.py``).
 MASTER_HARVEST_DAMPING = 5.0
 
 
