@@ -75,10 +75,14 @@ def test_the_arms_couple_over_the_network_link_and_measure_it(net_lab):
     assert np.all(np.isfinite(field(rows_m, "link_jitter_m")))
     # Zenoh drops a record it cannot send at once (CongestionControl.DROP): on a loaded
     # 2-core CI machine that was 2 % of them once, so this bounds the loss loosely (idle,
-    # bench/netlink_transport.py measures 0-0.05 %)
+    # bench/netlink_transport.py measures 0-0.05 %). The loss is a fraction of all the
+    # records since the first that arrived, and the first fraction of a second after the
+    # connection can lose a burst (once 34 records, 17 % of those counted when this
+    # window began, none after): so the bound is on the newest value, after 2 s more.
     for name, rows in (("link_loss_m", rows_m), ("link_loss_s", rows_s)):
         loss = field(rows, name)
-        assert np.all((loss >= 0) & (loss < 0.1)), (name, loss[-1])
+        assert np.all((loss >= 0) & (loss <= 1)), name
+        assert loss[-1] < 0.1, (name, loss[0], loss[-1])
     assert np.all(np.abs(field(rows_m, "tau_cmd_m")) <= TAU_MAX + 1e-9)
 
 
