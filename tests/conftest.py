@@ -25,3 +25,16 @@ def world(ideal_world: TwinWorld) -> TwinWorld:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(1234)
+
+
+# Tests that need the machine's real time or a fixed resource (franky-sim serves at fixed
+# loopback addresses, the network-namespace test names its namespaces, the browser tests
+# drive Chromium against a live control process) run in one xdist group: one worker runs
+# them one after another while the other worker takes the simulation tests.
+SERIAL_MARKERS = ("fci", "netns", "browser")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        if any(item.get_closest_marker(name) for name in SERIAL_MARKERS):
+            item.add_marker(pytest.mark.xdist_group("realtime"))
