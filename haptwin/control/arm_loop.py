@@ -49,7 +49,7 @@ import numpy as np
 from haptwin.control.align import AlignStatus, AlignWalk
 from haptwin.control.arm_state import ArmState
 from haptwin.control.arm_watch import ArmWatch
-from haptwin.control.config import CouplingConfig, KalmanNoise
+from haptwin.control.config import Condition, CouplingConfig, KalmanNoise
 from haptwin.control.drivers.base import ArmDriver
 from haptwin.control.drivers.errors import DriverError
 from haptwin.control.ipc.lab_link import RECORD, Motion, Phase
@@ -58,6 +58,7 @@ from haptwin.control.lab_config import StartupConfig
 from haptwin.control.limits import JointLimits
 from haptwin.control.master_side import MasterOutput, MasterSide
 from haptwin.control.packets import MasterPacket, SlavePacket
+from haptwin.control.passivity import TORQUE_DELAY_LIMIT_S, PassivityMode, make_port
 from haptwin.control.path_check import (
     CHECKS_PER_TICK,
     Keepout,
@@ -74,6 +75,10 @@ from haptwin.task.layout import TaskLayout
 _F_TIME, _F_PHASE, _F_TICK = RECORD["time"], RECORD["phase"], RECORD["tick"]
 _F_FAULTS, _F_RESETS = RECORD["faults"], RECORD["resets_seen"]
 _F_RECOVERING, _F_AWAITING = RECORD["recovering"], RECORD["awaiting"]
+_F_ENERGY, _F_LINK_DELAY = RECORD["energy_out"], RECORD["link_delay"]
+#: Ticks in a row over which a link slower than ``TORQUE_DELAY_LIMIT_S`` latches
+#: ``link_delay`` under joint torque coupling without passivity.
+_SLOW_LINK_TICKS = 50
 
 #: Longest robot time [s] the other arm's record may stand still while it recovers.
 RECOVERY_MAX_S = 10.0
@@ -104,6 +109,9 @@ class ArmLoop:
         noise: this arm's torque sensor noise, calibrated at rest before control
             (``startup.calibrate_at_rest``), published in its record; the master's filter
             of the slave's torque takes the slave's when coupling engages.
+        passivity: the energy accounting this arm's side runs between its law and its
+            safety stage (``control.passivity``), as in simulation; its port's energy
+            travels in the record (``energy_out``) to the other arm's port.
     """
 
     def __init__(
@@ -117,6 +125,7 @@ class ArmLoop:
         obstacles: np.ndarray = (),
         layout: TaskLayout | None = None,
         noise: KalmanNoise | None = None,
+        passivity: PassivityMode | str = PassivityMode.OFF,
     ) -> None:
         self.role = role
         #: This arm's calibrated sensor noise (``None``: not calibrated).
@@ -130,6 +139,9 @@ class ArmLoop:
             self.side = MasterSide(driver.model, coupling, dt, obstacles)
         else:
             self.side = SlaveSide(driver.model, coupling, dt)
+        self.passivity = PassivityMode.parse(passivity)
+        rate = coupling.safety.limits.rate_max
+        self.side.set_port(make_port(self.passivity, dt, rate, master=role == "master"))
         self.safety = self.side.safety
         self.startup = startup
         self.neutral_q = np.asarray(neutral_q, dtype=float)
@@ -198,6 +210,7 @@ class ArmLoop:
         self._recover_wait = False
         self._sent: np.ndarray | None = None
         self._echoes = bool(getattr(driver, "echoes_commands", False))
+        self._slow_link_ticks = 0
 
     # -- operator words ----------------------------------------------------------------
 
@@ -267,6 +280,7 @@ class ArmLoop:
             peer_phase = None
         age = self._peer_age(peer, elapsed)
         if self.phase is Phase.COUPLED:
+            self._watch_link_delay(peer)
             side_now = now if peer is None else float(peer[_F_TIME]) + age
             self.output = self.side.step(state, self._packet(peer), side_now)
             return self._sending(self.output.tau, peer_phase, age)
@@ -538,6 +552,28 @@ class ArmLoop:
         self.phase = phase
         self._since = now
 
+    def _watch_link_delay(self, peer: np.ndarray | None) -> None:
+        """Latch ``link_delay`` when joint torque coupling runs without passivity over a
+        link the other arm measures slower than ``TORQUE_DELAY_LIMIT_S`` one way for
+        ``_SLOW_LINK_TICKS`` ticks in a row (a lone late record does not count)."""
+        side = self.side
+        if (
+            peer is None
+            or side.port is not None
+            or not isinstance(side, MasterSide)
+            or side.condition is not Condition.TORQUE
+        ):
+            self._slow_link_ticks = 0
+            return
+        delay = float(peer[_F_LINK_DELAY])
+        self._slow_link_ticks = self._slow_link_ticks + 1 if delay > TORQUE_DELAY_LIMIT_S else 0
+        if self._slow_link_ticks >= _SLOW_LINK_TICKS:
+            self._fault(
+                Fault.LINK_DELAY,
+                f"the link's one-way delay is {delay * 1000:.1f} ms (above "
+                f"{TORQUE_DELAY_LIMIT_S * 1000:g} ms): joint torque coupling needs passivity",
+            )
+
     def _fault(self, fault: Fault, reason: str) -> None:
         if fault not in self.safety.faults:
             self.safety.latch(fault)
@@ -548,6 +584,7 @@ class ArmLoop:
         if peer is None:
             return None
         t = float(peer[_F_TIME])
+        energy = None if self.side.port is None else peer[_F_ENERGY].copy()
         if self.role == "master":
             return SlavePacket(
                 time=t,
@@ -555,8 +592,11 @@ class ArmLoop:
                 dq=peer[RECORD["dq"]].copy(),
                 tau_ext=peer[RECORD["tau_ext"]].copy(),
                 ee_position=peer[RECORD["x"]].copy(),
+                energy=energy,
             )
-        return MasterPacket(time=t, q=peer[RECORD["q"]].copy(), dq=peer[RECORD["dq"]].copy())
+        return MasterPacket(
+            time=t, q=peer[RECORD["q"]].copy(), dq=peer[RECORD["dq"]].copy(), energy=energy
+        )
 
     @property
     def fault_bits(self) -> int:

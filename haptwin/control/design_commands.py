@@ -11,17 +11,22 @@ from __future__ import annotations
 from haptwin.control.config import ChannelWeights, Condition, FixtureConfig
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.master_side import MasterSide
+from haptwin.control.passivity import PassivityMode, check_torque_delay
 
 
-def apply_design(master: MasterSide, command: object) -> bool:
+def apply_design(master: MasterSide, command: object, link_delay_s: float = 0.0) -> bool:
     """Apply ``command`` to ``master`` if it is a design command; True if it was one.
 
-    Refusals (an unknown condition, a weight outside [0, 1]) raise ``ConfigError`` and
-    change nothing.
+    Refusals (an unknown condition, a weight outside [0, 1], joint torque coupling with
+    passivity off over a link whose one-way delay ``link_delay_s`` [s] is above
+    ``TORQUE_DELAY_LIMIT_S``) raise ``ConfigError`` and change nothing.
     """
     match command:
         case cmd.SetCondition(condition=c):
-            master.set_condition(Condition.parse(c))
+            condition = Condition.parse(c)
+            mode = PassivityMode.OFF if master.port is None else PassivityMode.TWO_LAYER
+            check_torque_delay(condition, link_delay_s, mode)
+            master.set_condition(condition)
         case cmd.SetWeights(real=r, virtual=v):
             master.set_weights(ChannelWeights(r, v))
         case cmd.SetFixture(gain=g, distance=d):

@@ -169,6 +169,31 @@ class TdpaPort:
 MASTER_HARVEST_DAMPING = 5.0
 
 
+#: One-way delay [s] above which joint torque coupling runs only with a passivity mode on.
+#: Without one, the delayed torque loop oscillates: a shove on the held master over 100 ms
+#: keeps both arms moving at 0.4 rad/s RMS (``tests/sim/test_passivity_in_sim.py``), and
+#: at 200 ms the task ends on a joint velocity violation. 20 ms is a bound with margin
+#: over a lab network (0.2 ms over loopback, about 1 ms over a switch) that a WAN, or a
+#: loaded relay, exceeds.
+TORQUE_DELAY_LIMIT_S = 0.020
+
+
+def check_torque_delay(condition: str, delay_s: float, mode: PassivityMode | str) -> None:
+    """Refuse joint torque coupling over a link of one-way ``delay_s`` [s] above
+    ``TORQUE_DELAY_LIMIT_S`` with passivity off: ``ConfigError`` naming ``passivity``."""
+    if (
+        str(condition) == "torque"
+        and delay_s > TORQUE_DELAY_LIMIT_S
+        and PassivityMode.parse(mode) is PassivityMode.OFF
+    ):
+        raise ConfigError(
+            "passivity",
+            f"joint torque coupling over a link of {delay_s * 1000:g} ms one way (above "
+            f"{TORQUE_DELAY_LIMIT_S * 1000:g} ms) needs a passivity mode: set passivity = "
+            '"two-layer" (or "tdpa"), or a shorter delay, or another condition',
+        )
+
+
 def make_port(
     mode: PassivityMode | str, dt: float, rate_max: float = float("inf"), master: bool = False
 ) -> EnergyPort | None:

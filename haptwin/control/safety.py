@@ -65,6 +65,9 @@ class Fault(enum.StrEnum):
     #: Real arms: the start-up sequence failed (neutral pose not reached, alignment
     #: timed out).
     STARTUP = "startup"
+    #: Joint torque coupling without passivity over a link measured slower than
+    #: ``passivity.TORQUE_DELAY_LIMIT_S`` one way (set by the arm loop).
+    LINK_DELAY = "link_delay"
 
 
 class SafetyStage:

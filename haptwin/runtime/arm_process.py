@@ -218,6 +218,7 @@ def arm_main(
             obstacles=layout.obstacle_centres() if role == "master" else (),
             layout=layout if role == "slave" else None,
             noise=noise,
+            passivity=config.process.passivity,
         )
     except HaptwinError as exc:
         record[RECORD["phase"]] = Phase.FAILED
@@ -239,6 +240,7 @@ def arm_main(
             lambda: unbits(peer_buf[RECORD["faults"]], FAULT_BITS),
             slave_model=models["slave"],
             coupled=lambda: loop.phase is Phase.COUPLED,
+            link_delay_s=0.0 if config.lab.link is None else config.lab.link.max_delay_ms / 1e3,
         )
         if role == "master"
         else None

@@ -43,8 +43,11 @@ drives the robots instead of the simulation (``control.lab_config``)::
     [startup]                     # neutral_q (7), neutral_speed, align_speed, ... (StartupConfig)
     [link]                        # the arm processes over the network (Zenoh), not shared memory
     endpoint = "tcp/127.0.0.1:7447"   # where the master's process listens
-    max_delay_ms = 10             # longest expected one-way delay: the watchdog waits longer
+    max_delay_ms = 10             # longest expected one-way delay: the watchdog waits longer;
+                                  # above 20, condition "torque" needs passivity (below)
     key_file = "link.key"         # the link key (>= 32 hex digits); default $HAPTWIN_LINK_KEY
+    passivity = "two-layer"       # top level: off | tdpa | two-layer (control.passivity),
+                                  # both arms' energy accounting, simulated or real
     [layout]                      # task layout fields, e.g. table_height = -0.1,
     start_hole = { xy = [0.5, -0.3] }   # start_hole, finish_hole, puck, peg as tables
 
@@ -88,6 +91,7 @@ from haptwin.control.lab_config import (
 )
 from haptwin.control.limits import TorqueLimits
 from haptwin.control.pacing import LATCH, OVERRUN_POLICIES
+from haptwin.control.passivity import PassivityMode, check_torque_delay
 from haptwin.control.payload import Payload
 from haptwin.errors import ConfigError
 from haptwin.runtime import config_values as v
@@ -102,13 +106,23 @@ from haptwin.task.layout import (
 )
 
 _LAB = {"master", "slave", "collision", "startup", "payload", "link"}
-_TOP = {"seed", "autopilot", "overrun", "coupling", "obstacles", "limits", "layout"} | _LAB
+_TOP = {
+    "seed",
+    "autopilot",
+    "overrun",
+    "passivity",
+    "coupling",
+    "obstacles",
+    "limits",
+    "layout",
+} | _LAB
 _COUPLING = {"condition", "weights", "fixture", "slave", "position", "torque", "master_cap"}
 _LIMITS = {"tau_max", "rate_max", "watchdog_s", "stop_damping"}
 _OBSTACLE = {"name", "x", "y", "radius", "height"}
 #: Heaviest payload either robot may carry [kg] (FR3 and Panda: 3 kg).
 PAYLOAD_MAX_KG = 3.0
 _INF = math.inf
+PASSIVITY_MODES = tuple(mode.value for mode in PassivityMode)
 
 
 def _only(table: object, allowed: set[str], where: str) -> dict:
@@ -458,5 +472,10 @@ def _parse(data: dict) -> tuple[ProcessConfig, LabConfig | None]:
     overrun = v.string("overrun", data.get("overrun", LATCH), OVERRUN_POLICIES)
     if lab is not None and overrun != LATCH:
         raise ConfigError("overrun", "real arms' loops are watched by their driver (libfranka)")
-    config = ProcessConfig(sim=sim, coupling=coupling, autopilot=autopilot, overrun=overrun)
+    passivity = v.string("passivity", data.get("passivity", "off"), PASSIVITY_MODES)
+    if lab is not None and lab.link is not None:
+        check_torque_delay(coupling.condition, lab.link.max_delay_ms / 1000.0, passivity)
+    config = ProcessConfig(
+        sim=sim, coupling=coupling, autopilot=autopilot, overrun=overrun, passivity=passivity
+    )
     return config, lab

@@ -48,6 +48,9 @@ class LabCommands:
             no trial can be started.
         coupled: whether the arms are coupled (the trial's start waits for it); always
             if omitted.
+        link_delay_s: the link's longest expected one-way delay [s] (``[link]
+            max_delay_ms``; 0 over shared memory): joint torque coupling over a slower
+            link than ``passivity.TORQUE_DELAY_LIMIT_S`` needs passivity.
     """
 
     def __init__(
@@ -57,8 +60,10 @@ class LabCommands:
         peer_faults: Callable[[], list[str]] | None = None,
         slave_model: ArmModel | None = None,
         coupled: Callable[[], bool] | None = None,
+        link_delay_s: float = 0.0,
     ) -> None:
         self.master = master
+        self.link_delay_s = link_delay_s
         self.layout = layout
         self.layout_version = 0
         self.peer_faults = peer_faults or list
@@ -78,7 +83,7 @@ class LabCommands:
 
     def apply(self, command: object) -> dict:
         """Apply one command; ``HaptwinError`` (and no change) when refused."""
-        if apply_design(self.master, command):
+        if apply_design(self.master, command, self.link_delay_s):
             return {}
         match command:
             case cmd.AddObstacle() | cmd.MoveObstacle() | cmd.RemoveObstacle():

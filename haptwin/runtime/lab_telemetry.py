@@ -62,6 +62,11 @@ def fill_record(
     record[r["awaiting"]] = int(loop.awaiting)
     if loop.noise is not None:
         record[r["noise_r"]], record[r["noise_q"]] = loop.noise.measurement, loop.noise.process
+    port = loop.side.port
+    if port is not None:
+        record[r["energy_out"]] = port.outgoing
+        record[r["energy_obs"]] = port.observed
+        record[r["energy_diss"]] = port.dissipated
     return record
 
 
@@ -91,6 +96,8 @@ def fill_row(
         row[_SL[f"phase_{suffix}"]] = rec[RECORD["phase"]]
         for name in ("delay", "jitter", "loss"):
             row[_SL[f"link_{name}_{suffix}"]] = rec[RECORD[f"link_{name}"]]
+        row[_SL[f"energy_obs_{suffix}"]] = rec[RECORD["energy_obs"]]
+        row[_SL[f"energy_diss_{suffix}"]] = rec[RECORD["energy_diss"]]
     master = loop.side if isinstance(loop.side, MasterSide) else None
     out = loop.output if isinstance(loop.output, MasterOutput) else None
     if master is not None:

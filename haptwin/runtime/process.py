@@ -44,7 +44,7 @@ from haptwin.control.pacing import (
     SHARED,
     Pacer,
 )
-from haptwin.control.passivity import PassivityMode
+from haptwin.control.passivity import PassivityMode, check_torque_delay
 from haptwin.control.realtime import CpuLatencyRequest, fifo_priority, lock_memory
 from haptwin.control.safety import Fault
 from haptwin.errors import ConfigError, HaptwinError
@@ -131,6 +131,8 @@ class ProcessConfig:
             )
         if self.dedicated_cpu is not None and self.dedicated_cpu < 0:
             raise ConfigError("dedicated_cpu", "must be a CPU number (0 or more) or None")
+        if self.link is not None:
+            check_torque_delay(self.coupling.condition, self.link.delay_s, self.passivity)
 
     @property
     def dedicated(self) -> bool:

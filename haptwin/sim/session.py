@@ -29,7 +29,7 @@ from haptwin.control.ipc.layout import (
 from haptwin.control.latched import latched_faults, moves_an_arm, refuse_while_latched
 from haptwin.control.link import LinkConfig
 from haptwin.control.master_side import MasterOutput
-from haptwin.control.passivity import PassivityMode
+from haptwin.control.passivity import PassivityMode, check_torque_delay
 from haptwin.control.path_check import CHECKS_PER_TICK
 from haptwin.control.slave_side import SlaveOutput
 from haptwin.control.teleop import Teleoperation, TickResult
@@ -294,6 +294,7 @@ class SimSession:
             self.trial.refuse_while_live()
             link = command.link_config(self.link.seed if self.link is not None else 0)
             passivity = PassivityMode.parse(command.passivity).value
+            check_torque_delay(self.teleop.master.condition, link.delay_s, passivity)
             yield
             teleop = self._new_teleop(self._current_coupling(), link, passivity)
             yield
@@ -460,7 +461,7 @@ class SimSession:
         master = self.teleop.master
         if moves_an_arm(command):
             self._refuse_while_latched()
-        if apply_design(master, command):
+        if apply_design(master, command, self.link.delay_s if self.link is not None else 0.0):
             return {}
         match command:
             case cmd.AddObstacle() | cmd.MoveObstacle() | cmd.RemoveObstacle():

@@ -65,3 +65,16 @@ def test_doctor_says_what_dedicated_core_pacing_would_get_here():
     assert "already off" in line(rt_runtime_us=-1)
     report = run_doctor()
     assert set(report["dedicated_core"]) >= {"usable", "isolated_cpus", "sched_rt_runtime_us"}
+
+
+def test_doctor_and_up_refuse_torque_coupling_over_a_slow_link_without_passivity(tmp_path, capsys):
+    path = tmp_path / "lab.toml"
+    path.write_text(
+        '[master]\nrobot = "fr3"\naddress = "10.0.0.2"\n'
+        '[slave]\nrobot = "fr3"\naddress = "10.0.0.3"\n'
+        '[coupling]\ncondition = "torque"\n[link]\nmax_delay_ms = 50\n'
+    )
+    for command in ("doctor", "up"):
+        assert main([command, "--config", str(path)]) == 2  # before anything connects
+        err = capsys.readouterr().err
+        assert f"haptwin {command}: passivity:" in err and "50 ms" in err

@@ -388,3 +388,53 @@ def test_the_lost_command_watch_takes_the_labs_setting(model):
     assert ArmLoop("slave", FakeDriver(model), CouplingConfig(), loose, NEUTRAL).watch.lost_s == 0.1
     with pytest.raises(ConfigError, match="lost_command_s"):
         StartupConfig(lost_command_s=0.0)
+
+
+def _coupled_master(model, **kw):
+    master = ArmLoop(
+        "master",
+        FakeDriver(model),
+        CouplingConfig(condition="torque"),
+        StartupConfig(),
+        NEUTRAL,
+        **kw,
+    )
+    t = run_to(master, NEUTRAL, Phase.ALIGN, Phase.AT_NEUTRAL)
+    return master, run_to(master, NEUTRAL, Phase.COUPLED, Phase.COUPLED, t, limit=2)
+
+
+def test_torque_coupling_over_a_link_measured_slow_latches_link_delay_without_passivity(model):
+    master, t = _coupled_master(model)
+    slow = 0.03  # the slave measures 30 ms one way
+    for k in range(49):  # a short run of slow records is not enough
+        t += 0.001
+        peer = record(NEUTRAL, t, Phase.COUPLED)
+        peer[RECORD["link_delay"]] = slow if k else 0.001
+        master.step(state(NEUTRAL, t), peer, t)
+    assert Fault.LINK_DELAY not in master.safety.faults
+    for _ in range(50):
+        t += 0.001
+        peer = record(NEUTRAL, t, Phase.COUPLED)
+        peer[RECORD["link_delay"]] = slow
+        master.step(state(NEUTRAL, t), peer, t)
+    assert Fault.LINK_DELAY in master.safety.faults
+    assert "30.0 ms" in master.reason and "passivity" in master.reason
+    assert master.fault_bits == bits(["link_delay"], FAULT_BITS)
+
+
+def test_passivity_runs_on_a_real_arm_s_side_and_its_energy_travels_in_the_record(model):
+    master, t = _coupled_master(model, passivity="two-layer")
+    assert master.side.port is not None
+    peer = record(NEUTRAL, t + 0.001, Phase.COUPLED)
+    peer[RECORD["link_delay"]] = 0.2  # slow, but passive: no link_delay fault
+    peer[RECORD["energy_out"]] = np.full(7, 0.25)
+    packet = master._packet(peer)
+    assert np.array_equal(packet.energy, np.full(7, 0.25))
+    for _ in range(100):
+        t += 0.001
+        peer[RECORD["time"]], peer[RECORD["tick"]] = t, round(t * 1000)
+        master.step(state(NEUTRAL, t), peer, t)
+    assert not master.safety.faults
+    # without passivity the packet carries no energy
+    plain, _ = _coupled_master(model)
+    assert plain.side.port is None and plain._packet(peer).energy is None

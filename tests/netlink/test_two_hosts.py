@@ -43,6 +43,8 @@ NEUTRAL_Q = [-0.3, 0.0, 0.0, -2.2, 0.0, 2.2, 0.5]
 def lab_file(path, here: str, robots: dict[str, str], endpoint: str, listen: str) -> None:
     """One host's lab file: the same arms, its side of the link."""
     path.write_text(
+        # joint torque coupling over a link that may be 300 ms slow runs on the tanks
+        'passivity = "two-layer"\n'
         f'[master]\nrobot = "fr3"\naddress = "{robots["master"]}"\n'
         f'[slave]\nrobot = "fr3"\naddress = "{robots["slave"]}"\n'
         # franky-sim is not real time on a shared machine (see tests/fci/test_fci.py)

@@ -106,7 +106,9 @@ def test_a_lab_file_may_put_the_arm_processes_on_a_network_link(tmp_path):
     key.write_text("ab" * 32 + "\n")
     path = tmp_path / "lab.toml"
     path.write_text(
-        ARMS + f'[limits]\nwatchdog_s = 0.02\n[link]\nendpoint = "tcp/10.0.0.1:7447"\n'
+        'passivity = "two-layer"\n'  # torque coupling over a link of 30 ms needs it
+        + ARMS
+        + f'[limits]\nwatchdog_s = 0.02\n[link]\nendpoint = "tcp/10.0.0.1:7447"\n'
         f'max_delay_ms = 30\nkey_file = "{key}"\n'
     )
     config, lab = load_config(path)
@@ -155,3 +157,37 @@ def test_the_link_key_comes_from_its_file_or_the_environment_and_a_bad_one_is_re
         link_key(NetLinkConfig(key_file=str(short)), {})
     with pytest.raises(ConfigError, match="hexadecimal"):
         link_key(NetLinkConfig(), {ENV: "not a key at all, not hex"})
+
+
+@pytest.mark.parametrize(
+    ("head", "condition", "refused"),
+    [
+        ("", "torque", True),
+        ('passivity = "two-layer"\n', "torque", False),
+        ('passivity = "tdpa"\n', "torque", False),
+        ("", "position", False),
+    ],
+)
+def test_torque_coupling_over_a_slow_lab_link_needs_passivity(tmp_path, head, condition, refused):
+    path = tmp_path / "lab.toml"
+    path.write_text(
+        head + ARMS + f'[coupling]\ncondition = "{condition}"\n[link]\nmax_delay_ms = 50\n'
+    )
+    if refused:
+        with pytest.raises(ConfigError, match="passivity"):
+            load_config(path)
+    else:
+        config, lab = load_config(path)
+        assert config.passivity == (head.split('"')[1] if head else "off")
+
+
+def test_a_simulated_link_slower_than_20_ms_under_torque_coupling_needs_passivity():
+    from haptwin.control.config import CouplingConfig
+    from haptwin.control.link import LinkConfig
+    from haptwin.runtime.process import ProcessConfig
+
+    torque = CouplingConfig(condition="torque")
+    with pytest.raises(ConfigError, match="passivity"):
+        ProcessConfig(coupling=torque, link=LinkConfig(delay_s=0.1))
+    assert ProcessConfig(coupling=torque, link=LinkConfig(delay_s=0.1), passivity="tdpa")
+    assert ProcessConfig(coupling=torque, link=LinkConfig(delay_s=0.02))

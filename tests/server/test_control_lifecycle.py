@@ -107,7 +107,7 @@ def test_a_lost_control_process_is_reported_and_restarted_in_the_damped_stop():
         assert client.post("/api/control/restart").status_code == 401
         assert client.post("/api/control/restart", headers=auth).status_code == 409  # running
         first = supervisor.process.pid
-        link = client.put("/api/link", headers=auth, json={"delay_ms": 25})
+        link = client.put("/api/link", headers=auth, json={"delay_ms": 15})
         assert link.status_code == 200, link.text  # a restarted process keeps it
         supervisor.stop_heartbeat()  # as a console starved of CPU for 0.5 s
         supervisor.process.join(15)
@@ -119,7 +119,7 @@ def test_a_lost_control_process_is_reported_and_restarted_in_the_damped_stop():
         r = client.post("/api/control/restart", headers=auth)
         assert r.status_code == 200, r.text
         assert r.json()["control"]["alive"] is True and supervisor.process.pid != first
-        assert client.get("/api/link", headers=auth).json()["settings"]["delay_ms"] == 25.0
+        assert client.get("/api/link", headers=auth).json()["settings"]["delay_ms"] == 15.0
         reader = supervisor.reader()
         time.sleep(0.3)
         rows = reader.poll()
@@ -135,6 +135,6 @@ def test_a_lost_control_process_is_reported_and_restarted_in_the_damped_stop():
         time.sleep(0.2)
         assert client.get("/api/health", headers=auth).json()["latched"] == []
         measured = client.get("/api/link", headers=auth).json()["measured"]
-        assert measured["delay_ms"] == {"master": 25.0, "slave": 25.0}  # the new process's link
+        assert measured["delay_ms"] == {"master": 15.0, "slave": 15.0}  # the new process's link
     finally:
         supervisor.stop()

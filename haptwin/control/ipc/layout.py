@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from haptwin.control.safety import Fault
 from haptwin.task.trial_state import TrialState as TrialState
 
 #: (name, width) of every quantity, in row order.
@@ -86,16 +87,8 @@ FIELDS: tuple[tuple[str, int], ...] = (
 )
 
 CONDITION_CODES = ("none", "position", "torque")
-FAULT_BITS = (
-    "estop",
-    "non_finite",
-    "stale_packet",
-    "overrun",
-    "server_lost",
-    "arm_fault",
-    "peer_fault",
-    "startup",
-)
+#: Latched faults by bit, in ``Fault``'s order (a mask's bit i is ``FAULT_BITS[i]``).
+FAULT_BITS: tuple[str, ...] = tuple(fault.value for fault in Fault)
 ERROR_BITS = (
     "joint_position_limits_violation",
     "joint_velocity_violation",
