@@ -14,6 +14,7 @@ const FAULT_WORDS = {
   arm_fault: "an arm reported an error",
   peer_fault: "the other arm stopped",
   startup: "the start-up or the align phase failed (an arm not ready in time, a refused path, or the master moved while the slave aligned to it); reset to align again",
+  link_delay: "the link between the arms became slower than 20 ms one way under joint torque coupling without passivity; set a passivity mode or another condition, then reset",
 };
 
 const live = {
