@@ -22,20 +22,10 @@ def torque_coupling_torque(
     slave pushing against an obstacle measures the torque its PD spends toward the
     master, and the master receives that torque reversed, pushing the operator back.
 
-    Computed joint by joint in plain floats, with exactly the IEEE operations of
-    ``-k_tau * squash(tau_ext_filtered, threshold)`` (tests check they agree bit for
-    bit): for seven numbers numpy's per-call cost exceeds the arithmetic.
-
     Args:
         tau_ext_filtered: [N·m], (7,). k_tau: scale per joint, (7,).
         threshold: squash threshold θ [N·m] (1 in the paper).
     """
-    tau = np.asarray(tau_ext_filtered, dtype=float)
-    k_tau = np.asarray(k_tau, dtype=float)
-    if threshold <= 0.0 or tau.ndim != 1 or k_tau.shape != tau.shape:
-        return -k_tau * squash(tau, threshold)
-    out = []
-    for t, k in zip(tau.tolist(), k_tau.tolist(), strict=True):
-        s = t / threshold
-        out.append(-k * (threshold * (s * s * s) if abs(s) < 1.0 else t))
-    return np.array(out)
+    out = squash(tau_ext_filtered, threshold)
+    out *= k_tau
+    return np.negative(out, out=out)
