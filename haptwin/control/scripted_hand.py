@@ -34,6 +34,7 @@ import numpy as np
 from haptwin.control.arm_state import ArmState
 from haptwin.control.arm_watch import ECHO_TOLERANCE_NM
 from haptwin.control.ipc.layout import TrialState
+from haptwin.control.min_jerk import min_jerk_progress
 from haptwin.errors import ConfigError
 
 #: The environment variable that carries the script (JSON).
@@ -98,12 +99,6 @@ def script_from_env(environ: Mapping[str, str]) -> HandScript | None:
         return HandScript(**body)
     except (ValueError, TypeError) as exc:
         raise ConfigError(ENV, f"does not parse as a hand script: {exc}") from None
-
-
-def _min_jerk(s: float) -> float:
-    """Minimum-jerk progress 10s³ − 15s⁴ + 6s⁵ for s in [0, 1]."""
-    s = min(max(s, 0.0), 1.0)
-    return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
 
 
 class ScriptedHandDriver:
@@ -186,7 +181,7 @@ class ScriptedHandDriver:
         i = min(int(progress), segments - 1) if segments else 0
         if segments:
             a, b = self._path[i], self._path[i + 1]
-            self._target = a + (b - a) * _min_jerk(progress - i)
+            self._target = a + (b - a) * min_jerk_progress(progress - i)[0]
         else:
             self._target = self._path[0]
         model = self._driver.model

@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from haptwin.control.min_jerk import MIN_JERK_PEAK, min_jerk_progress
 from haptwin.errors import ConfigError
 
 #: Peak speed of a minimum-jerk profile relative to its mean speed.
-_MIN_JERK_PEAK = 1.875
 #: Shortest move to the neutral pose [s].
 MIN_MOVE_S = 1.0
 #: Largest distance [m] of the descent's IK points (and of the arm between two) from its line.
@@ -61,16 +61,15 @@ class JointMove:
         self.q_goal = q_goal
         distance = float(np.max(np.abs(q_goal - q_start)))
         #: Duration [s].
-        self.duration = max(MIN_MOVE_S, _MIN_JERK_PEAK * distance / speed)
+        self.duration = max(MIN_MOVE_S, MIN_JERK_PEAK * distance / speed)
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(q_ref [rad], dq_ref [rad/s]) at ``t`` [s] after the start; the goal after the end.
 
         .. math:: s(\\tau) = 10\\tau^3 - 15\\tau^4 + 6\\tau^5, \\quad \\tau = t / T
         """
-        tau = min(max(t / self.duration, 0.0), 1.0)
-        s = tau**3 * (10 - 15 * tau + 6 * tau**2)
-        ds = 30 * tau**2 * (1 - tau) ** 2 / self.duration
+        s, ds = min_jerk_progress(t / self.duration)
+        ds /= self.duration
         delta = self.q_goal - self.q_start
         return self.q_start + s * delta, ds * delta
 
@@ -179,13 +178,12 @@ class VerticalDescent:
         self.q_top = self.points[0].copy()
         self.length = float(lift)
         #: Duration [s].
-        self.duration = max(MIN_MOVE_S, _MIN_JERK_PEAK * lift / speed)
+        self.duration = max(MIN_MOVE_S, MIN_JERK_PEAK * lift / speed)
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(q_ref [rad], dq_ref [rad/s]) at ``t`` [s] after the descent began."""
-        tau = min(max(t / self.duration, 0.0), 1.0)
-        s = tau**3 * (10 - 15 * tau + 6 * tau**2)
-        ds = 30 * tau**2 * (1 - tau) ** 2 / self.duration
+        s, ds = min_jerk_progress(t / self.duration)
+        ds /= self.duration
         u = s * (len(self.points) - 1)
         k = min(int(u), len(self.points) - 2)
         frac = u - k

@@ -20,9 +20,9 @@ import pinocchio as pin
 
 from haptwin.control.arm_state import ArmState
 from haptwin.control.ik import ik_step
+from haptwin.control.min_jerk import min_jerk, min_jerk_duration
 from haptwin.control.model import ArmModel
 from haptwin.control.neutral import preferred_posture
-from haptwin.sim.min_jerk import min_jerk, min_jerk_duration
 from haptwin.sim.normal_blocks import NormalBlocks
 from haptwin.sim.participant import Participant
 

@@ -66,9 +66,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from haptwin.control.arm_state import ArmState
+from haptwin.control.min_jerk import min_jerk, min_jerk_duration
 from haptwin.control.model import ArmModel
 from haptwin.sim.hand import ElbowPlanner, Hand
-from haptwin.sim.min_jerk import min_jerk, min_jerk_duration
 from haptwin.sim.normal_blocks import NormalBlocks
 from haptwin.sim.participant import Participant
 from haptwin.sim.path_planner import NoPath, plan_puck_path, planned_puck_path
