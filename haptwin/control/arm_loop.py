@@ -26,6 +26,17 @@ and the obstacles before the arm waits for their word (``path_check``, a sample 
 tick); a path that would hit something latches ``startup`` with a reason naming it.
 An arm already at the neutral pose skips the motions to it.
 
+The master is held by a person's hand in every phase: whatever torque its phase
+computes (the moves', the holds' and the coupled one) passes its cap
+(``MasterSide.cap``, ``master_cap``: 40 N at the handle, 20/5 N·m per joint) before the
+safety stage, and ``cap_scale`` says how much it took. Its move to the neutral pose is
+slow (``lab_config.MASTER_JOINT_SPEED_MAX``, ``MASTER_HANDLE_SPEED_MAX``), checked
+against its table, its base and the keep-out box on the person's side (``keepout``),
+and it pauses when the person pushes back (``startup.PushWatch``: τ_ext = τ_J − g beyond
+``StartupConfig.push_torque``): the master then holds where the hand leaves it,
+yielding while the push lasts, and waits for the console's word (``Motion.RESUME``);
+the move then starts again from there, its path checked anew.
+
 Every timeout runs on this arm's robot clock: each state adds the robot time since the
 previous one (``driver.elapsed``, libfranka's ``readOnce`` duration; ``dt`` for a
 driver without one), so a state the robot skipped still counts its milliseconds. The
@@ -54,12 +65,18 @@ from haptwin.control.drivers.base import ArmDriver
 from haptwin.control.drivers.errors import DriverError
 from haptwin.control.ipc.lab_link import RECORD, Motion, Phase
 from haptwin.control.ipc.layout import FAULT_BITS, bits
-from haptwin.control.lab_config import StartupConfig
+from haptwin.control.lab_config import (
+    MASTER_HANDLE_SPEED_MAX,
+    MASTER_JOINT_SPEED_MAX,
+    StartupConfig,
+)
 from haptwin.control.limits import JointLimits
 from haptwin.control.master_side import MasterOutput, MasterSide
 from haptwin.control.packets import MasterPacket, SlavePacket
 from haptwin.control.path_check import (
+    ARM_POINTS,
     CHECKS_PER_TICK,
+    MASTER_POINTS,
     Keepout,
     PathCheck,
     align_walk,
@@ -67,7 +84,13 @@ from haptwin.control.path_check import (
 )
 from haptwin.control.safety import JOINT_MARGIN, Fault
 from haptwin.control.slave_side import SlaveOutput, SlaveSide
-from haptwin.control.startup import JointMove, VerticalDescent, hold_torque
+from haptwin.control.startup import (
+    JointMove,
+    PushWatch,
+    VerticalDescent,
+    handle_speed_duration,
+    hold_torque,
+)
 from haptwin.control.torque_filter import TorqueKalmanFilter
 from haptwin.task.layout import TaskLayout
 
@@ -104,6 +127,8 @@ class ArmLoop:
         noise: this arm's torque sensor noise, calibrated at rest before control
             (``startup.calibrate_at_rest``), published in its record; the master's filter
             of the slave's torque takes the slave's when coupling engages.
+        keepout: what the master's move to the neutral pose keeps clear of (its table,
+            its base, the person's side: ``Keepout.of_master``); ``None``: unchecked.
     """
 
     def __init__(
@@ -117,6 +142,7 @@ class ArmLoop:
         obstacles: np.ndarray = (),
         layout: TaskLayout | None = None,
         noise: KalmanNoise | None = None,
+        keepout: Keepout | None = None,
     ) -> None:
         self.role = role
         #: This arm's calibrated sensor noise (``None``: not calibrated).
@@ -145,6 +171,14 @@ class ArmLoop:
         self._goal: np.ndarray | None = None
         self._keepout: Keepout | None = None
         self._descent: VerticalDescent | None = None
+        self._points = ARM_POINTS
+        #: The factor the master cap scaled this tick's torque by (1: it did not bite).
+        self.cap_scale = 1.0
+        self._push: PushWatch | None = None
+        self._tick_s = dt
+        if role == "master":
+            self._keepout, self._points = keepout, MASTER_POINTS
+            self._push = PushWatch(startup.push_torque)
         if layout is not None and role == "slave":
             self._keepout = Keepout.of(layout, startup.clearance)
             tip = driver.model.ee_pose(self.neutral_q)[0]
@@ -245,6 +279,7 @@ class ArmLoop:
             now: time [s] on the clock both arm processes share (``time.monotonic``).
         """
         elapsed = self._elapsed()
+        self._tick_s = elapsed
         self.clock += elapsed
         if self._since is None:
             self._since = self.clock
@@ -269,9 +304,12 @@ class ArmLoop:
         if self.phase is Phase.COUPLED:
             side_now = now if peer is None else float(peer[_F_TIME]) + age
             self.output = self.side.step(state, self._packet(peer), side_now)
+            self.cap_scale = getattr(self.output, "cap_scale", 1.0)
             return self._sending(self.output.tau, peer_phase, age)
         self.output = None
         tau = self._startup_torque(state, peer, peer_phase, min(elapsed, _MAX_STEP_S))
+        if isinstance(self.side, MasterSide):  # the hand on the handle, in every phase
+            tau, self.cap_scale = self.side.cap(state.q, tau)
         peer_starting = peer_phase in (Phase.CONNECTING, Phase.TO_NEUTRAL)
         if (
             not self._peer_seen
@@ -376,9 +414,19 @@ class ArmLoop:
             self._check = None
             if self._keepout is not None:
                 path = joint_line(state.q, goal)
-                what = "approach above the start hole"
+                what = (
+                    "master's move to its neutral pose"
+                    if self.role == "master"
+                    else "approach above the start hole"
+                )
                 self._check = PathCheck(
-                    self.driver.model, self._keepout, path, self.joint_limits, JOINT_MARGIN, what
+                    self.driver.model,
+                    self._keepout,
+                    path,
+                    self.joint_limits,
+                    JOINT_MARGIN,
+                    what,
+                    self._points,
                 )
             self._stage = "approach?"
         if stopped:
@@ -386,12 +434,18 @@ class ArmLoop:
         if self._stage == "approach?":
             if not self._checking("approach", Motion.APPROACH) and self._confirmed:
                 self._await(Motion.NONE)
-                self._move = JointMove(state.q, self._goal, self.startup.neutral_speed)
+                self._move = self._joint_move(state.q, self._goal)
                 self._stage, self._since, elapsed = "approach", now, 0.0
         elif self._stage == "descend?" and self._confirmed:
             self._await(Motion.NONE)
             self._stage, self._since, elapsed = "descend", now, 0.0
+        elif self._stage == "paused":
+            return self._paused(state)
         tau = self._stage_torque(state, elapsed)
+        push = self._push
+        if self._stage == "approach" and push is not None:
+            if push.pushed(state.tau_J, self.side.model.gravity(state.q), self._tick_s):
+                return self._pause(state)
         motion = self._move if self._stage == "approach" else self._descent
         if self._stage in ("approach", "descend") and motion is not None:
             goal = self._goal if self._stage == "approach" else self.neutral_q
@@ -407,6 +461,39 @@ class ArmLoop:
                 where = "above the start hole" if self._stage == "approach" else "neutral pose"
                 self._fault(Fault.STARTUP, f"{where} not reached (error {error:.3f} rad)")
         return tau
+
+    def _joint_move(self, q: np.ndarray, goal: np.ndarray) -> JointMove:
+        """The move from ``q`` to ``goal``; the master's at its slow speeds."""
+        if self.role != "master":
+            return JointMove(q, goal, self.startup.neutral_speed)
+        if self._push is not None:
+            self._push.reset()
+        speed = min(self.startup.neutral_speed, MASTER_JOINT_SPEED_MAX)
+        slowest = handle_speed_duration(self.side.model, q, goal, MASTER_HANDLE_SPEED_MAX)
+        return JointMove(q, goal, speed, slowest)
+
+    def _pause(self, state: ArmState) -> np.ndarray:
+        """A push stopped the master's move: hold here, wait for the console's word."""
+        self._stage = "paused"
+        self._move = None
+        self._hold_q = state.q.copy()
+        self._await(Motion.RESUME)
+        return self._hold(state)
+
+    def _paused(self, state: ArmState) -> np.ndarray:
+        """The master's paused move: while the person pushes its hold follows the hand (it
+        does not push back); the console's word, given once the push has ended, starts
+        the move again from where the arm stands (its path checked anew first)."""
+        push = self._push
+        assert push is not None
+        pushed = push.pushed(state.tau_J, self.side.model.gravity(state.q), self._tick_s)
+        if pushed or not np.all(np.abs(push.tau_ext) <= push.threshold):
+            self._hold_q = state.q.copy()
+            self._confirmed = False  # a word while pushed is not kept for later
+        elif self._confirmed:
+            self.awaiting = Motion.NONE  # the word holds for the move after the check
+            self._stage = ""
+        return self._hold(state)
 
     def _stage_torque(self, state: ArmState, elapsed: float) -> np.ndarray:
         """The PD toward the current stage's reference (a hold while waiting)."""

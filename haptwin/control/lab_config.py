@@ -23,6 +23,43 @@ ROBOT_TYPES = {"fr3": "pylibfranka", "panda": "panda_py"}
 EXTRAS = {"fr3": ".[fr3]", "panda": ".[panda]"}
 
 
+#: Fastest joint speed [rad/s] of the master's start-up moves, whatever
+#: ``StartupConfig.neutral_speed`` says: slow enough that a person beside it can follow
+#: it and that its own inertia reads as next to nothing in τ_ext (a push stands out).
+MASTER_JOINT_SPEED_MAX = 0.2
+#: Fastest speed [m/s] of the master's handle in its start-up moves: ISO 10218-1:2011,
+#: 5.6, caps a robot's reduced speed near a person at 0.25 m/s; the master keeps to 0.1.
+MASTER_HANDLE_SPEED_MAX = 0.1
+#: Farthest a keep-out box's corner may lie from the master's base [m].
+KEEP_OUT_REACH_M = 3.0
+
+
+@dataclass(frozen=True)
+class KeepOutBox:
+    """A box the master's start-up moves keep clear of (the person's side), in the
+    master's base frame [m]: every checked point of the arm stays out of it
+    (``control.path_check``).
+
+    Attributes:
+        min: its lowest corner (x, y, z).
+        max: its highest corner (x, y, z), above ``min`` on every axis.
+    """
+
+    min: tuple[float, float, float]
+    max: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        reach = KEEP_OUT_REACH_M
+        _array("master.keep_out.min", self.min, 3, -reach, reach)
+        _array("master.keep_out.max", self.max, 3, -reach, reach)
+        if not all(lo < hi for lo, hi in zip(self.min, self.max, strict=True)):
+            raise ConfigError(
+                "master.keep_out",
+                f"max must exceed min on every axis, got min={list(self.min)}, "
+                f"max={list(self.max)}",
+            )
+
+
 @dataclass(frozen=True)
 class ArmSpec:
     """One real arm.
@@ -31,10 +68,16 @@ class ArmSpec:
         robot: ``"fr3"`` (Franka Research 3, pylibfranka) or ``"panda"`` (Franka Emika
             Robot, system 4.x, panda-python with its bundled libfranka 0.9.2).
         address: the robot controller's IP address or host name (the FCI address).
+        keep_out: the master only: the box on the person's side that its start-up moves
+            keep clear of; ``None``: none (the table and its base are still checked).
+        table_z: the master only: height [m] of the top of the table it stands on, in its
+            base frame (0: the base stands on it), in [-0.4, 0].
     """
 
     robot: str
     address: str
+    keep_out: KeepOutBox | None = None
+    table_z: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.robot, str) or self.robot not in ROBOT_TYPES:
@@ -45,6 +88,10 @@ class ArmSpec:
             raise ConfigError(
                 "address", f"must be a robot's IP address or host name, got {self.address!r}"
             )
+        if self.keep_out is not None and not isinstance(self.keep_out, KeepOutBox):
+            raise ConfigError("master.keep_out", "must be a table {min = [x, y, z], max = [...]}")
+        if not (_real(self.table_z) and -0.4 <= self.table_z <= 0.0):
+            raise ConfigError("master.table_z", f"must lie in [-0.4, 0] m, got {self.table_z!r}")
 
 
 def _real(value: object) -> bool:
@@ -129,7 +176,12 @@ class StartupConfig:
         descent_speed: peak speed [m/s] of the vertical descent into the start hole.
         descent_step: distance [m] between the descent's inverse-kinematics points.
         clearance: distance [m] the slave's start-up motions keep from the table, the
-            blocks and the obstacles (``control.path_check``).
+            blocks and the obstacles, and the master's from its table, its base and its
+            keep-out box (``control.path_check``).
+        push_torque: external torque τ_ext = τ_J − g [N·m], (7,), on any joint of the
+            master above which its start-up move pauses (``control.startup.PushWatch``):
+            about 16 N at the handle on the shoulder and elbow joints (0.5 m), 24 N on
+            the wrist's (0.125 m). The move resumes on the console's word.
     """
 
     neutral_q: tuple[float, ...] | None = None
@@ -147,6 +199,7 @@ class StartupConfig:
     descent_speed: float = 0.02
     descent_step: float = 0.005
     clearance: float = 0.01
+    push_torque: tuple[float, ...] = (8.0, 8.0, 8.0, 8.0, 3.0, 3.0, 3.0)
 
     def __post_init__(self) -> None:
         if self.neutral_q is not None:
@@ -167,6 +220,7 @@ class StartupConfig:
         _positive("startup.descent_speed", self.descent_speed, 0.1)
         _positive("startup.descent_step", self.descent_step, 0.02)
         _positive("startup.clearance", self.clearance, 0.05)
+        _seven("startup.push_torque", self.push_torque, 0.5, 40.0)
 
 
 #: Where the network link listens by default (Zenoh's own port).

@@ -133,6 +133,14 @@ class MasterSide:
 
     # -- per tick -----------------------------------------------------------------------
 
+    def cap(self, q: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, float]:
+        """(``tau`` [N·m], (7,), within the master cap at joint angles ``q`` [rad], (7,),
+        the scale s ∈ [0, 1] it took): ``master_cap.cap_master_torque`` with this side's
+        bounds, for a torque of any phase (the start-up's moves and holds included)."""
+        if not np.count_nonzero(tau):
+            return tau, 1.0
+        return cap_master_torque(tau, self.model.jacobian(q), self._cap_tau, self._cap_force)
+
     def packet(self, state: ArmState) -> MasterPacket:
         """What the master tells the slave about itself this tick."""
         energy = None if self.port is None else self.port.outgoing

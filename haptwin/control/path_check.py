@@ -1,4 +1,5 @@
-"""Whether a start-up motion of the slave keeps clear of the table, the blocks and the obstacles.
+"""Whether a start-up motion keeps clear: the slave's of the table, the blocks and the
+obstacles, the master's of its table, its own base and the person's side.
 
 A start-up motion (the move above the start hole, the align walk toward the master after
 a reset) is a joint path known before it starts. It is sampled (``SAMPLE_STEP`` rad of
@@ -11,6 +12,11 @@ its radius, must keep ``clearance`` from:
 - each hole block (its box, to its top), except inside the hole's own column, where the
   peg belongs, down to the hole's bottom;
 - each obstacle (its cylinder, to its top).
+
+The master's moves (to its neutral pose) are checked the same way with the points of
+``MASTER_POINTS`` (it holds a handle, not a peg) against ``Keepout.of_master``: the top of
+the table it stands on, its own base (a cylinder ``BASE_RADIUS`` wide up to ``BASE_TOP``)
+and the lab file's keep-out box on the person's side (``[master] keep_out``).
 
 A joint also must stay ``limit_margin`` inside the robot's limits. The first sample that
 fails gives the reason, naming the point, what it would hit and where along the path;
@@ -52,6 +58,16 @@ ARM_POINTS: tuple[tuple[str, str, float], ...] = (
     ("elbow (link 3)", "panda_link3", 0.06),
 )
 
+#: The master's points: it holds a handle in its fingers, and carries no peg.
+MASTER_POINTS: tuple[tuple[str, str, float], ...] = (
+    ("handle", "panda_hand_tcp", 0.04),
+    *ARM_POINTS[3:],
+)
+#: The master's own base as the checks see it: the cylinder of radius [m] around its
+#: vertical axis, up to a height [m], that holds link 0 and the shoulder (joint 2 is at
+#: 0.333 m).
+BASE_RADIUS, BASE_TOP = 0.12, 0.36
+
 
 @dataclass(frozen=True)
 class Keepout:
@@ -62,12 +78,31 @@ class Keepout:
         blocks: (name, centre xy, half width, top z, hole half width, hole bottom z).
         obstacles: (name, axis xy, radius, top z).
         clearance: distance every point (less its radius) keeps from all of them.
+        boxes: (name, lowest corner (3,), highest corner (3,)): boxes to keep out of.
     """
 
     table_z: float
     blocks: tuple[tuple[str, np.ndarray, float, float, float, float], ...]
     obstacles: tuple[tuple[str, np.ndarray, float, float], ...]
     clearance: float = 0.01
+    boxes: tuple[tuple[str, np.ndarray, np.ndarray], ...] = ()
+
+    @classmethod
+    def of_master(
+        cls,
+        table_z: float = 0.0,
+        keep_out: tuple[np.ndarray, np.ndarray] | None = None,
+        clearance: float = 0.01,
+    ) -> Keepout:
+        """What the master's start-up moves keep clear of, in its base frame [m]: the top
+        of its table at ``table_z``, its own base, and the box ``keep_out`` (lowest and
+        highest corners, (3,) each) on the person's side when given."""
+        base = (("its own base", np.zeros(2), BASE_RADIUS, BASE_TOP),)
+        boxes = ()
+        if keep_out is not None:
+            lo, hi = (np.asarray(c, dtype=float) for c in keep_out)
+            boxes = (("the keep-out box on the person's side", lo, hi),)
+        return cls(float(table_z), (), base, clearance, boxes)
 
     @classmethod
     def of(cls, layout: TaskLayout, clearance: float = 0.01) -> Keepout:
@@ -124,6 +159,9 @@ class Keepout:
         for name, xy, r, top in self.obstacles:
             gap = np.hypot(x - xy[0], y - xy[1]) - r - radii
             checks.append((~in_column & (gap < c) & (bottom < top + c), f"obstacle {name}", gap))
+        for name, lo, hi in self.boxes:
+            outside = np.maximum(lo - points, points - hi).max(axis=1) - radii
+            checks.append((outside < c, name, outside))
         for mask, thing, gap in checks:
             if mask.any():
                 index = int(np.argmax(mask))
@@ -160,6 +198,8 @@ class PathCheck:
         path: joint samples [rad], (n, 7).
         limits: the robot's joint limits, kept ``limit_margin`` [rad] inside.
         what: the motion's name, for the reason.
+        points: the points checked on the arm (label, frame, radius [m]):
+            ``ARM_POINTS`` (the slave, with its peg) or ``MASTER_POINTS``.
     """
 
     def __init__(
@@ -170,6 +210,7 @@ class PathCheck:
         limits: JointLimits,
         limit_margin: float,
         what: str,
+        points: tuple[tuple[str, str, float], ...] = ARM_POINTS,
     ) -> None:
         self._model = getattr(model, "_model", model)  # the driver's wrapper, or the model
         self._keepout = keepout
@@ -181,8 +222,11 @@ class PathCheck:
         #: Why the path is refused; empty while it passes.
         self.reason = ""
         m = self._model.model
-        self._ids = [m.getFrameId(frame or EE_FRAME) for _, frame, _ in ARM_POINTS]
-        self._radii = np.array([radius for _, _, radius in ARM_POINTS])
+        self._points = points
+        self._ids = [m.getFrameId(frame or EE_FRAME) for _, frame, _ in points]
+        self._radii = np.array([radius for _, _, radius in points])
+        #: The peg's middle lies halfway between the peg tip and the fingertips.
+        self._middle = points[:3] == ARM_POINTS[:3]
 
     @property
     def done(self) -> bool:
@@ -210,12 +254,13 @@ class PathCheck:
             pin.forwardKinematics(m, d, q)
             pin.updateFramePlacements(m, d)
             points = np.array([d.oMf[i].translation for i in self._ids])
-            points[1] = 0.5 * (points[0] + points[2])  # the peg's middle
+            if self._middle:
+                points[1] = 0.5 * (points[0] + points[2])  # the peg's middle
             hit = self._keepout.hit(points, self._radii)
             if hit is not None:
                 index, thing, gap = hit
                 self.reason = (
-                    f"{self.what} refused: the {ARM_POINTS[index][0]} would come "
+                    f"{self.what} refused: the {self._points[index][0]} would come "
                     f"{gap * 1000:.0f} mm from {thing} (clearance "
                     f"{self._keepout.clearance * 1000:.0f} mm) at {where}"
                 )

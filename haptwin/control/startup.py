@@ -48,7 +48,13 @@ class JointMove:
     ``MIN_MOVE_S``). Times are seconds since the move started.
     """
 
-    def __init__(self, q_start: np.ndarray, q_goal: np.ndarray, speed: float) -> None:
+    def __init__(
+        self,
+        q_start: np.ndarray,
+        q_goal: np.ndarray,
+        speed: float,
+        min_duration: float = MIN_MOVE_S,
+    ) -> None:
         q_start = np.asarray(q_start, dtype=float)
         q_goal = np.asarray(q_goal, dtype=float)
         if q_start.shape != (7,) or q_goal.shape != (7,):
@@ -61,7 +67,7 @@ class JointMove:
         self.q_goal = q_goal
         distance = float(np.max(np.abs(q_goal - q_start)))
         #: Duration [s].
-        self.duration = max(MIN_MOVE_S, _MIN_JERK_PEAK * distance / speed)
+        self.duration = max(MIN_MOVE_S, min_duration, _MIN_JERK_PEAK * distance / speed)
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(q_ref [rad], dq_ref [rad/s]) at ``t`` [s] after the start; the goal after the end.
@@ -76,6 +82,73 @@ class JointMove:
 
     def done(self, t: float) -> bool:
         return t >= self.duration
+
+
+def handle_speed_duration(
+    model, q_start: np.ndarray, q_goal: np.ndarray, speed: float, samples: int = 21
+) -> float:
+    """The shortest duration [s] of a ``JointMove`` from ``q_start`` to ``q_goal`` [rad],
+    (7,), whose end effector (the master's handle) peaks at no more than ``speed`` [m/s].
+
+    Along the straight joint path q(s) = q_0 + s Δq the handle moves at
+    ``‖J_v(q(s)) Δq‖ ṡ``, and the minimum-jerk profile peaks at ṡ = 1.875 / T:
+
+    .. math:: T \\ge 1.875 \\max_s \\|J_v(q(s))\\,\\Delta q\\| / v_{max}
+
+    (the maximum over ``samples`` points of the path, the ends included).
+    """
+    q_start, q_goal = np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float)
+    delta = q_goal - q_start
+    if not np.any(delta):
+        return 0.0
+    fastest = max(
+        float(np.linalg.norm(model.jacobian(q_start + s * delta)[:3] @ delta))
+        for s in np.linspace(0.0, 1.0, samples)
+    )
+    return _MIN_JERK_PEAK * fastest / speed
+
+
+#: Robot time [s] a push must last before it pauses a move (a spike is not a push).
+PUSH_S = 0.02
+
+
+class PushWatch:
+    """Whether a person pushes back on an arm that moves: its external torque
+
+    .. math:: \\tau_{ext} = \\tau_J - g(q)
+
+    beyond ``threshold`` on any joint for ``PUSH_S`` of robot time in a row. On a slow
+    move (``lab_config.MASTER_JOINT_SPEED_MAX``) the arm's own inertia adds next to
+    nothing to it, so what is left is the hand (and the model's error).
+
+    Args:
+        threshold: largest |τ_ext| per joint [N·m], (7,), that is not a push.
+    """
+
+    def __init__(self, threshold: np.ndarray) -> None:
+        self.threshold = np.asarray(threshold, dtype=float)
+        if self.threshold.shape != (7,) or not np.all(self.threshold > 0):
+            raise ConfigError("startup.push_torque", "must be 7 positive torques in N·m")
+        self._for = 0.0
+        #: The external torque [N·m], (7,), of the latest state.
+        self.tau_ext = np.zeros(7)
+
+    def reset(self) -> None:
+        self._for = 0.0
+
+    def pushed(self, tau_J: np.ndarray, gravity: np.ndarray, elapsed: float) -> bool:
+        """True once τ_ext has stood beyond the threshold for ``PUSH_S``; ``elapsed`` [s]
+        is the robot time this state adds."""
+        self.tau_ext = np.asarray(tau_J, dtype=float) - gravity
+        over = not np.all(np.abs(self.tau_ext) <= self.threshold)  # NaN counts as a push
+        self._for = self._for + elapsed if over else 0.0
+        return self._for >= PUSH_S - 1e-9
+
+    def joint(self) -> str:
+        """The joint that pushes hardest against its threshold, with its τ_ext, in words."""
+        ratio = np.abs(self.tau_ext) / self.threshold
+        j = int(np.nanargmax(ratio)) if np.any(np.isfinite(ratio)) else 0
+        return f"joint {j + 1}: {self.tau_ext[j]:+.1f} N·m (threshold {self.threshold[j]:.1f})"
 
 
 class AlignReference:

@@ -107,7 +107,7 @@ def fill_row(
     else:
         for name in ("tau_real", "tau_virtual", "tau_mixed", "f_fixture"):
             row[_SL[name]] = 0.0
-        row[INDEX["master_cap"]] = 1.0
+        row[INDEX["master_cap"]] = loop.cap_scale if master is not None else 1.0
     if trial is not None:
         row[INDEX["trial_state"]] = int(trial.state)
         row[INDEX["trial_id"]] = trial.id

@@ -21,11 +21,14 @@ instead, so the pair is never stuck. A walk refused later latches ``startup`` an
 next reset does the same.
 
 Both arms' torques pass through their side's safety stage (limits, rate limits, the
-damped stop of a latched fault), as the coupled torques do.
+damped stop of a latched fault), as the coupled torques do. The master's hold passes
+the master's cap first (``MasterSide.cap``: 40 N at the handle, 20/5 N·m per joint), as
+a real master's does in every phase: a hand on the handle meets no more than that.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,6 +86,8 @@ class SimLifecycle:
         self._hold_q = np.zeros(7)
         #: Why the align phase failed, empty while all is well.
         self.reason = ""
+        #: The factor the master cap scaled the master's hold by at the last step.
+        self.cap_scale = 1.0
 
     def set_layout(self, layout) -> None:
         """What later walks keep clear of (a walk under way keeps its checked path)."""
@@ -150,9 +155,16 @@ class SimLifecycle:
         self.walk = self.check = None
 
     def step(
-        self, master: ArmState, slave: ArmState, master_safety, slave_safety, dt: float
+        self,
+        master: ArmState,
+        slave: ArmState,
+        master_safety,
+        slave_safety,
+        dt: float,
+        master_cap: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, float]] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """One ALIGN tick: the commands [N·m], (7,) each, after each side's safety stage.
+        """One ALIGN tick: the commands [N·m], (7,) each, after each side's safety stage;
+        ``master_cap(q, tau)`` (``MasterSide.cap``) bounds the master's hold.
 
         Moves to ``Phase.COUPLED`` once the walk has arrived (the next tick couples);
         a failed walk latches ``startup`` on the slave, and only a reset aligns again.
@@ -162,6 +174,8 @@ class SimLifecycle:
         tau_m = hold_torque(
             master.q, master.dq, self._hold_q, np.zeros(7), self._hold_kp, self._hold_kd
         )
+        if master_cap is not None:
+            tau_m, self.cap_scale = master_cap(master.q, tau_m)
         check = self.check
         if check is not None and not check.passed:  # the slave holds while it is checked
             tau_s = hold_torque(

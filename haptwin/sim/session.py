@@ -621,7 +621,9 @@ class SimSession:
         """Both arms' commands during ALIGN (``SimLifecycle.step``), as a tick's result
         with the channels at zero."""
         master, slave = self.teleop.master, self.teleop.slave
-        tau_m, tau_s = self.lifecycle.step(m, s, master.safety, slave.safety, self.world.timestep)
+        tau_m, tau_s = self.lifecycle.step(
+            m, s, master.safety, slave.safety, self.world.timestep, master.cap
+        )
         weights = master.weights
         return TickResult(
             master=MasterOutput(
@@ -635,6 +637,7 @@ class SimSession:
                 w_virtual=weights.virtual,
                 condition=master.condition,
                 faults=master.safety.faults,
+                cap_scale=self.lifecycle.cap_scale,
             ),
             slave=SlaveOutput(tau=tau_s, pd=_Z7, faults=slave.safety.faults),
         )

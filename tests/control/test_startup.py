@@ -50,3 +50,37 @@ def test_hold_torque_is_a_joint_pd():
     kp, kd = np.full(7, 100.0), np.full(7, 10.0)
     tau = hold_torque(Q0, np.full(7, 0.1), Q0 + 0.01, np.zeros(7), kp, kd)
     assert np.allclose(tau, 100 * 0.01 - 10 * 0.1)
+
+
+def test_a_move_of_the_base_joint_lasts_long_enough_for_the_handle_speed_cap():
+    from haptwin.control.model import ArmModel
+    from haptwin.control.startup import handle_speed_duration
+
+    model = ArmModel()
+    q0 = np.array([0.0, 0.3, 0.0, -2.0, 0.0, 2.3, 0.785])
+    q1 = q0 + np.array([0.5, 0, 0, 0, 0, 0, 0])
+    radius = float(np.hypot(*model.ee_pose(q0)[0][:2]))  # the handle's lever on joint 1
+    # the handle circles the base at radius * 0.5 rad * ds/dt, peaking at 1.875 / T
+    assert handle_speed_duration(model, q0, q1, 0.1) == pytest.approx(
+        1.875 * radius * 0.5 / 0.1, rel=1e-9
+    )
+    move = JointMove(q0, q1, 0.2, handle_speed_duration(model, q0, q1, 0.1))
+    assert move.duration == pytest.approx(1.875 * radius * 0.5 / 0.1)
+    assert handle_speed_duration(model, q0, q0, 0.1) == 0.0
+
+
+def test_a_push_is_a_torque_beyond_the_threshold_held_for_twenty_milliseconds():
+    from haptwin.control.startup import PUSH_S, PushWatch
+
+    watch = PushWatch(np.array([8.0, 8, 8, 8, 3, 3, 3]))
+    g = np.full(7, 1.0)
+    tau_J = g + np.array([0, 0, 0, 8.5, 0, 0, 0])  # 8.5 N·m of external torque on joint 4
+    ticks = [watch.pushed(tau_J, g, 0.001) for _ in range(round(PUSH_S / 0.001))]
+    assert ticks[-1] and not any(ticks[:-1])
+    assert watch.joint() == "joint 4: +8.5 N·m (threshold 8.0)"
+    under = g + np.array([7.9, 7.9, 7.9, 7.9, 2.9, 2.9, 2.9])
+    assert not watch.pushed(under, g, 0.001)  # under every threshold: the count restarts
+    assert not watch.pushed(tau_J, g, 0.001)
+    assert watch.pushed(np.full(7, np.nan), g, 0.02)  # a broken reading counts as a push
+    with pytest.raises(ConfigError, match="push_torque"):
+        PushWatch(np.array([8.0, 8, 8, 8, 3, 3, 0]))

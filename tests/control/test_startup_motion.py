@@ -174,7 +174,15 @@ def test_a_master_does_not_time_out_while_the_slave_waits_for_the_operator(slave
 
 @pytest.mark.parametrize(
     "name, value",
-    [("approach_height", 0.0), ("descent_speed", 0.5), ("descent_step", -0.01), ("clearance", 0.2)],
+    [
+        ("approach_height", 0.0),
+        ("descent_speed", 0.5),
+        ("descent_step", -0.01),
+        ("clearance", 0.2),
+        ("push_torque", (8.0,) * 6),
+        ("push_torque", (8.0,) * 6 + (0.0,)),
+        ("push_torque", (8.0,) * 6 + (float("nan"),)),
+    ],
 )
 def test_the_start_up_motion_settings_are_checked(name, value):
     from haptwin.errors import ConfigError

@@ -184,3 +184,29 @@ def test_a_refused_or_cancelled_rebuild_changes_nothing():
     next(steps)
     steps.close()  # what an E-STOP during it does
     assert session.teleop is teleop and "estop" in session.latched
+
+
+def test_cap_every_phase_in_simulation_the_master_s_align_hold_passes_its_cap(session):
+    from haptwin.control.master_cap import MasterCap, handle_force
+
+    world = session.world
+    q_slave, q_master = lifted(world)
+    world.reset(q_master, q_slave)
+    session.apply(cmd.Reset())
+    cap = MasterCap()
+    session.tick()
+    world.master.apply_wrench("ee", np.array([0.0, 60.0, 0.0, 0.0, 0.0, 0.0]))  # a hand's push
+    scales = []
+    for _ in range(250):
+        row = session.tick()
+        assert phases(row) == (Phase.ALIGN, Phase.ALIGN)
+        if session.latched:  # the hold gave way: the walk to a moving master refuses
+            assert "the master moved" in session.lifecycle.reason
+            break
+        tau, q = field(row, "tau_cmd_m"), field(row, "q_m")
+        assert np.all(np.abs(tau) <= np.asarray(cap.tau_max) + 1e-9)
+        force = np.linalg.norm(handle_force(tau, world.master.model.jacobian(q)))
+        assert force <= cap.force_max + 1e-6
+        scales.append(field(row, "master_cap"))
+    world.master.clear_wrenches()
+    assert min(scales) < 0.9  # the hold met the hand with no more than the cap

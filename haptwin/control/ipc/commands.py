@@ -159,7 +159,7 @@ class EStop:
 @dataclass(frozen=True)
 class ConfirmMotion:
     """Real arms: the operator's word for the start-up motion ``phase`` ("approach",
-    "descend" or "align", ``lab_link.Motion``), given with their hands off the master and
+    "descend", "align" or "resume", ``lab_link.Motion``), given with their hands off the master and
     standing by the stop. Only an arm waiting for that motion starts it."""
 
     phase: str

@@ -101,6 +101,7 @@ class Motion(enum.IntEnum):
     APPROACH = 1  # both arms: to the neutral pose (the slave: to above the start hole)
     DESCEND = 2  # the slave: straight down into the start hole
     ALIGN = 3  # the slave: its slow walk to the master's pose, then coupling
+    RESUME = 4  # the master: its move to the neutral pose again, after a push paused it
 
     @property
     def label(self) -> str:
