@@ -71,13 +71,15 @@ class ArmSpec:
         keep_out: the master only: the box on the person's side that its start-up moves
             keep clear of; ``None``: none (the table and its base are still checked).
         table_z: the master only: height [m] of the top of the table it stands on, in its
-            base frame (0: the base stands on it), in [-0.4, 0].
+            base frame (0: the base stands on it), in [-0.4, 0]; ``None``: the task
+            layout's ``table_height``, as for the slave (equal joint angles put the
+            handle where the slave's peg is, so the master stands as the slave does).
     """
 
     robot: str
     address: str
     keep_out: KeepOutBox | None = None
-    table_z: float = 0.0
+    table_z: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.robot, str) or self.robot not in ROBOT_TYPES:
@@ -90,7 +92,7 @@ class ArmSpec:
             )
         if self.keep_out is not None and not isinstance(self.keep_out, KeepOutBox):
             raise ConfigError("master.keep_out", "must be a table {min = [x, y, z], max = [...]}")
-        if not (_real(self.table_z) and -0.4 <= self.table_z <= 0.0):
+        if self.table_z is not None and not (_real(self.table_z) and -0.4 <= self.table_z <= 0):
             raise ConfigError("master.table_z", f"must lie in [-0.4, 0] m, got {self.table_z!r}")
 
 

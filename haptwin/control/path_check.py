@@ -71,12 +71,13 @@ BASE_RADIUS, BASE_TOP = 0.12, 0.36
 
 @dataclass(frozen=True)
 class Keepout:
-    """What the slave's start-up motions must not touch, in its base frame [m].
+    """What an arm's start-up motions must not touch, in its base frame [m].
 
     Attributes:
         table_z: height of the table top.
         blocks: (name, centre xy, half width, top z, hole half width, hole bottom z).
-        obstacles: (name, axis xy, radius, top z).
+        obstacles: (what it is, axis xy, radius, top z): upright cylinders ("obstacle
+            post_a", the master's own base).
         clearance: distance every point (less its radius) keeps from all of them.
         boxes: (name, lowest corner (3,), highest corner (3,)): boxes to keep out of.
     """
@@ -123,7 +124,7 @@ class Keepout:
             )
         )
         obstacles = tuple(
-            (o.name, np.asarray(o.xy, dtype=float), o.radius, z0 + o.height)
+            (f"obstacle {o.name}", np.asarray(o.xy, dtype=float), o.radius, z0 + o.height)
             for o in layout.obstacles
         )
         return cls(z0, blocks, obstacles, clearance)
@@ -158,7 +159,7 @@ class Keepout:
         )
         for name, xy, r, top in self.obstacles:
             gap = np.hypot(x - xy[0], y - xy[1]) - r - radii
-            checks.append((~in_column & (gap < c) & (bottom < top + c), f"obstacle {name}", gap))
+            checks.append((~in_column & (gap < c) & (bottom < top + c), name, gap))
         for name, lo, hi in self.boxes:
             outside = np.maximum(lo - points, points - hi).max(axis=1) - radii
             checks.append((outside < c, name, outside))
@@ -168,6 +169,16 @@ class Keepout:
                 if index < first[0]:
                     first = (index, thing, float(gap[index]))
         return first if first[0] < k else None
+
+
+def master_keepout(spec, table_height: float, clearance: float = 0.01) -> Keepout:
+    """The master's keep-out from its lab-file entry (``lab_config.ArmSpec``: ``table_z``,
+    ``keep_out``); a master without its own ``table_z`` stands at ``table_height`` [m]
+    above its table, as the slave does."""
+    box = spec.keep_out
+    corners = None if box is None else (np.asarray(box.min), np.asarray(box.max))
+    table_z = table_height if spec.table_z is None else spec.table_z
+    return Keepout.of_master(table_z, corners, clearance)
 
 
 def joint_line(q_start: np.ndarray, q_goal: np.ndarray) -> np.ndarray:

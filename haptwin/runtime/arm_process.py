@@ -49,6 +49,7 @@ from haptwin.control.lab_config import LabConfig
 from haptwin.control.latched import StopLatched
 from haptwin.control.limits import JointLimits
 from haptwin.control.model import ArmModel
+from haptwin.control.path_check import master_keepout
 from haptwin.control.realtime import fifo_priority
 from haptwin.control.safety import JOINT_MARGIN, Fault
 from haptwin.control.scripted_hand import ScriptedHandDriver, script_from_env
@@ -218,6 +219,11 @@ def arm_main(
             obstacles=layout.obstacle_centres() if role == "master" else (),
             layout=layout if role == "slave" else None,
             noise=noise,
+            keepout=(
+                master_keepout(config.lab.master, layout.table_height, config.lab.startup.clearance)
+                if role == "master"
+                else None
+            ),
         )
     except HaptwinError as exc:
         record[RECORD["phase"]] = Phase.FAILED

@@ -25,6 +25,9 @@ drives the robots instead of the simulation (``control.lab_config``)::
     [master]
     robot = "fr3"                 # fr3 (pylibfranka) | panda (panda-python)
     address = "172.16.0.2"        # the robot's FCI address
+    keep_out = { min = [0.7, -1.0, -0.4], max = [2.0, 1.0, 2.0] }  # [m], master base
+                                  # frame: the person's side, kept clear at start-up
+    table_z = -0.1                # [m] top of the master's table (default: [layout]'s)
     [slave]
     robot = "fr3"
     address = "172.16.0.3"
@@ -80,8 +83,10 @@ from haptwin.control.config import (
     TorqueCouplingConfig,
 )
 from haptwin.control.lab_config import (
+    KEEP_OUT_REACH_M,
     ArmSpec,
     CollisionConfig,
+    KeepOutBox,
     LabConfig,
     NetLinkConfig,
     StartupConfig,
@@ -326,13 +331,31 @@ def _payload(table: object) -> Payload:
 
 
 def _arm(table: object, where: str) -> ArmSpec:
-    table = _only(table, {"robot", "address"}, where)
+    # the master's start-up moves are checked against its table and the person's side
+    extra = {"keep_out", "table_z"} if where == "master" else set()
+    table = _only(table, {"robot", "address"} | extra, where)
     for key in ("robot", "address"):
         if key not in table:
             raise ConfigError(f"{where}.{key}", f"is required in [{where}]")
+    keep_out = None
+    if "keep_out" in table:
+        box = _only(table["keep_out"], {"min", "max"}, f"{where}.keep_out")
+        if set(box) != {"min", "max"}:
+            raise ConfigError(f"{where}.keep_out", "needs both min and max, [x, y, z] in m")
+        reach = KEEP_OUT_REACH_M
+        keep_out = KeepOutBox(
+            min=v.numbers(f"{where}.keep_out.min", box["min"], 3, -reach, reach, unit="m"),
+            max=v.numbers(f"{where}.keep_out.max", box["max"], 3, -reach, reach, unit="m"),
+        )
     return ArmSpec(
         robot=v.string(f"{where}.robot", table["robot"]),
         address=v.string(f"{where}.address", table["address"]),
+        keep_out=keep_out,
+        table_z=(
+            None
+            if "table_z" not in table
+            else v.number(f"{where}.table_z", table["table_z"], -0.4, 0.0, unit="m")
+        ),
     )
 
 

@@ -172,3 +172,70 @@ def test_pause_under_push_holds_without_fighting_and_resumes_on_the_console_s_wo
     # the move before the push kept to the master's slow speeds (PD tracking's margin)
     assert fastest_joint < 1.2 * MASTER_JOINT_SPEED_MAX
     assert fastest_handle < 1.2 * MASTER_HANDLE_SPEED_MAX
+
+
+class StillDriver:
+    """An arm that stands where it is put (no robot: the check runs before any motion)."""
+
+    name = "fake"
+
+    def __init__(self) -> None:
+        from haptwin.control.model import ArmModel
+
+        self.model = ArmModel()
+
+    def write(self, tau) -> None:
+        pass
+
+
+def standing(q, t):
+    from haptwin.control.arm_state import ArmState
+
+    z = np.zeros(7)
+    return ArmState(t, np.asarray(q, float), z, z, z, np.zeros(3), np.eye(3))
+
+
+def run_check(keepout, start, neutral, ticks=300):
+    """The master at ``start`` checking its move to ``neutral`` for ``ticks`` ticks."""
+    loop = ArmLoop(
+        "master", StillDriver(), CouplingConfig(), StartupConfig(), neutral, keepout=keepout
+    )
+    for k in range(1, ticks):
+        t = k * 1e-3
+        tau = loop.step(standing(start, t), record(Phase.TO_NEUTRAL, t, neutral), t)
+    return loop, tau
+
+
+def test_the_master_path_check_refuses_a_move_through_the_keep_out_box_and_its_table():
+    from haptwin.control.lab_config import ArmSpec, KeepOutBox
+    from haptwin.control.path_check import Keepout, master_keepout
+    from haptwin.control.safety import Fault
+
+    neutral = np.array([0.0, 0.3, 0.0, -2.0, 0.0, 2.3, 0.785])
+    start = neutral + np.array([1.0, 0, 0, 0, 0, 0, 0])  # the handle sweeps round the base
+    # a box on the person's side that the handle's sweep passes through (not its ends)
+    box = KeepOutBox(min=(0.45, 0.2, 0.0), max=(0.7, 0.4, 0.5))
+    spec = ArmSpec("fr3", "a", keep_out=box)
+    loop, tau = run_check(master_keepout(spec, table_height=-0.1), start, neutral)
+    assert loop.safety.faults == (Fault.STARTUP,)
+    assert "master's move to its neutral pose refused" in loop.reason
+    assert "would come" in loop.reason and "keep-out box on the person's side" in loop.reason
+    assert loop.awaiting is Motion.NONE and np.allclose(tau, 0.0)  # nothing moved
+    # without the box the same move is offered for the console's word
+    loop, _ = run_check(master_keepout(ArmSpec("fr3", "a"), table_height=-0.1), start, neutral)
+    assert loop.awaiting is Motion.APPROACH and not loop.safety.faults
+    # a table above the handle's path (0.21 m) refuses it, naming the table
+    loop, _ = run_check(Keepout.of_master(table_z=0.25), start, neutral)
+    assert "the table" in loop.reason and loop.safety.faults == (Fault.STARTUP,)
+
+
+def test_the_master_keeps_clear_of_its_own_base():
+    from haptwin.control.path_check import BASE_RADIUS, Keepout
+
+    keepout = Keepout.of_master(table_z=-0.1)
+    radii = np.array([0.04])
+    near = keepout.hit(np.array([[BASE_RADIUS + 0.04 + 0.005, 0.0, 0.2]]), radii)
+    assert near is not None and near[1] == "its own base"
+    assert near[2] == pytest.approx(0.005)  # 5 mm: inside the 10 mm clearance
+    assert keepout.hit(np.array([[BASE_RADIUS + 0.04 + 0.02, 0.0, 0.2]]), radii) is None
+    assert keepout.hit(np.array([[0.1, 0.0, 0.45]]), radii) is None  # above the base

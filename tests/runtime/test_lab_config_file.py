@@ -155,3 +155,40 @@ def test_the_link_key_comes_from_its_file_or_the_environment_and_a_bad_one_is_re
         link_key(NetLinkConfig(key_file=str(short)), {})
     with pytest.raises(ConfigError, match="hexadecimal"):
         link_key(NetLinkConfig(), {ENV: "not a key at all, not hex"})
+
+
+def test_a_lab_file_gives_the_master_a_keep_out_box_for_the_person_s_side(tmp_path):
+    master = '[master]\nrobot = "fr3"\naddress = "a"\n'
+    box = "keep_out = { min = [0.7, -1.0, -0.4], max = [2.0, 1.0, 2.0] }\n"
+    slave = '[slave]\nrobot = "fr3"\naddress = "b"\n'
+    _, lab = load_config(_written(tmp_path, master + box + "table_z = -0.05\n" + slave))
+    assert lab.master.keep_out.min == (0.7, -1.0, -0.4)
+    assert lab.master.keep_out.max == (2.0, 1.0, 2.0) and lab.master.table_z == -0.05
+    _, plain = load_config(_written(tmp_path, ARMS))
+    assert plain.master.keep_out is None and plain.master.table_z is None  # the layout's
+
+
+@pytest.mark.parametrize(
+    ("entry", "match"),
+    [
+        ("keep_out = { min = [0.7, -1.0, 2.0], max = [2.0, 1.0, 2.0] }", "exceed min"),
+        ("keep_out = { min = [0.7, -1.0], max = [2.0, 1.0, 2.0] }", "master.keep_out.min"),
+        ("keep_out = { min = [0.7, -1.0, 0.0] }", "needs both min and max"),
+        ("keep_out = { min = [0, 0, 0], max = [9, 1, 1] }", "master.keep_out.max"),
+        ("keep_out = { min = [0, 0, 0], max = [1, 1, 1], side = 1 }", "unknown keys"),
+        ('keep_out = "left"', "master.keep_out"),
+        ("table_z = 0.3", "master.table_z"),
+    ],
+)
+def test_a_bad_keep_out_box_is_refused_with_its_name(tmp_path, entry, match):
+    text = (
+        f'[master]\nrobot = "fr3"\naddress = "a"\n{entry}\n[slave]\nrobot = "fr3"\naddress = "b"\n'
+    )
+    with pytest.raises(ConfigError, match=match):
+        load_config(_written(tmp_path, text))
+
+
+def test_only_the_master_takes_a_keep_out_box(tmp_path):
+    text = ARMS + "keep_out = { min = [0, 0, 0], max = [1, 1, 1] }\n"  # under [slave]
+    with pytest.raises(ConfigError, match="slave.*unknown keys"):
+        load_config(_written(tmp_path, text))
