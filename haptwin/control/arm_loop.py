@@ -624,6 +624,8 @@ class ArmLoop:
     def _enter(self, phase: Phase, now: float) -> None:
         self.phase = phase
         self._since = now
+        if phase is Phase.COUPLED and isinstance(self.side, SlaveSide):
+            self.side.start()  # its saturated reference starts from the master's anew
 
     def _fault(self, fault: Fault, reason: str) -> None:
         if fault not in self.safety.faults:

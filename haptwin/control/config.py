@@ -13,6 +13,7 @@ import numpy as np
 
 from haptwin.control.limits import TorqueLimits
 from haptwin.control.master_cap import MasterCap
+from haptwin.control.slave_saturation import SaturationConfig
 from haptwin.errors import ConfigError
 from haptwin.ranges import Range
 
@@ -218,6 +219,8 @@ class CouplingConfig:
         switch_time: cross-fade [s] of the real channel when the condition changes.
         master_cap: bounds on the master's rendered torque and handle force
             (``control.master_cap``).
+        saturation: bounds on the slave's reference: joint velocity, acceleration and
+            contact force (``control.slave_saturation``).
     """
 
     condition: Condition = Condition.TORQUE
@@ -230,6 +233,7 @@ class CouplingConfig:
     switch_time: float = 0.5
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     master_cap: MasterCap = field(default_factory=MasterCap)
+    saturation: SaturationConfig = field(default_factory=SaturationConfig)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "condition", Condition.parse(self.condition))

@@ -1,4 +1,6 @@
-"""The slave side: joint PD toward the master (§IV-A), then the safety stage."""
+"""The slave side: joint PD toward the master (§IV-A) on a saturated reference
+(``control.slave_saturation``: joint velocity, acceleration and contact force, as
+franka_ros's teleoperation example bounds its follower), then the safety stage."""
 
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ from haptwin.control.model import ArmModel
 from haptwin.control.packets import MasterPacket, SlavePacket
 from haptwin.control.passivity import EnergyPort
 from haptwin.control.safety import Fault, SafetyStage
+from haptwin.control.slave_saturation import SlaveReference
 
 
 @dataclass(slots=True)
@@ -23,11 +26,13 @@ class SlaveOutput:
         tau: the command sent to the slave [N·m], (7,), after safety.
         pd: the PD torque before safety [N·m], (7,).
         faults: latched safety faults.
+        saturation: what bounded the reference this tick (``Saturation`` bits, 0: none).
     """
 
     tau: np.ndarray
     pd: np.ndarray
     faults: tuple[Fault, ...]
+    saturation: int = 0
 
 
 class SlaveSide:
@@ -47,6 +52,12 @@ class SlaveSide:
         self.safety = SafetyStage(config.safety, dt)
         #: energy accounting between the PD and the safety stage (``set_port``)
         self.port: EnergyPort | None = None
+        #: The master's reference under the slave's bounds.
+        self.reference = SlaveReference(config.saturation, dt)
+
+    def start(self) -> None:
+        """Coupling engages (anew): the reference starts from the next packet."""
+        self.reference.reset()
 
     def set_port(self, port: EnergyPort | None) -> None:
         """Run ``port``'s passivity accounting on every command (``None``: none)."""
@@ -69,7 +80,12 @@ class SlaveSide:
             pd = np.zeros(7)
             age = None
         else:
-            pd = slave_tracking_torque(state.q, state.dq, packet.q, packet.dq, self._kp, self._kd)
+            q = state.q
+            tau_ext = state.tau_J - self.model.gravity_view(q)
+            q_ref, dq_ref = self.reference.step(
+                q, packet.q, packet.dq, packet.time, tau_ext, self.model.jacobian(q)
+            )
+            pd = slave_tracking_torque(q, state.dq, q_ref, dq_ref, self._kp, self._kd)
             age = now - packet.time
         command = pd
         if self.port is not None and packet is not None:
@@ -77,4 +93,5 @@ class SlaveSide:
         tau = self.safety.apply(command, state.dq, age, state.tau_J_d)
         if self.port is not None:
             self.port.account(tau, state.dq)
-        return SlaveOutput(tau=tau, pd=pd, faults=self.safety.faults)
+        flags = int(self.reference.flags) if packet is not None else 0
+        return SlaveOutput(tau=tau, pd=pd, faults=self.safety.faults, saturation=flags)

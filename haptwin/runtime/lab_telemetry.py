@@ -62,6 +62,11 @@ def fill_record(
     record[r["awaiting"]] = int(loop.awaiting)
     if loop.noise is not None:
         record[r["noise_r"]], record[r["noise_q"]] = loop.noise.measurement, loop.noise.process
+    reference = getattr(loop.side, "reference", None)  # the slave's (slave_saturation)
+    if reference is not None:
+        coupled = loop.output is not None
+        record[r["saturation"]] = int(reference.flags) if coupled else 0
+        record[r["saturation_count"]] = reference.count
     return record
 
 
@@ -91,6 +96,9 @@ def fill_row(
         row[_SL[f"phase_{suffix}"]] = rec[RECORD["phase"]]
         for name in ("delay", "jitter", "loss"):
             row[_SL[f"link_{name}_{suffix}"]] = rec[RECORD[f"link_{name}"]]
+        if suffix == "s":
+            row[_SL["saturation_s"]] = rec[RECORD["saturation"]]
+            row[_SL["saturation_count_s"]] = rec[RECORD["saturation_count"]]
     master = loop.side if isinstance(loop.side, MasterSide) else None
     out = loop.output if isinstance(loop.output, MasterOutput) else None
     if master is not None:

@@ -69,6 +69,16 @@ def row_state(row: np.ndarray) -> dict:
         "layout_version": int(field(row, "layout_version")),
         # factor the master cap scaled the rendered torque by; below 1 while it bites
         "master_cap": round(float(field(row, "master_cap")), 4),
+        # what bounded the slave's reference this tick (control.slave_saturation), and
+        # on how many ticks so far
+        "saturation": {
+            "flags": [
+                name
+                for bit, name in ((1, "velocity"), (2, "acceleration"), (4, "contact"))
+                if int(field(row, "saturation_s")) & bit
+            ],
+            "count": int(field(row, "saturation_count_s")),
+        },
         "torque_error_nm": round(float(tau_err.mean()), 4),
         "master": {
             "q": _vec(row, "q_m"),

@@ -109,6 +109,7 @@ _TAU_J_D_M = slice(INDEX["tau_J_d_m"], INDEX["tau_J_d_m"] + 7)
 _TAU_J_D_S = slice(INDEX["tau_J_d_s"], INDEX["tau_J_d_s"] + 7)
 _TRIAL_CLOCK = INDEX["trial_clock"]
 _PHASE_M, _PHASE_S = INDEX["phase_m"], INDEX["phase_s"]
+_SATURATION, _SATURATION_COUNT = INDEX["saturation_s"], INDEX["saturation_count_s"]
 _Z3, _Z7 = np.zeros(3), np.zeros(7)
 _Z3.flags.writeable = _Z7.flags.writeable = False
 
@@ -608,12 +609,15 @@ class SimSession:
         row[_TRIAL_CLOCK] = self.trial.clock(t)
         row[_TAU_J_D_S] = s.tau_J_d
         row[_PHASE_M] = row[_PHASE_S] = phase
+        row[_SATURATION] = out.slave.saturation
+        row[_SATURATION_COUNT] = self.teleop.slave.reference.count
         self.teleop.write_link_telemetry(row)
         self.last_states = (m, s)
         self.last_view = view
         w.step()
         self.tick_count += 1
         if not coupled and self.lifecycle.coupled:
+            self.teleop.slave.start()  # its reference starts from the master's anew
             self._take_hold(m)
         return row
 

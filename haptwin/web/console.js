@@ -48,6 +48,7 @@ function show(state) {
   document.querySelectorAll("#driver button").forEach((b) => b.classList.toggle("active", (b.dataset.a === "true") === state.autopilot));
   $("t").textContent = state.t.toFixed(2);
   showFaults(state);
+  if (state.saturation) showSaturation(state.saturation);
   showTrial(state);
   if (state.obstacles) showObstacles(state.obstacles);
   if (state.link) showLink(state.link);
@@ -56,6 +57,13 @@ function show(state) {
   $("late").textContent = state.loop.late_ticks;
   $("missed").textContent = state.loop.missed_ticks;
   plots.push(state);
+}
+
+// The slave's saturation (velocity, acceleration, contact force): its own badge, made here.
+function showSaturation(sat) {
+  if (!$("saturation")) $("faults").insertAdjacentHTML("afterend", ' <span id="saturation" class="badge"></span>');
+  const on = sat.flags.length > 0;
+  badge("saturation", on ? `slave saturated: ${sat.flags.join(", ")} (${sat.count} ticks)` : `saturation: ${sat.count} ticks`, on ? "warn" : "");
 }
 
 // What each receiving side measures of the link, and each port's passivity energies.
