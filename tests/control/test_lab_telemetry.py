@@ -56,3 +56,27 @@ def test_each_arms_phase_reaches_the_row_from_its_record(loop):
         Phase.COUPLED,
         Phase.ALIGN,
     )
+
+
+def test_saturation_of_a_real_slave_reaches_its_record_and_the_master_s_row(loop):
+    from haptwin.control.arm_state import ArmState
+    from haptwin.runtime.lab_telemetry import fill_record
+
+    model = ArmModel()
+    slave = ArmLoop("slave", FakeDriver(model), CouplingConfig(), StartupConfig(), NEUTRAL)
+    slave._enter(Phase.COUPLED, 0.0)  # coupled (its reference starts anew)
+    record, z = np.zeros(RECORD_WIDTH), np.zeros(7)
+    fast = np.array([3.0, 0, 0, 0, 0, 0, 0])  # the master's joint 1, beyond 2 rad/s
+    for k in range(1, 6):
+        t = k * 1e-3
+        still = ArmState(t, NEUTRAL, z, model.gravity(NEUTRAL), z, np.zeros(3), np.eye(3))
+        master = np.zeros(RECORD_WIDTH)
+        master[RECORD["time"]], master[RECORD["tick"]] = t, k
+        master[RECORD["phase"]] = Phase.COUPLED
+        master[RECORD["q"]], master[RECORD["dq"]] = NEUTRAL + fast * t, fast
+        tau = slave.step(still, master, t)
+        fill_record(record, slave, still, tau, k, 1000.0)
+    assert record[RECORD["saturation"]] == 3  # velocity and acceleration, no contact
+    assert record[RECORD["saturation_count"]] == 5
+    row = fill_row(np.zeros(WIDTH), loop, np.zeros(RECORD_WIDTH), record, 0)  # the master's
+    assert (field(row, "saturation_s"), field(row, "saturation_count_s")) == (3, 5)
