@@ -49,6 +49,7 @@ from haptwin.control.lab_config import LabConfig
 from haptwin.control.latched import StopLatched
 from haptwin.control.limits import JointLimits
 from haptwin.control.model import ArmModel
+from haptwin.control.path_check import master_keepout
 from haptwin.control.realtime import fifo_priority
 from haptwin.control.safety import JOINT_MARGIN, Fault
 from haptwin.control.scripted_hand import ScriptedHandDriver, script_from_env
@@ -219,6 +220,11 @@ def arm_main(
             layout=layout if role == "slave" else None,
             noise=noise,
             passivity=config.process.passivity,
+            keepout=(
+                master_keepout(config.lab.master, layout.table_height, config.lab.startup.clearance)
+                if role == "master"
+                else None
+            ),
         )
     except HaptwinError as exc:
         record[RECORD["phase"]] = Phase.FAILED

@@ -67,6 +67,11 @@ def fill_record(
         record[r["energy_out"]] = port.outgoing
         record[r["energy_obs"]] = port.observed
         record[r["energy_diss"]] = port.dissipated
+    reference = getattr(loop.side, "reference", None)  # the slave's (slave_saturation)
+    if reference is not None:
+        coupled = loop.output is not None
+        record[r["saturation"]] = int(reference.flags) if coupled else 0
+        record[r["saturation_count"]] = reference.count
     return record
 
 
@@ -98,6 +103,9 @@ def fill_row(
             row[_SL[f"link_{name}_{suffix}"]] = rec[RECORD[f"link_{name}"]]
         row[_SL[f"energy_obs_{suffix}"]] = rec[RECORD["energy_obs"]]
         row[_SL[f"energy_diss_{suffix}"]] = rec[RECORD["energy_diss"]]
+        if suffix == "s":
+            row[_SL["saturation_s"]] = rec[RECORD["saturation"]]
+            row[_SL["saturation_count_s"]] = rec[RECORD["saturation_count"]]
     master = loop.side if isinstance(loop.side, MasterSide) else None
     out = loop.output if isinstance(loop.output, MasterOutput) else None
     if master is not None:
@@ -114,7 +122,7 @@ def fill_row(
     else:
         for name in ("tau_real", "tau_virtual", "tau_mixed", "f_fixture"):
             row[_SL[name]] = 0.0
-        row[INDEX["master_cap"]] = 1.0
+        row[INDEX["master_cap"]] = loop.cap_scale if master is not None else 1.0
     if trial is not None:
         row[INDEX["trial_state"]] = int(trial.state)
         row[INDEX["trial_id"]] = trial.id

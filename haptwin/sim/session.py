@@ -109,6 +109,7 @@ _TAU_J_D_M = slice(INDEX["tau_J_d_m"], INDEX["tau_J_d_m"] + 7)
 _TAU_J_D_S = slice(INDEX["tau_J_d_s"], INDEX["tau_J_d_s"] + 7)
 _TRIAL_CLOCK = INDEX["trial_clock"]
 _PHASE_M, _PHASE_S = INDEX["phase_m"], INDEX["phase_s"]
+_SATURATION, _SATURATION_COUNT = INDEX["saturation_s"], INDEX["saturation_count_s"]
 _Z3, _Z7 = np.zeros(3), np.zeros(7)
 _Z3.flags.writeable = _Z7.flags.writeable = False
 
@@ -609,12 +610,15 @@ class SimSession:
         row[_TRIAL_CLOCK] = self.trial.clock(t)
         row[_TAU_J_D_S] = s.tau_J_d
         row[_PHASE_M] = row[_PHASE_S] = phase
+        row[_SATURATION] = out.slave.saturation
+        row[_SATURATION_COUNT] = self.teleop.slave.reference.count
         self.teleop.write_link_telemetry(row)
         self.last_states = (m, s)
         self.last_view = view
         w.step()
         self.tick_count += 1
         if not coupled and self.lifecycle.coupled:
+            self.teleop.slave.start()  # its reference starts from the master's anew
             self._take_hold(m)
         return row
 
@@ -622,7 +626,9 @@ class SimSession:
         """Both arms' commands during ALIGN (``SimLifecycle.step``), as a tick's result
         with the channels at zero."""
         master, slave = self.teleop.master, self.teleop.slave
-        tau_m, tau_s = self.lifecycle.step(m, s, master.safety, slave.safety, self.world.timestep)
+        tau_m, tau_s = self.lifecycle.step(
+            m, s, master.safety, slave.safety, self.world.timestep, master.cap
+        )
         weights = master.weights
         return TickResult(
             master=MasterOutput(
@@ -636,6 +642,7 @@ class SimSession:
                 w_virtual=weights.virtual,
                 condition=master.condition,
                 faults=master.safety.faults,
+                cap_scale=self.lifecycle.cap_scale,
             ),
             slave=SlaveOutput(tau=tau_s, pd=_Z7, faults=slave.safety.faults),
         )

@@ -29,7 +29,7 @@ import numpy as np
 from haptwin.errors import HaptwinError
 
 MAGIC = 0x4C41424C  # "LABL"
-VERSION = 5
+VERSION = 6
 ROLES = ("master", "slave")
 
 #: (name, width) of a side's record, in order.
@@ -64,6 +64,8 @@ RECORD_FIELDS: tuple[tuple[str, int], ...] = (
     ("energy_out", 7),
     ("energy_obs", 7),
     ("energy_diss", 7),
+    ("saturation", 1),  # the slave: Saturation bits of its reference this tick
+    ("saturation_count", 1),  # the slave: ticks it saturated since its process started
 )
 RECORD_WIDTH = sum(w for _, w in RECORD_FIELDS)
 _starts = np.cumsum([0] + [w for _, w in RECORD_FIELDS]).tolist()
@@ -107,6 +109,7 @@ class Motion(enum.IntEnum):
     APPROACH = 1  # both arms: to the neutral pose (the slave: to above the start hole)
     DESCEND = 2  # the slave: straight down into the start hole
     ALIGN = 3  # the slave: its slow walk to the master's pose, then coupling
+    RESUME = 4  # the master: its move to the neutral pose again, after a push paused it
 
     @property
     def label(self) -> str:
