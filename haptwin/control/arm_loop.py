@@ -205,6 +205,10 @@ class ArmLoop:
         """Latch the e-stop: damped stop until ``reset``."""
         self.safety.estop()
 
+    def latch_driver_error(self, reason: str) -> None:
+        """Latch ``arm_fault`` for an error of the robot's library, with its words."""
+        self._fault(Fault.ARM_FAULT, reason)
+
     def confirm(self, motion: Motion) -> bool:
         """The console's word for ``motion``: start it if this arm waits for it (True);
         a word for another motion, none awaited or a latched stop changes nothing (False)."""

@@ -21,6 +21,10 @@ from haptwin.errors import ConfigError
 ROBOT_TYPES = {"fr3": "pylibfranka", "panda": "panda_py"}
 #: Extras that install each driver's package.
 EXTRAS = {"fr3": ".[fr3]", "panda": ".[panda]"}
+#: Whose gravity an arm's start-up uses (``ArmSpec.gravity``).
+GRAVITY_SOURCES = ("check", "robot", "haptwin")
+#: Highest CPU number a lab file may name.
+MAX_CPU = 1023
 
 
 @dataclass(frozen=True)
@@ -31,10 +35,21 @@ class ArmSpec:
         robot: ``"fr3"`` (Franka Research 3, pylibfranka) or ``"panda"`` (Franka Emika
             Robot, system 4.x, panda-python with its bundled libfranka 0.9.2).
         address: the robot controller's IP address or host name (the FCI address).
+        cpu: the CPU its arm process is pinned to (``sched_setaffinity``); ``None``:
+            not pinned. Each arm's own CPU, ideally an isolated one (``isolcpus``).
+        gravity: whose g(q) the arm uses: ``"check"`` (the robot's, refused at start-up
+            when it differs from haptwin's by more than 0.5 N·m on a joint),
+            ``"robot"`` or ``"haptwin"`` (named in the file: used without that check;
+            the difference is still reported).
+        hand: a Franka Hand is fitted and holds the peg: its width and ``is_grasped``
+            are checked before start-up and each tick (``drivers.grasp``).
     """
 
     robot: str
     address: str
+    cpu: int | None = None
+    gravity: str = "check"
+    hand: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.robot, str) or self.robot not in ROBOT_TYPES:
@@ -45,6 +60,17 @@ class ArmSpec:
             raise ConfigError(
                 "address", f"must be a robot's IP address or host name, got {self.address!r}"
             )
+        cpu = self.cpu
+        if cpu is not None and (
+            not isinstance(cpu, int) or isinstance(cpu, bool) or not 0 <= cpu <= MAX_CPU
+        ):
+            raise ConfigError("cpu", f"must be a CPU number in [0, {MAX_CPU}], got {cpu!r}")
+        if self.gravity not in GRAVITY_SOURCES:
+            raise ConfigError(
+                "gravity", f"must be one of {list(GRAVITY_SOURCES)}, got {self.gravity!r}"
+            )
+        if not isinstance(self.hand, bool):
+            raise ConfigError("hand", f"must be true or false, got {self.hand!r}")
 
 
 def _real(value: object) -> bool:
@@ -253,6 +279,11 @@ class LabConfig:
         payload: what the slave carries, told to its robot (``setLoad``) and to our
             model; ``None``: the task's peg.
         link: the network link between the arm processes; ``None``: shared memory.
+        allow_no_rt: start the arms on a machine that is not set up for real time
+            (franky-sim, a lab rehearsal): libfranka's ``kIgnore``, no refusal for a
+            missing ``SCHED_FIFO``, governor or kernel, and the console says so in red.
+            Never with a person at the master. ``[realtime] allow_no_rt`` or
+            ``--allow-no-rt``.
     """
 
     master: ArmSpec
@@ -261,10 +292,15 @@ class LabConfig:
     startup: StartupConfig = field(default_factory=StartupConfig)
     payload: Payload | None = None
     link: NetLinkConfig | None = None
+    allow_no_rt: bool = False
 
     def __post_init__(self) -> None:
         if (self.master.robot, self.master.address) == (self.slave.robot, self.slave.address):
             raise ConfigError("slave.address", "master and slave must be two different robots")
+        if self.master.cpu is not None and self.master.cpu == self.slave.cpu:
+            raise ConfigError("slave.cpu", "each arm process needs a CPU of its own")
+        if not isinstance(self.allow_no_rt, bool):
+            raise ConfigError("realtime.allow_no_rt", "must be true or false")
 
     def arm(self, role: str) -> ArmSpec:
         """The spec of ``role`` (``"master"`` or ``"slave"``)."""

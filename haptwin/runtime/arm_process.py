@@ -38,6 +38,7 @@ from haptwin.control.arm_loop import ArmLoop
 from haptwin.control.arm_state import ArmMode, ArmState
 from haptwin.control.config import CouplingConfig
 from haptwin.control.drivers.errors import DriverError
+from haptwin.control.drivers.libfranka_state import CLOCK_STOPPED
 from haptwin.control.drivers.factory import make_driver
 from haptwin.control.dropped_commands import DroppingDriver, drops_from_env
 from haptwin.control.ipc import commands as cmd
@@ -141,7 +142,7 @@ def _connect(config: ArmProcessConfig):
         driver = ScriptedHandDriver(driver, hand)
     check_ready(role, driver.first_state())
     payload = models["slave"].payload if role == "slave" else None
-    diff = driver.configure(config.lab.collision, payload)
+    diff = driver.configure(config.lab.collision, payload, config.lab.arm(role).gravity)
     noise = calibrate_at_rest(driver)  # the sensor at rest, before control starts
     driver.start()
     info = {**driver.info(), "gravity_diff_nm": round(diff, 3)}
@@ -175,6 +176,25 @@ def _tell(pipe: Connection, message: object) -> None:
         pipe.send(message)
     except (BrokenPipeError, ConnectionResetError, EOFError, OSError):
         pass
+
+
+def _words(exc: BaseException) -> str:
+    """The library's own text of ``exc`` (its type's name when it has none)."""
+    return str(exc) or type(exc).__name__
+
+
+def _read(driver, last: ArmState | None, loop: ArmLoop) -> ArmState:
+    """The driver's next state. The drivers catch their library's exceptions themselves
+    (``drivers.fr3``, ``drivers.panda``); should one still escape, the last state stands
+    in with its clock stopped and the fault latches with the library's words, so that the
+    process ramps its arm down and stays up for a reset. With no state yet it re-raises."""
+    try:
+        return driver.read()
+    except Exception as exc:
+        if last is None:
+            raise
+        loop.latch_driver_error(f"{loop.role}: the robot's library failed a read: {_words(exc)}")
+        return dataclasses.replace(last, errors=(*last.errors, CLOCK_STOPPED))
 
 
 def _ramp_down(loop: ArmLoop, ring: TelemetryRing, tick: int) -> int:
@@ -219,7 +239,9 @@ def arm_main(
             layout=layout if role == "slave" else None,
             noise=noise,
         )
-    except HaptwinError as exc:
+    except Exception as exc:  # haptwin's refusals and the robot library's own errors
+        if not isinstance(exc, HaptwinError):
+            exc = DriverError(f"{role}: the robot's library refused the start-up: {_words(exc)}")
         record[RECORD["phase"]] = Phase.FAILED
         link.publish(role, record)
         if net is not None:
@@ -266,6 +288,7 @@ def arm_main(
         {"ok": True, "role": role, "pid": os.getpid(), "realtime_priority": realtime, **info},
     )
     tick, stop_at, lost_at = 0, None, None
+    state: ArmState | None = None
     window_start, window_ticks, rate = time.monotonic(), 0, 0.0
     last_now: float | None = None
     reason = ""
@@ -275,7 +298,7 @@ def arm_main(
     gc.disable()  # no collector pauses inside the loop
     try:
         while True:
-            state = driver.read()  # blocks until the robot's next state
+            state = _read(driver, state, loop)  # blocks until the robot's next state
             start = clock()
             now = time.monotonic()
             if commands is not None and lab_commands is not None:
@@ -346,7 +369,10 @@ def arm_main(
                         except DriverError as exc:
                             loop.reason = str(exc)
             tau = loop.step(state, peer, now)
-            driver.write(tau)
+            try:
+                driver.write(tau)
+            except Exception as exc:  # the drivers keep libfranka's errors; this is a last net
+                loop.latch_driver_error(f"{role}: the robot's library failed a command: {_words(exc)}")
             if lab_commands is not None:
                 lab_commands.step_trial(
                     state.time,
@@ -382,7 +408,10 @@ def arm_main(
                 break
     finally:
         gc.enable()
-        driver.stop()
+        try:
+            driver.stop()
+        except Exception as exc:  # the robot has stopped by itself: nothing more to end
+            _tell(status, {"reason": loop.reason or f"{role}: stop failed: {_words(exc)}"})
         ring.state = ProcessState.EXITED
         ring.close()
         link.close()

@@ -25,9 +25,15 @@ drives the robots instead of the simulation (``control.lab_config``)::
     [master]
     robot = "fr3"                 # fr3 (pylibfranka) | panda (panda-python)
     address = "172.16.0.2"        # the robot's FCI address
+    cpu = 2                       # optional: the CPU its arm process is pinned to
+    gravity = "check"             # check | robot | haptwin: whose g(q) (ArmSpec.gravity)
     [slave]
     robot = "fr3"
     address = "172.16.0.3"
+    cpu = 3
+    hand = true                   # a Franka Hand holds the peg: grasp checked each tick
+    [realtime]
+    allow_no_rt = false           # true only for franky-sim or a rehearsal (--allow-no-rt)
 
     [coupling.slave]              # gains (defaults: paper §IV)
     kp = [240, 240, 240, 240, 100, 60, 20]
@@ -80,6 +86,8 @@ from haptwin.control.config import (
     TorqueCouplingConfig,
 )
 from haptwin.control.lab_config import (
+    GRAVITY_SOURCES,
+    MAX_CPU,
     ArmSpec,
     CollisionConfig,
     LabConfig,
@@ -101,7 +109,7 @@ from haptwin.task.layout import (
     TaskLayout,
 )
 
-_LAB = {"master", "slave", "collision", "startup", "payload", "link"}
+_LAB = {"master", "slave", "collision", "startup", "payload", "link", "realtime"}
 _TOP = {"seed", "autopilot", "overrun", "coupling", "obstacles", "limits", "layout"} | _LAB
 _COUPLING = {"condition", "weights", "fixture", "slave", "position", "torque", "master_cap"}
 _LIMITS = {"tau_max", "rate_max", "watchdog_s", "stop_damping"}
@@ -326,13 +334,17 @@ def _payload(table: object) -> Payload:
 
 
 def _arm(table: object, where: str) -> ArmSpec:
-    table = _only(table, {"robot", "address"}, where)
+    table = _only(table, {"robot", "address", "cpu", "gravity", "hand"}, where)
     for key in ("robot", "address"):
         if key not in table:
             raise ConfigError(f"{where}.{key}", f"is required in [{where}]")
+    cpu = table.get("cpu")
     return ArmSpec(
         robot=v.string(f"{where}.robot", table["robot"]),
         address=v.string(f"{where}.address", table["address"]),
+        cpu=None if cpu is None else v.integer(f"{where}.cpu", cpu, 0, MAX_CPU),
+        gravity=v.string(f"{where}.gravity", table.get("gravity", "check"), GRAVITY_SOURCES),
+        hand=v.boolean(f"{where}.hand", table.get("hand", False)),
     )
 
 
@@ -350,7 +362,13 @@ def _lab(data: dict) -> LabConfig | None:
         startup=_build(StartupConfig, data.get("startup", {}), "startup"),
         payload=None if payload is None else _payload(payload),
         link=None if "link" not in data else _build(NetLinkConfig, data["link"], "link"),
+        allow_no_rt=_allow_no_rt(data.get("realtime", {})),
     )
+
+
+def _allow_no_rt(table: object) -> bool:
+    table = _only(table, {"allow_no_rt"}, "realtime")
+    return v.boolean("realtime.allow_no_rt", table.get("allow_no_rt", False))
 
 
 #: What ``--config FILE`` says in the help of every command that takes it.

@@ -4,17 +4,26 @@ Kept from libfranka: ``RobotMode`` values named ``Move``, ``Idle``, …;
 ``Robot(address, RealtimeConfig)`` refuses ``kEnforce`` on a kernel without real-time
 support; ``start_torque_control()`` returns an active control whose ``readOnce`` gives
 ``(state, Duration)`` and whose ``writeOnce`` sends ``Torques``; a command with
-``motion_finished`` ends the motion; a reflex ends it with an exception from
-``readOnce``, after which the control object is dead; an active control dropped without
-``motion_finished`` sends a StopMove from its destructor (counted here: in libfranka a
-StopMove answered "aborted" throws from the destructor and terminates the process).
-The robot reports the last command it received as ``tau_J_d``.
+``motion_finished`` ends the motion; a reflex aborts it, and from then on ``readOnce``
+raises libfranka's ``ControlException`` (``throwOnMotionError``) while the control stays
+unfinished. As in libfranka's ``active_control.cpp``: ``writeOnce`` with
+``motion_finished`` marks the control finished *before* it asks the robot to finish the
+motion, which raises for an aborted one; a control dropped unfinished runs
+``cancelMotion`` from its destructor: a StopMove, counted here, which for an aborted
+motion throws inside the destructor, and C++ then terminates the process
+(``Scripted.terminations``; with ``abort_on_terminate`` the fake aborts the process as
+``std::terminate`` does). An active control holds the robot's control lock until it
+finished cleanly or is destroyed: ``start_torque_control`` and
+``automatic_error_recovery`` raise ``InvalidOperationException`` meanwhile. The robot
+reports the last command it received as ``tau_J_d``.
 """
 
 from __future__ import annotations
 
 import enum
+import os
 import sys
+import time
 import types
 from dataclasses import dataclass
 
@@ -57,7 +66,19 @@ class RobotState:
 
 
 class ControlException(RuntimeError):
-    pass
+    """libfranka's ``ControlException`` (pylibfranka: a ``RuntimeError``)."""
+
+
+class NetworkException(RuntimeError):
+    """libfranka's ``NetworkException``."""
+
+
+class InvalidOperationException(RuntimeError):
+    """libfranka's ``InvalidOperationException``."""
+
+
+#: libfranka's words for a motion a reflex aborted.
+REFLEX_TEXT = 'libfranka: Move command aborted: motion aborted by reflex! ["joint_reflex"]'
 
 
 class Scripted:
@@ -70,6 +91,12 @@ class Scripted:
     tau_J_d = [0.0] * 7
     #: Joint velocities [rad/s] of every state.
     dq = [0.0] * 7
+    #: Joint angles [rad] of every state; None: 1 mrad per ms on every joint.
+    q: list | None = None
+    #: Robot time [s] a read waits for its state (0: the fake answers at once).
+    period_s = 0.0
+    #: The robot model's g(q) [N·m] as a function of q; None: all zeros, as franky-sim's.
+    gravity = None
     #: Standard deviation [N·m] of the torque sensor's white noise on tau_J (seeded).
     noise_std = 0.0
     rng = np.random.default_rng(0)
@@ -78,6 +105,12 @@ class Scripted:
     #: Every Torques the robot received, in order.
     received: list = []
     stop_moves_from_destructor = 0
+    #: Exceptions thrown inside a destructor (C++ ``std::terminate``: the process dies).
+    terminations = 0
+    #: Abort the process on such a throw, as C++ does (for tests in a subprocess).
+    abort_on_terminate = False
+    #: Active controls holding the robot's control lock.
+    locked = 0
     controls_started = 0
     recoveries = 0
     realtime_config = None
@@ -88,17 +121,20 @@ class Scripted:
         cls.ms, cls.mode, cls.errors = 0, RobotMode.Idle, Errors()
         cls.tau_J_d = [0.0] * 7
         cls.dq = [0.0] * 7
+        cls.q, cls.period_s, cls.gravity = None, 0.0, None
         cls.noise_std, cls.rng = 0.0, np.random.default_rng(0)
         cls.reflex_after = None
         cls.received = []
         cls.stop_moves_from_destructor = cls.controls_started = cls.recoveries = 0
+        cls.terminations = cls.locked = 0
+        cls.abort_on_terminate = False
         cls.realtime_config = None
 
     @classmethod
     def state(cls) -> RobotState:
         cls.ms += 1
         return RobotState(
-            q=[0.001 * cls.ms] * 7,
+            q=[0.001 * cls.ms] * 7 if cls.q is None else list(cls.q),
             dq=list(cls.dq),
             tau_J=(cls.noise_std * cls.rng.standard_normal(7)).tolist(),
             tau_J_d=list(cls.tau_J_d),
@@ -111,32 +147,58 @@ class Scripted:
 
 class ActiveControl:
     def __init__(self) -> None:
-        self.active = True
+        self.finished = False
+        self.aborted = False
+        self.holds_lock = True
+        Scripted.locked += 1
         self.reads = 0
 
+    def _unlock(self) -> None:
+        if self.holds_lock:
+            self.holds_lock = False
+            Scripted.locked -= 1
+
     def readOnce(self):
-        if not self.active:
-            raise ControlException("libfranka: no active motion")
+        if self.aborted:  # throwOnMotionError, at every read after the abort
+            raise ControlException(REFLEX_TEXT)
         self.reads += 1
+        if Scripted.period_s:
+            time.sleep(Scripted.period_s)
         if Scripted.reflex_after is not None and self.reads > Scripted.reflex_after:
             Scripted.reflex_after = None
-            self.active = False
+            self.aborted = True
             Scripted.mode, Scripted.errors = RobotMode.Reflex, Errors(joint_reflex=True)
-            raise ControlException("libfranka: Move command aborted: motion aborted by reflex!")
+            raise ControlException(REFLEX_TEXT)
         return Scripted.state(), Duration(1)
 
     def writeOnce(self, torques: Torques) -> None:
-        if not self.active:
-            raise ControlException("libfranka: no active motion")
-        Scripted.received.append(torques)
-        Scripted.tau_J_d = list(torques.tau_J)
+        if self.finished:
+            raise ControlException("writeOnce must not be called after the motion has finished.")
         if torques.motion_finished:
-            self.active = False
+            self.finished = True  # before finishMotion, as libfranka sets it
+            if self.aborted:  # the robot answers the finish "aborted"; the lock stays held
+                raise ControlException(REFLEX_TEXT)
+            Scripted.received.append(torques)
+            Scripted.tau_J_d = list(torques.tau_J)
             Scripted.mode = RobotMode.Idle
+            self._unlock()
+            return
+        if not self.aborted:  # sent by UDP; an aborted motion's robot ignores it
+            Scripted.received.append(torques)
+            Scripted.tau_J_d = list(torques.tau_J)
 
     def __del__(self) -> None:
-        if self.active:
-            Scripted.stop_moves_from_destructor += 1
+        self._unlock()
+        if self.finished:
+            return
+        Scripted.stop_moves_from_destructor += 1  # cancelMotion: a StopMove
+        if self.aborted:  # answered "aborted": a throw inside a destructor
+            Scripted.terminations += 1
+            if Scripted.abort_on_terminate:
+                os.write(2, b"terminate called after throwing an instance of ControlException\n")
+                os.abort()
+        else:
+            Scripted.mode = RobotMode.Idle
 
 
 class Model:
@@ -147,6 +209,8 @@ class Model:
         return [2.0 * v * v for v in state.dq]
 
     def gravity(self, state: RobotState) -> list:
+        if Scripted.gravity is not None:
+            return list(Scripted.gravity(np.array(state.q, dtype=float)))
         return [0.0] * 7
 
 
@@ -160,16 +224,30 @@ class Robot:
         return Scripted.state()
 
     def start_torque_control(self) -> ActiveControl:
+        if Scripted.locked:
+            raise InvalidOperationException(
+                "libfranka: Tried to start a control loop while another one is running"
+            )
         if Scripted.errors or Scripted.mode is not RobotMode.Idle:
             raise ControlException("libfranka: command rejected in the current mode")
         Scripted.controls_started += 1
         Scripted.mode = RobotMode.Move
         return ActiveControl()
 
+    def set_collision_behavior(self, *thresholds) -> None:
+        pass
+
+    def set_load(self, mass, com, inertia) -> None:
+        pass
+
     def load_model(self) -> Model:
         return Model()
 
     def automatic_error_recovery(self) -> None:
+        if Scripted.locked:
+            raise InvalidOperationException(
+                "libfranka: Tried to start a control loop while another one is running"
+            )
         Scripted.recoveries += 1
         Scripted.mode, Scripted.errors = RobotMode.Idle, Errors()
 
@@ -181,7 +259,16 @@ def install(monkeypatch) -> types.ModuleType:
     """Make ``import pylibfranka`` give this fake, with a fresh scripted robot."""
     Scripted.reset()
     module = types.ModuleType("pylibfranka")
-    for obj in (RobotMode, RealtimeConfig, Torques, RobotState, Robot):
+    for obj in (
+        RobotMode,
+        RealtimeConfig,
+        Torques,
+        RobotState,
+        Robot,
+        ControlException,
+        NetworkException,
+        InvalidOperationException,
+    ):
         setattr(module, obj.__name__, obj)
     module.__version__ = "0.21.3-fake"
     monkeypatch.setitem(sys.modules, "pylibfranka", module)

@@ -147,3 +147,54 @@ def test_the_filter_is_calibrated_from_the_sensor_at_rest_and_refused_when_the_a
     robot.dq = [0.0, 0.0, 0.05, 0.0, 0.0, 0.0, 0.0]
     with pytest.raises(ConfigError, match="joint 3 moved at 0.050 rad/s"):
         calibrate_at_rest(driver)
+
+
+def test_gravity_disagreement_of_1_nm_refuses_start_up_naming_the_joint(robot):
+    from haptwin.control.lab_config import CollisionConfig
+
+    driver = make_driver()
+    ours = driver.model._model.gravity
+    robot.q = [0.0, 0.3, 0.0, -2.0, 0.0, 2.3, 0.785]
+    robot.gravity = lambda q: ours(q) + np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    expected = ours(np.array(robot.q))[2]
+    with pytest.raises(DriverError, match="joint 3") as err:
+        driver.configure(CollisionConfig(), None)
+    assert f"robot {expected + 1.0:.3f} N·m, haptwin {expected:.3f} N·m" in str(err.value)
+    assert 'gravity = "robot"' in str(err.value)  # and how to name the model instead
+    assert not driver.model.use_robot and robot.controls_started == 0
+    # 0.4 N·m apart is the same robot: its gravity is used
+    robot.gravity = lambda q: ours(q) + 0.4
+    assert driver.configure(CollisionConfig(), None) == pytest.approx(0.4)
+    assert driver.model.use_robot
+    # the lab file names the model: used without the check, the difference still reported
+    robot.gravity = None  # all zeros, as franky-sim's
+    assert driver.configure(CollisionConfig(), None, gravity="haptwin") > 1.0
+    assert not driver.model.use_robot and driver.info()["gravity"] == "haptwin"
+
+
+def test_reflex_in_destructor_path_never_reached_and_the_control_lock_is_freed(robot):
+    """libfranka's ``~ActiveControl`` runs ``cancelMotion`` for an unfinished control, and
+    for a motion a reflex aborted that throws in the destructor (the process terminates).
+    The driver finishes every control it lets go, so recovery finds the lock free."""
+    import gc
+
+    driver = make_driver()
+    driver.start()
+    robot.reflex_after = 3
+    for _ in range(3):
+        driver.read()
+        driver.write(np.zeros(7))
+    state = driver.read()  # readOnce raises: the control is aborted, not finished
+    gc.collect()
+    assert robot.terminations == 0 and robot.locked == 0
+    assert "joint_reflex" in state.errors
+    assert "motion aborted by reflex" in driver.control_error  # libfranka's own words
+    driver.stop()  # nothing left to end, nothing raised
+    driver.recover()  # automaticErrorRecovery needs the control lock: it is free
+    assert robot.recoveries == 1 and driver.read().mode is ArmMode.MOVE
+    # a stop whose last read meets a reflex finishes the dead control as well
+    robot.reflex_after = 0
+    driver.stop()
+    gc.collect()
+    assert robot.terminations == 0 and robot.locked == 0
+    assert robot.controls_started == 2

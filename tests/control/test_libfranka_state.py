@@ -65,11 +65,11 @@ def test_the_payload_moves_from_the_tcp_to_the_flange_frame():
     assert inertia[2, 2] == pytest.approx(3e-5)  # the rotation is about z
 
 
-def test_implausible_robot_gravity_falls_back_to_ours():
+def test_reported_gravity_answers_the_robot_s_only_when_trusted_and_for_the_same_state():
     model = ArmModel()
     q = np.array([0.0, 0.3, 0.0, -2.0, 0.0, 2.3, 0.785])
     ours = model.gravity(q)
-    assert gravity_agrees(ours + 0.5, ours)[0]
+    assert gravity_agrees(ours + 0.5, ours) == (True, pytest.approx(0.5))
     plausible, diff = gravity_agrees(np.zeros(7), ours)  # what franky-sim's model answers
     assert not plausible and diff > 6
     reported = ReportedGravity(model)

@@ -9,11 +9,22 @@ after ``start()``, so the arm process's set-up in between costs the robot no mis
 commands (it stops after 20). A reflex ends libfranka's torque control with an
 exception: the driver then reads with ``read_once`` and reports the robot's mode and
 errors, ignores commands, and restarts torque control only in ``recover()`` (an
-explicit operator command). ``stop()`` ends control with ``motion_finished`` and the
-last torque sent: dropping the control object instead would send a StopMove from its
-destructor, and a StopMove answered "aborted" throws there, which terminates the
-process. libfranka enforces real-time scheduling unless the development override is
-set (``drivers.realtime_mode``).
+explicit operator command).
+
+No control object is ever dropped unfinished. libfranka's ``~ActiveControl`` runs
+``cancelMotion`` for an unfinished control, and for a motion a reflex aborted that
+throws inside the destructor, which terminates the process (C++ ``std::terminate``:
+no ramp, no reason, no reset). ``readOnce`` raising after a reflex leaves the control
+unfinished, so every path that ends a control (a reflex, a library error, ``stop()``)
+goes through ``_retire``: a ``writeOnce`` with ``motion_finished`` and the last torque
+sent, which marks the control finished before libfranka asks the robot to finish the
+motion (``active_control.cpp``); that request may raise (an aborted motion), which is
+caught and kept with libfranka's words; only then is the object let go, which also
+frees the robot's control lock for the recovery. Every pylibfranka exception
+(``ControlException``, ``NetworkException``, ``InvalidOperationException``, …) is
+caught here and kept in ``control_error``; none leaves ``read``, ``write``, ``stop``.
+libfranka enforces real-time scheduling unless the lab allows running without it
+(``drivers.realtime_mode``).
 """
 
 from __future__ import annotations
@@ -31,7 +42,7 @@ from haptwin.control.drivers.libfranka_state import CLOCK_STOPPED, to_arm_state
 from haptwin.control.drivers.load import flange_load
 from haptwin.control.drivers.load_check import load_mismatch, mismatch_message
 from haptwin.control.drivers.realtime_mode import announce, connect_hint, enforce_realtime
-from haptwin.control.drivers.robot_gravity import ReportedGravity, gravity_agrees
+from haptwin.control.drivers.robot_gravity import ReportedGravity, choose_gravity
 from haptwin.control.lab_config import CollisionConfig
 from haptwin.control.model import ArmModel
 from haptwin.control.payload import Payload
@@ -99,12 +110,16 @@ class Fr3Driver:
         """One state outside torque control (``read_once``)."""
         return self._convert(self._robot.read_once())
 
-    def configure(self, collision: CollisionConfig, payload: Payload | None) -> float:
+    def configure(
+        self, collision: CollisionConfig, payload: Payload | None, gravity: str = "check"
+    ) -> float:
         """Collision thresholds and payload to the robot; load its model and decide whose
-        gravity to use. Returns max |g_robot − g_ours| [N·m] at the current pose.
+        gravity to use (``gravity``: the lab file's ``ArmSpec.gravity``). Returns max
+        |g_robot − g_ours| [N·m] at the current pose.
 
         Raises ``DriverError`` naming what differs when the robot's end effector or load
-        (``m_ee``, ``F_x_Cee``, ``m_load``) is not haptwin's model's (``load_check``)."""
+        (``m_ee``, ``F_x_Cee``, ``m_load``) is not haptwin's model's (``load_check``), or
+        the joint whose gravity disagrees (``robot_gravity.choose_gravity``)."""
         try:
             self._robot.set_collision_behavior(
                 list(collision.torque_lower),
@@ -126,9 +141,8 @@ class Fr3Driver:
             raise DriverError(mismatch_message(self.name, found))
         robot_g = np.array(self._robot_model.gravity(state), dtype=float)
         ours = self.model._model.gravity(np.array(state.q, dtype=float))
-        plausible, diff = gravity_agrees(robot_g, ours)
-        self.model.use_robot = plausible
-        return diff
+        self.model.use_robot = choose_gravity(self.name, gravity, robot_g, ours)
+        return float(np.max(np.abs(robot_g - ours)))
 
     def start(self) -> None:
         """Arm torque control: libfranka's begins at the next ``read()``."""
@@ -143,22 +157,36 @@ class Fr3Driver:
             self._control = self._robot.start_torque_control()
         except Exception as exc:
             self._control = None
-            self._control_error = f"torque control did not start: {exc}"
+            self._control_error = f"torque control did not start: {_words(exc)}"
 
     def stop(self) -> None:
         """End torque control with ``motion_finished`` and the last torque sent (the robot
-        then holds with its idle controller); nothing to end after a reflex."""
+        then holds with its idle controller); after a reflex, only marks the dead control
+        finished (``_retire``). Never raises."""
         self._armed = False
+        if self._control is None:
+            return
+        try:  # one more state before the finishing command, as libfranka's own loop ends
+            self._control.readOnce()
+        except Exception as exc:  # control ended meanwhile (a reflex)
+            self._control_error = self._control_error or _words(exc)
+        self._retire()
+
+    def _retire(self, error: BaseException | None = None) -> None:
+        """Let the active control go, finished first so that its destructor sends nothing
+        (see the module's docstring); ``error``: what ended it, in libfranka's words."""
+        if error is not None:
+            self._control_error = self._control_error or _words(error)
         control, self._control = self._control, None
         if control is None:
             return
         last = self._lib.Torques(self._last_tau)
         last.motion_finished = True
-        try:  # one more state and the finishing command, as libfranka's own loop ends
-            control.readOnce()
+        try:
             control.writeOnce(last)
-        except Exception as exc:  # control ended meanwhile (a reflex): nothing to finish
-            self._control_error = self._control_error or str(exc)
+        except Exception as exc:  # an aborted motion's finish: libfranka's words kept
+            self._control_error = self._control_error or _words(exc)
+        del control  # finished: its destructor now only frees the control lock
 
     # -- ArmDriver ---------------------------------------------------------------------
 
@@ -173,12 +201,11 @@ class Fr3Driver:
                 self.elapsed = duration.to_sec()
                 return arm
             except Exception as exc:  # a reflex or a broken link ends libfranka's control
-                self._control = None
-                self._control_error = str(exc)
+                self._retire(exc)
         try:
             return self._convert(self._robot.read_once())
         except Exception as exc:  # the link is gone: the last state, its clock stopped
-            self._control_error = self._control_error or str(exc)
+            self._control_error = self._control_error or _words(exc)
             if self._last_state is None:
                 raise DriverError(f"{self.name}: no state from the FR3: {exc}") from exc
             last = self._convert(self._last_state)
@@ -193,8 +220,7 @@ class Fr3Driver:
             self._control.writeOnce(self._lib.Torques(values))
             self._last_tau = values
         except Exception as exc:
-            self._control = None
-            self._control_error = str(exc)
+            self._retire(exc)
 
     def recover(self) -> None:
         """libfranka's ``automaticErrorRecovery``, then torque control again (from the
@@ -203,7 +229,7 @@ class Fr3Driver:
         try:
             self._robot.automatic_error_recovery()
         except Exception as exc:
-            raise DriverError(f"{self.name}: error recovery failed: {exc}") from exc
+            raise DriverError(f"{self.name}: error recovery failed: {_words(exc)}") from exc
         self.start()
 
     # -- helpers -----------------------------------------------------------------------
@@ -234,6 +260,11 @@ class Fr3Driver:
             # libfranka ended our control although the robot still reports Move.
             return _with_error(arm, "other_error")
         return arm
+
+
+def _words(exc: BaseException) -> str:
+    """libfranka's own text of ``exc`` (its type's name when it has none)."""
+    return str(exc) or type(exc).__name__
 
 
 def _with_error(state: ArmState, error: str) -> ArmState:

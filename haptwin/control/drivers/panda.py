@@ -41,7 +41,7 @@ from haptwin.control.drivers.libfranka_state import CLOCK_STOPPED, to_arm_state
 from haptwin.control.drivers.load import flange_load
 from haptwin.control.drivers.load_check import load_mismatch, mismatch_message
 from haptwin.control.drivers.realtime_mode import announce, connect_hint, enforce_realtime
-from haptwin.control.drivers.robot_gravity import ReportedGravity, gravity_agrees
+from haptwin.control.drivers.robot_gravity import ReportedGravity, choose_gravity
 from haptwin.control.lab_config import CollisionConfig
 from haptwin.control.model import ArmModel
 from haptwin.control.payload import Payload
@@ -128,7 +128,9 @@ class PandaDriver:
         """One state outside torque control."""
         return self._convert(self._robot.read_once())
 
-    def configure(self, collision: CollisionConfig, payload: Payload | None) -> float:
+    def configure(
+        self, collision: CollisionConfig, payload: Payload | None, gravity: str = "check"
+    ) -> float:
         """Collision thresholds, payload, load check and gravity source, as
         ``Fr3Driver.configure``."""
         try:
@@ -151,9 +153,8 @@ class PandaDriver:
             raise DriverError(mismatch_message(self.name, found))
         robot_g = np.array(self._robot_model.gravity(state), dtype=float)
         ours = self.model._model.gravity(np.array(state.q, dtype=float))
-        plausible, diff = gravity_agrees(robot_g, ours)
-        self.model.use_robot = plausible
-        return diff
+        self.model.use_robot = choose_gravity(self.name, gravity, robot_g, ours)
+        return float(np.max(np.abs(robot_g - ours)))
 
     def start(self) -> None:
         """Arm torque control: it begins at the next ``read()``.

@@ -1,27 +1,63 @@
-"""Gravity from the robot's own model where it serves, from ours where it does not.
+"""Gravity from the robot's own model, or from ours where the lab file says so.
 
 A real Franka computes g(q) with its own identified model and the payload it was told;
-that is the gravity it adds to our commands, so τ_J − g(q) is best formed with it. A
-robot (or a simulator of one) whose model answers implausibly, e.g. all zeros, is not
-trusted: start-up compares the two once and ``ReportedGravity`` then uses ours.
+that is the gravity it adds to our commands, so τ_J − g(q) (the external torque,
+``model.ArmModel.external_torque``) is best formed with it. Start-up compares the two
+once at the pose the arm stands in (``choose_gravity``): with the lab file's default,
+``gravity = "check"``, a difference above ``GRAVITY_AGREEMENT_NM`` on any joint refuses
+the start and names the joint and both values, since a wrong model makes the person at
+the master hold up (or be pushed by) the difference. The file's ``gravity = "robot"``
+or ``"haptwin"`` names the model to use instead (a simulator whose model answers all
+zeros, as franky-sim's does, needs ``"haptwin"``); no model is ever switched silently.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from haptwin.control.drivers.errors import DriverError
 from haptwin.control.model import ArmModel
 
-#: Largest |g_robot − g_ours| [N·m] at which the robot's gravity counts as plausible.
-#: Our Panda model and an FR3 differ by a few N·m at most on the shoulder joints.
-GRAVITY_AGREEMENT_NM = 6.0
+#: Largest |g_robot − g_ours| [N·m] on any joint at which ``gravity = "check"`` starts.
+GRAVITY_AGREEMENT_NM = 0.5
 
 
 def gravity_agrees(robot_g: np.ndarray, our_g: np.ndarray) -> tuple[bool, float]:
-    """(plausible, max |difference| [N·m]) of the robot's g(q), (7,), against ours."""
-    diff = float(np.max(np.abs(np.asarray(robot_g) - np.asarray(our_g))))
-    plausible = bool(np.all(np.isfinite(robot_g))) and diff <= GRAVITY_AGREEMENT_NM
-    return plausible, diff
+    """(agree, max |difference| [N·m]) of the robot's g(q), (7,), against ours: agree
+    when the robot's is finite and within ``GRAVITY_AGREEMENT_NM`` on every joint."""
+    diff = np.abs(np.asarray(robot_g, dtype=float) - np.asarray(our_g, dtype=float))
+    finite = bool(np.all(np.isfinite(diff)))
+    worst = float(np.max(diff)) if finite else float("inf")
+    return finite and worst <= GRAVITY_AGREEMENT_NM, worst
+
+
+def choose_gravity(name: str, source: str, robot_g: np.ndarray, our_g: np.ndarray) -> bool:
+    """Whether the arm ``name`` uses the robot's gravity, as the lab file's ``source``
+    (``lab_config.GRAVITY_SOURCES``) says; ``robot_g`` and ``our_g`` [N·m], (7,), at the
+    same pose.
+
+    Raises ``DriverError`` naming the first joint beyond ``GRAVITY_AGREEMENT_NM`` and both
+    values when ``source`` is ``"check"`` and the models disagree, or when ``"robot"`` is
+    named and the robot's is not finite."""
+    robot_g = np.asarray(robot_g, dtype=float)
+    our_g = np.asarray(our_g, dtype=float)
+    if source == "haptwin":
+        return False
+    if not np.all(np.isfinite(robot_g)):
+        raise DriverError(f"{name}: the robot's gravity model answers {robot_g.tolist()}")
+    if source == "robot":
+        return True
+    agree, _ = gravity_agrees(robot_g, our_g)
+    if agree:
+        return True
+    j = int(np.argmax(np.abs(robot_g - our_g)))
+    raise DriverError(
+        f"{name}: the robot's gravity and haptwin's disagree on joint {j + 1}: robot "
+        f"{robot_g[j]:.3f} N·m, haptwin {our_g[j]:.3f} N·m (more than "
+        f"{GRAVITY_AGREEMENT_NM} N·m apart). Check the end effector and payload set in Desk "
+        f'and the lab\'s [payload]; or name the model to use: [{name}] gravity = "robot" '
+        'or "haptwin"'
+    )
 
 
 class ReportedGravity:
