@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio
 
 from haptwin import __version__
-from haptwin.cli.realtime_checks import format_checks, realtime_checks, realtime_ok
+from haptwin.cli.realtime_checks import format_checks, realtime_checks, realtime_ok, refusal
 from haptwin.control import dedicated_core
 from haptwin.control.lab_config import EXTRAS, ROBOT_TYPES, LabConfig
 from haptwin.sim.consistency import gravity_disagreement, median_step_us
@@ -71,11 +71,14 @@ def _lab_arms(lab: LabConfig) -> dict[str, dict[str, Any]]:
     return out
 
 
-def run_doctor(config: SimConfig | None = None, lab: LabConfig | None = None) -> dict[str, Any]:
+def run_doctor(
+    config: SimConfig | None = None, lab: LabConfig | None = None, allow_no_rt: bool = False
+) -> dict[str, Any]:
     """Everything ``haptwin doctor --json`` prints, as a dict; with ``lab``, also whether
     each arm's driver package is installed and the machine is set up for real-time
     control (``cli.realtime_checks``); a missing package or a failed required check
-    fails the report."""
+    fails the report (``realtime_refusal`` names each missing item), unless
+    ``allow_no_rt`` (or the lab file's ``allow_no_rt``) allows running without."""
     world = TwinWorld(config)
     gravity = gravity_disagreement(world, samples=100)
     step_us = median_step_us(world)
@@ -100,15 +103,20 @@ def run_doctor(config: SimConfig | None = None, lab: LabConfig | None = None) ->
     )
     lab_arms = _lab_arms(lab) if lab is not None else None
     realtime = realtime_checks() if lab is not None else None
+    allowed = allow_no_rt or (lab is not None and lab.allow_no_rt)
     if lab_arms is not None:
         ok = ok and all(a["found"] for a in lab_arms.values())
+    refused = ""
     if realtime is not None:
-        ok = ok and realtime_ok(realtime)
+        ok = ok and realtime_ok(realtime, allowed)
+        refused = "" if allowed else refusal(realtime)
     return {
         "ok": ok,
         "version": __version__,
         "lab": lab_arms,
         "realtime": realtime,
+        "realtime_enforced": None if lab is None else not allowed,
+        "realtime_refusal": refused,
         # Advice only: the default shared pacing needs none of it.
         "dedicated_core": dedicated_core.options().as_dict(),
         "arms": arms,
@@ -152,7 +160,9 @@ def format_report(report: dict[str, Any]) -> str:
         lines.append(f"  lab {role}: {arm['robot']} at {arm['address']}, {arm['package']} {state}")
     if report.get("realtime") is not None:
         lines.append("  real-time set-up of this machine:")
-        lines += format_checks(report["realtime"])
+        lines += format_checks(report["realtime"], report["realtime_enforced"] is False)
+    if report.get("realtime_refusal"):
+        lines.append(f"REFUSED: {report['realtime_refusal']}")
     return "\n".join(lines)
 
 

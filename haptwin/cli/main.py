@@ -16,8 +16,10 @@ def _doctor(args: argparse.Namespace) -> int:
     from haptwin.runtime.config_file import load_settings
 
     settings = load_settings(args.config)
-    report = run_doctor(settings.sim, settings.lab)
+    report = run_doctor(settings.sim, settings.lab, allow_no_rt=getattr(args, "allow_no_rt", False))
     print(json.dumps(report) if args.json else format_report(report))
+    if report.get("realtime_refusal"):
+        return 2  # real arms would be refused here: as haptwin up --config refuses them
     return 0 if report["ok"] else 1
 
 
@@ -33,6 +35,12 @@ def build_parser() -> argparse.ArgumentParser:
         doctor,
         "The scene is built with its layout; for a lab, also check each arm's driver package "
         "and this machine's real-time set-up.",
+    )
+    doctor.add_argument(
+        "--allow-no-rt",
+        action="store_true",
+        help="with a lab file: pass a machine without real-time set-up (franky-sim or a "
+        "rehearsal only; said in the report)",
     )
     doctor.set_defaults(func=_doctor)
     from haptwin.cli import analyze, bench, margins, power, study, trial, up

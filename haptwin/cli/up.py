@@ -12,14 +12,20 @@ import sys
 from pathlib import Path
 
 from haptwin.cli.link_options import add_link_options, link_from_args
+from haptwin.cli.realtime_checks import realtime_checks
+from haptwin.cli.realtime_checks import refusal as realtime_refusal
 from haptwin.control import dedicated_core
 from haptwin.control.dedicated_core import DedicatedCoreRefused
+from haptwin.control.drivers.realtime_mode import WARNING
 from haptwin.control.link import LinkConfig
 from haptwin.control.pacing import OVERRUN_POLICIES, PACING_MODES
 from haptwin.errors import ConfigError
 from haptwin.runtime.config_file import add_config_option, load_settings
 from haptwin.runtime.supervisor import ControlSupervisor
 from haptwin.server import layout_store
+
+#: ANSI colours of the terminal's warning line.
+RED, PLAIN = "\033[1;31m", "\033[0m"
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -69,6 +75,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "default, as the robot's library does) or report it in the loop's health only",
     )
     add_link_options(p)
+    p.add_argument(
+        "--allow-no-rt",
+        action="store_true",
+        help="real arms on a machine without real-time set-up (franky-sim or a rehearsal, "
+        "never with a person at the master): libfranka's kIgnore, shown in red on the "
+        "console; without it, a machine that haptwin doctor --config refuses is refused",
+    )
     p.add_argument(
         "--data",
         type=Path,
@@ -145,8 +158,17 @@ def main(args: argparse.Namespace) -> int:
 
     settings = load_settings(args.config)  # a bad file: nothing has started
     token = access_token(args)
-    signals = StopOnSignals().install()
     config, lab = settings.process, settings.lab
+    if lab is not None:
+        allow = lab.allow_no_rt or getattr(args, "allow_no_rt", False)
+        lab = dataclasses.replace(lab, allow_no_rt=allow)
+        refused = realtime_refusal(realtime_checks())
+        if refused and not lab.allow_no_rt:
+            print(f"haptwin up: {refused}", file=sys.stderr, flush=True)
+            return 2  # nothing has started
+        if lab.allow_no_rt:
+            print(f"{RED}haptwin: {WARNING}{PLAIN}", file=sys.stderr, flush=True)
+    signals = StopOnSignals().install()
     if args.autopilot:
         config = dataclasses.replace(config, autopilot=True)
     # A layout registered on the real table with this data folder replaces the file's.

@@ -9,9 +9,10 @@ pipe, and runs the trial state machine on the slave's measured joint angles.
 
 Start-up, in order: connect (a clear message if the robot's and the library's versions
 differ), check mode and errors, set the collision thresholds and the payload, compare
-the robot's gravity with ours, calibrate the torque filter from the arm at rest, start
-torque control; then the ``ArmLoop`` phases
-(neutral pose, wait, align, coupling), each motion waiting for the console's word
+the robot's gravity with ours, calibrate the torque filter from the arm at rest, pin
+the process to its CPU, raise it to ``SCHED_FIFO`` and lock its memory (refused, named,
+where real time is enforced: ``runtime.arm_realtime``), start torque control; then the
+``ArmLoop`` phases (neutral pose, wait, align, coupling), each motion waiting for the console's word
 (``ConfirmMotion``, the lab link's confirmation count). The process reports the outcome
 to the console on ``status`` before its first tick, and later the cause of each fault when it
 latches. Nothing here writes to disk or logs per tick.
@@ -38,8 +39,8 @@ from haptwin.control.arm_loop import ArmLoop
 from haptwin.control.arm_state import ArmMode, ArmState
 from haptwin.control.config import CouplingConfig
 from haptwin.control.drivers.errors import DriverError
-from haptwin.control.drivers.libfranka_state import CLOCK_STOPPED
 from haptwin.control.drivers.factory import make_driver
+from haptwin.control.drivers.libfranka_state import CLOCK_STOPPED
 from haptwin.control.dropped_commands import DroppingDriver, drops_from_env
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH, LabLink, Phase
@@ -50,11 +51,11 @@ from haptwin.control.lab_config import LabConfig
 from haptwin.control.latched import StopLatched
 from haptwin.control.limits import JointLimits
 from haptwin.control.model import ArmModel
-from haptwin.control.realtime import fifo_priority
 from haptwin.control.safety import JOINT_MARGIN, Fault
 from haptwin.control.scripted_hand import ScriptedHandDriver, script_from_env
 from haptwin.control.startup import calibrate_at_rest
 from haptwin.errors import HaptwinError
+from haptwin.runtime.arm_realtime import prepare_realtime
 from haptwin.runtime.lab_commands import LabCommands
 from haptwin.runtime.lab_telemetry import fill_record, fill_row
 from haptwin.runtime.process import STOP_TICKS, ProcessConfig
@@ -135,7 +136,7 @@ def _connect(config: ArmProcessConfig):
         JointLimits.of(config.lab.arm(name).robot).apply_to(model)
     neutral = neutral_pose(config, models["slave"])
     JointLimits.of(config.lab.arm(role).robot).check_pose(neutral, JOINT_MARGIN, "neutral pose")
-    driver = make_driver(role, config.lab.arm(role), models[role])
+    driver = make_driver(role, config.lab.arm(role), models[role], config.lab.allow_no_rt)
     if drops is not None:  # next to the robot: what the hand writes is lost too
         driver = DroppingDriver(driver, drops)
     if hand is not None:
@@ -144,8 +145,15 @@ def _connect(config: ArmProcessConfig):
     payload = models["slave"].payload if role == "slave" else None
     diff = driver.configure(config.lab.collision, payload, config.lab.arm(role).gravity)
     noise = calibrate_at_rest(driver)  # the sensor at rest, before control starts
+    realtime = prepare_realtime(
+        role,
+        config.lab.arm(role).cpu,
+        config.lab.allow_no_rt,
+        want_fifo=config.process.realtime_priority,
+    )
     driver.start()
-    info = {**driver.info(), "gravity_diff_nm": round(diff, 3)}
+    info = {**driver.info(), **realtime, "gravity_diff_nm": round(diff, 3)}
+    info["realtime_enforced"] = not config.lab.allow_no_rt
     info["noise_std_nm"] = [round(float(v) ** 0.5, 4) for v in noise.measurement]
     return driver, neutral, info, models, noise
 
@@ -279,14 +287,8 @@ def arm_main(
     mirrored, followed_boot = -1, None
     loop.resets_seen = resets
     row = np.zeros(WIDTH)
-    # SCHED_FIFO when permitted: the loop blocks in the driver's read between ticks, so it
-    # never starves the machine, and nothing at normal priority delays its tick.
-    realtime = fifo_priority(50) if pc.realtime_priority else False
-    ring.state = ProcessState.RUNNING
-    _tell(
-        status,
-        {"ok": True, "role": role, "pid": os.getpid(), "realtime_priority": realtime, **info},
-    )
+    ring.state = ProcessState.RUNNING  # pinned, SCHED_FIFO, locked: arm_realtime
+    _tell(status, {"ok": True, "role": role, "pid": os.getpid(), **info})
     tick, stop_at, lost_at = 0, None, None
     state: ArmState | None = None
     window_start, window_ticks, rate = time.monotonic(), 0, 0.0
@@ -371,8 +373,8 @@ def arm_main(
             tau = loop.step(state, peer, now)
             try:
                 driver.write(tau)
-            except Exception as exc:  # the drivers keep libfranka's errors; this is a last net
-                loop.latch_driver_error(f"{role}: the robot's library failed a command: {_words(exc)}")
+            except Exception as exc:  # the drivers keep libfranka's errors; a last net
+                loop.latch_driver_error(f"{role}: the library failed a command: {_words(exc)}")
             if lab_commands is not None:
                 lab_commands.step_trial(
                     state.time,

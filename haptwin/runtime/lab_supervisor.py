@@ -268,6 +268,8 @@ class LabSupervisor:
         return {
             **loop_status(self),
             "overrun": "latch",
+            # False under --allow-no-rt: the console says so in red
+            "realtime_enforced": not self.lab.allow_no_rt,
             "arms": {role: self.arm_status(role) for role in ROLES},
         }
 

@@ -243,6 +243,13 @@ async function pollHealth() {
       const reason = control.reason || (control.exitcode != null ? `it exited with code ${control.exitcode}` : control.state || "");
       $("control_reason").textContent = reason ? `— ${reason}` : "";
     }
+    if (control.realtime_enforced === false && !$("nort_banner")) {  // --allow-no-rt, in red
+      const nort = document.createElement("div");
+      nort.id = "nort_banner";
+      nort.className = "banner stopped";
+      nort.innerHTML = "<b>REAL TIME NOT ENFORCED</b> (--allow-no-rt): franky-sim or a rehearsal only, never with a person at the master.";
+      $("banners").prepend(nort);
+    }
     const storage = h.storage;
     $("storage_banner").hidden = !storage || storage.ok !== false;
     if (storage && storage.ok === false) $("storage_error").textContent = storage.error || "the recorder cannot write";

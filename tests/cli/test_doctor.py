@@ -42,7 +42,7 @@ def test_doctor_with_a_lab_file_says_which_driver_package_is_missing(tmp_path, c
         '[master]\nrobot = "panda"\naddress = "10.0.0.2"\n'
         '[slave]\nrobot = "panda"\naddress = "10.0.0.3"\n'
     )
-    code = main(["doctor", "--config", str(path)])
+    code = main(["doctor", "--config", str(path), "--allow-no-rt"])  # the packages only
     out = capsys.readouterr().out
     if importlib.util.find_spec("panda_py") is None:
         assert code == 1
@@ -65,3 +65,53 @@ def test_doctor_says_what_dedicated_core_pacing_would_get_here():
     assert "already off" in line(rt_runtime_us=-1)
     report = run_doctor()
     assert set(report["dedicated_core"]) >= {"usable", "isolated_cpus", "sched_rt_runtime_us"}
+
+
+LAB_FILE = (
+    '[master]\nrobot = "fr3"\naddress = "10.0.0.2"\n[slave]\nrobot = "fr3"\naddress = "10.0.0.3"\n'
+)
+
+
+def test_doctor_refuses_a_lab_file_on_this_machine_naming_each_missing_item(tmp_path, capsys):
+    from haptwin.cli.realtime_checks import missing, realtime_checks
+
+    gone = missing(realtime_checks())
+    if not gone:
+        import pytest
+
+        pytest.skip("this machine is set up for real time: nothing to refuse")
+    path = tmp_path / "lab.toml"
+    path.write_text(LAB_FILE)
+    assert main(["doctor", "--config", str(path)]) == 2
+    out = capsys.readouterr().out
+    assert "REFUSED: real arms need a real-time machine" in out
+    refused = out.split("REFUSED:")[1]
+    for check in gone:  # each one, with its fix
+        assert f"  {check['check']}: {check['value']}\n      fix: {check['fix']}" in refused
+    assert "--allow-no-rt" in refused
+    # --allow-no-rt passes the same machine and says so; the refusal is gone
+    code = main(["doctor", "--config", str(path), "--allow-no-rt"])
+    out = capsys.readouterr().out
+    assert code != 2 and "REFUSED" not in out
+    assert "--allow-no-rt: real time NOT enforced" in out
+    for check in gone:  # still shown, as missing
+        assert f"  {check['check']}: MISSING" in out
+
+
+def test_up_refuses_real_arms_on_this_machine_before_anything_starts(tmp_path, capsys):
+    from haptwin.cli.realtime_checks import missing, realtime_checks
+
+    gone = missing(realtime_checks())
+    if not gone:
+        import pytest
+
+        pytest.skip("this machine is set up for real time: nothing to refuse")
+    path = tmp_path / "lab.toml"
+    path.write_text(LAB_FILE)
+    code = main(["up", "--config", str(path), "--data", str(tmp_path / "data"), "--port", "1"])
+    err = capsys.readouterr().err
+    assert code == 2 and "haptwin up: real arms need a real-time machine" in err
+    for check in gone:
+        assert f"  {check['check']}: {check['value']}" in err
+    assert "connecting to the real arms" not in capsys.readouterr().out
+    assert not (tmp_path / "data").exists()  # nothing written, nothing started

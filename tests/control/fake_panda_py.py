@@ -8,13 +8,17 @@ ends when a returned ``Torques`` has ``motion_finished``, when the callback rais
 errors set, an exception out of ``control``); the robot reports the last command it
 received as ``tau_J_d``; ``Panda.get_state()`` returns a cached copy that this loop
 does not refresh; ``Panda.raise_error()`` re-raises an error of panda-python's own
-controller thread. The robot's clock advances 1 ms per state.
+controller thread. The robot's clock advances 1 ms per state; a silence
+(``silent_after``) stops the states for a while, with the GIL held as panda-python's
+binding holds it, or released.
 """
 
 from __future__ import annotations
 
+import ctypes
 import enum
 import sys
+import threading
 import types
 from dataclasses import dataclass, field
 
@@ -106,6 +110,14 @@ class FakeRobot:
     drop: set = field(default_factory=set)
     #: The link is gone: every call raises ``NetworkException``.
     unplugged: bool = False
+    #: After this many callbacks into the next control the robot's states stop arriving
+    #: for ``silence_ms`` of robot time (None: never).
+    silent_after: int | None = None
+    silence_ms: int = 30
+    #: During the silence libfranka's thread keeps the GIL, as panda-python's ``control``
+    #: binding does while it waits for the robot (else it waits for ``resume``).
+    silence_holds_gil: bool = False
+    resume: threading.Event = field(default_factory=threading.Event)
     #: Longest control run, so a broken test cannot hang.
     max_ticks: int = 100_000
     recoveries: int = 0
@@ -148,6 +160,8 @@ class FakeRobot:
                 self.mode = RobotMode.kIdle  # libfranka cancels the motion
                 raise
             self.received.append(torques)
+            if n == self.silent_after:
+                self._silence()
             if n not in self.drop:
                 self.tau_J_d = list(torques.tau_J)
             if torques.motion_finished:
@@ -161,6 +175,15 @@ class FakeRobot:
                     'libfranka: Move command aborted: motion aborted by reflex! ["joint_reflex"]'
                 )
         raise AssertionError("the fake robot's control ran too long")
+
+    def _silence(self) -> None:
+        """No state for ``silence_ms`` of robot time: blocking with the GIL held (a C call
+        through ``ctypes.PyDLL``, which keeps it) or released (waiting for ``resume``)."""
+        if self.silence_holds_gil:
+            ctypes.PyDLL(None).usleep(self.silence_ms * 1000)
+        else:
+            self.resume.wait(10.0)
+        self.ms += self.silence_ms
 
     def set_collision_behavior(self, *limits) -> None:
         pass

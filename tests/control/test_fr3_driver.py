@@ -5,28 +5,31 @@ import pytest
 
 from haptwin.control.arm_state import ArmMode
 from haptwin.control.drivers.errors import DriverError
-from haptwin.control.drivers.realtime_mode import OVERRIDE_ENV
 from haptwin.control.model import ArmModel
 from tests.control import fake_pylibfranka as fake
 
 
 @pytest.fixture
 def robot(monkeypatch):
-    monkeypatch.delenv(OVERRIDE_ENV, raising=False)
     fake.install(monkeypatch)
     return fake.Scripted
 
 
-def make_driver():
+def make_driver(allow_no_rt: bool = True):
+    """The FR3 driver; without real-time enforcement unless asked, since pytest does not
+    run at SCHED_FIFO."""
     from haptwin.control.drivers.fr3 import Fr3Driver
 
-    return Fr3Driver("master", "172.16.0.2", ArmModel())
+    return Fr3Driver("master", "172.16.0.2", ArmModel(), allow_no_rt=allow_no_rt)
 
 
-def test_control_starts_at_the_first_read_and_ends_with_motion_finished(robot):
-    driver = make_driver()
+def test_control_starts_at_the_first_read_and_ends_with_motion_finished(robot, monkeypatch):
+    import os
+
+    driver = make_driver(allow_no_rt=False)
     assert robot.realtime_config is fake.RealtimeConfig.kEnforce
     assert driver.info()["realtime"] == "enforced"
+    monkeypatch.setattr(os, "sched_getscheduler", lambda pid: os.SCHED_FIFO)  # as arm_realtime
     driver.start()
     assert robot.controls_started == 0  # set-up after start() costs the robot nothing
     for k in range(3):
@@ -65,21 +68,29 @@ def test_a_stop_after_a_reflex_sends_nothing_and_does_not_raise(robot):
     assert robot.received[-1].motion_finished
 
 
-def test_without_a_real_time_kernel_the_connection_says_how_to_fix_it(robot, monkeypatch):
+def test_without_a_real_time_kernel_the_connection_says_how_to_fix_it(robot):
     robot.realtime_kernel = False
     with pytest.raises(DriverError, match="PREEMPT_RT.*haptwin doctor --config") as err:
-        make_driver()
-    assert OVERRIDE_ENV in str(err.value)
+        make_driver(allow_no_rt=False)
+    assert "--allow-no-rt" in str(err.value)
 
 
-def test_the_development_override_connects_without_real_time_and_says_so_loudly(
-    robot, monkeypatch, capsys
-):
+def test_enforced_real_time_refuses_torque_control_outside_sched_fifo(robot, monkeypatch):
+    import os
+
+    driver = make_driver(allow_no_rt=False)
+    monkeypatch.setattr(os, "sched_getscheduler", lambda pid: os.SCHED_OTHER)
+    with pytest.raises(DriverError, match="does not run at SCHED_FIFO"):
+        driver.start()
+    driver.read()  # nothing was armed: no torque control began
+    assert robot.controls_started == 0
+
+
+def test_allow_no_rt_connects_without_real_time_and_says_so_loudly(robot, capsys):
     robot.realtime_kernel = False
-    monkeypatch.setenv(OVERRIDE_ENV, "1")
-    driver = make_driver()
+    driver = make_driver(allow_no_rt=True)
     assert robot.realtime_config is fake.RealtimeConfig.kIgnore
-    assert "IGNORED" in driver.info()["realtime"]
+    assert "NOT enforced" in driver.info()["realtime"]
     assert "NOT enforced" in capsys.readouterr().err
 
 

@@ -1,5 +1,7 @@
 """The Panda driver against a fake with panda-python's names and behaviour (fake_panda_py)."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -26,6 +28,7 @@ def make_driver(**kwargs):
 
     kwargs.setdefault("tick_timeout_s", WAIT_S)
     kwargs.setdefault("state_wait_s", WAIT_S)
+    kwargs.setdefault("allow_no_rt", True)  # pytest does not run at SCHED_FIFO
     return PandaDriver("slave", "10.0.0.2", ArmModel(), **kwargs)
 
 
@@ -101,7 +104,8 @@ def test_a_lost_link_stops_the_state_clock_which_is_a_fault(robot):
     driver.start()
     ticks(driver, [np.zeros(7)] * 2)
     robot.unplugged = True
-    states = ticks(driver, [np.zeros(7)] * 2)
+    # the robot's next state may already be with the callback: one tick more
+    states = ticks(driver, [np.zeros(7)] * 3)[1:]
     assert all(CLOCK_STOPPED in s.errors for s in states)
     assert "Timeout" in driver.control_error
     watch = ArmWatch(0.8, 50)
@@ -144,3 +148,50 @@ def test_a_robot_model_whose_gravity_was_not_trusted_adds_no_coriolis(robot):
     driver.stop()
     np.testing.assert_allclose([t.tau_J for t in robot.received[:3]], sent)
     assert driver.info()["coriolis"] == "none"
+
+
+def test_each_torque_is_taken_by_libfranka_s_callback_before_write_returns(robot):
+    driver = make_driver()
+    driver.start()
+    for k in range(1, 6):
+        driver.read()
+        driver.write(np.full(7, 0.1 * k))
+        # torque first: the callback has answered before the tick's post-write work
+        assert driver._loop.answered == k
+        assert np.allclose(driver._loop._last_tau, 0.1 * k)
+    driver.stop()
+
+
+def test_a_state_that_stops_arriving_latches_within_5_ms_of_robot_time(robot):
+    from haptwin.control.drivers.panda import STATE_WAIT_S
+
+    assert STATE_WAIT_S == 0.005  # the default wait for the next state
+    driver = make_driver(state_wait_s=STATE_WAIT_S)
+    robot.silent_after = 3  # libfranka waits for the robot with the GIL released
+    driver.start()
+    watch = ArmWatch(0.8, 50)
+    assert not any(watch.check(s) for s in ticks(driver, [np.zeros(7)] * 3))
+    last = driver.robot_time
+    state = driver.read()  # no state came within 5 ms: control ends, the fault shows
+    assert "no state from the robot for 5 ms" in driver.control_error
+    assert watch.check(state)  # latched at the first read after the states stopped,
+    assert driver.robot_time - last <= 0.005  # within 5 ms of robot time
+    robot.resume.set()
+    driver.stop()
+
+
+def test_a_state_late_while_the_library_holds_the_gil_latches_with_its_robot_time(robot):
+    from haptwin.control.drivers.panda import STATE_LATE
+
+    driver = make_driver(state_wait_s=0.005)
+    robot.silent_after, robot.silence_ms, robot.silence_holds_gil = 2, 30, True
+    driver.start()
+    watch = ArmWatch(0.8, 50)
+    assert not any(watch.check(s) for s in ticks(driver, [np.zeros(7)] * 2))
+    state = driver.read()  # the first moment Python runs again, 30 ms of robot time later
+    assert watch.check(state)  # latched at that first read, however it came
+    if STATE_LATE in state.errors:  # the late state arrived: its lateness is named
+        assert re.search(r"3\d ms of robot time after the last", driver.control_error)
+    else:  # the 5 ms wait ran out first
+        assert "no state from the robot for 5 ms" in driver.control_error
+    driver.stop()

@@ -40,13 +40,10 @@ def robot_python() -> pathlib.Path:
 
 @pytest.fixture(scope="session")
 def fr3_library() -> None:
-    """pylibfranka, the FR3 driver's library, is importable here; the arm processes may
-    connect without a real-time kernel (franky-sim on a development machine)."""
+    """pylibfranka, the FR3 driver's library, is importable here (each lab allows
+    running without real time itself: ``lab_steps.franky_lab``)."""
     if importlib.util.find_spec("pylibfranka") is None:
         _missing("pylibfranka is not installed")
-    from haptwin.control.drivers.realtime_mode import OVERRIDE_ENV
-
-    os.environ[OVERRIDE_ENV] = "1"  # inherited by the arm processes the labs spawn
 
 
 @contextlib.contextmanager

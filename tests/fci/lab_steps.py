@@ -1,11 +1,26 @@
-"""Steps the fci tests share: the console's confirmations of the start-up motions."""
+"""Steps the fci tests share: franky-sim's lab, the console's confirmations of the
+start-up motions."""
 
 from __future__ import annotations
 
 import time
 
 from haptwin.control.ipc import commands as cmd
+from haptwin.control.lab_config import ArmSpec, LabConfig
 from haptwin.runtime.supervisor import CommandRejected
+
+
+def franky_lab(master: str, slave: str, **kwargs) -> LabConfig:
+    """A lab of two franky-sim FR3s at ``master`` and ``slave``: without real time
+    (``allow_no_rt``, as ``--allow-no-rt``: franky-sim is no real-time robot on a shared
+    machine), with haptwin's gravity named (franky-sim's model answers zeros, which
+    the start-up's gravity check refuses); ``kwargs`` as ``LabConfig``'s."""
+    return LabConfig(
+        ArmSpec("fr3", master, gravity="haptwin"),
+        ArmSpec("fr3", slave, gravity="haptwin"),
+        allow_no_rt=True,
+        **kwargs,
+    )
 
 
 def awaiting(lab) -> dict[str, str]:

@@ -18,10 +18,10 @@ import pytest
 from haptwin.control.config import CouplingConfig, SafetyConfig
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import FAULT_BITS, field, unbits
-from haptwin.control.lab_config import ArmSpec, LabConfig, StartupConfig
+from haptwin.control.lab_config import StartupConfig
 from haptwin.runtime.lab_supervisor import LabSupervisor
 from haptwin.runtime.process import ProcessConfig
-from tests.fci.lab_steps import couple
+from tests.fci.lab_steps import couple, franky_lab
 
 pytestmark = pytest.mark.fci
 
@@ -67,9 +67,9 @@ def wait_for(predicate, timeout: float, period: float = 0.1) -> bool:
 
 @pytest.fixture(scope="module")
 def lab(robot):
-    config = LabConfig(
-        ArmSpec("fr3", "127.0.0.1"),
-        ArmSpec("fr3", "127.0.0.2"),
+    config = franky_lab(
+        "127.0.0.1",
+        "127.0.0.2",
         startup=StartupConfig(neutral_q=NEUTRAL_Q, lost_command_s=FRANKY_SIM_LOST_S),
     )
     supervisor = LabSupervisor(franky_sim_process(), config)

@@ -17,14 +17,14 @@ import pytest
 
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import field
-from haptwin.control.lab_config import ArmSpec, LabConfig, StartupConfig
+from haptwin.control.lab_config import StartupConfig
 from haptwin.control.scripted_hand import ENV
 from haptwin.runtime.arm_process import ArmProcessConfig, lab_models
 from haptwin.runtime.lab_supervisor import LabSupervisor
 from haptwin.runtime.process import ProcessConfig
 from haptwin.sim.scene import SceneConfig
 from haptwin.sim.world import SimConfig
-from tests.fci.lab_steps import couple
+from tests.fci.lab_steps import couple, franky_lab
 from tests.fci.test_fci import FRANKY_SIM_LOST_S, NEUTRAL_Q, faults, franky_sim_process, wait_for
 from tests.fci.test_fci import why as arms
 from tests.fci.test_trial_on_franky import free_space_layout
@@ -40,9 +40,9 @@ LOW = 0.004
 def lab_and_layout(fr3_library):
     from tests.fci.conftest import serving
 
-    lab = LabConfig(
-        ArmSpec("fr3", HOSTS[0]),
-        ArmSpec("fr3", HOSTS[1]),
+    lab = franky_lab(
+        HOSTS[0],
+        HOSTS[1],
         startup=StartupConfig(neutral_q=NEUTRAL_Q, lost_command_s=FRANKY_SIM_LOST_S),
     )
     slave = lab_models(ArmProcessConfig("slave", lab, ProcessConfig()))["slave"]

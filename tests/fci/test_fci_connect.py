@@ -4,17 +4,17 @@ import time
 
 import pytest
 
-from haptwin.control.lab_config import ArmSpec, LabConfig
 from haptwin.runtime.lab_supervisor import LabSupervisor
 from haptwin.runtime.process import ProcessConfig
 from haptwin.runtime.supervisor import ControlProcessDown
+from tests.fci.lab_steps import franky_lab
 
 pytestmark = pytest.mark.fci
 
 
 def test_arms_that_do_not_answer_are_named_with_what_to_check(fr3_library):
     # Loopback addresses where nothing listens: libfranka's connection is refused.
-    lab = LabConfig(ArmSpec("fr3", "127.0.0.8"), ArmSpec("fr3", "127.0.0.9"))
+    lab = franky_lab("127.0.0.8", "127.0.0.9")
     supervisor = LabSupervisor(ProcessConfig(), lab)
     start = time.monotonic()
     with pytest.raises(ControlProcessDown) as refused:

@@ -20,7 +20,7 @@ import pytest
 from haptwin.control.dropped_commands import ENV as DROPS
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import TrialState, field
-from haptwin.control.lab_config import ArmSpec, LabConfig, StartupConfig
+from haptwin.control.lab_config import StartupConfig
 from haptwin.control.limits import TorqueLimits
 from haptwin.control.scripted_hand import ENV as HAND
 from haptwin.runtime.arm_process import ArmProcessConfig, lab_models
@@ -28,7 +28,7 @@ from haptwin.runtime.lab_supervisor import LabSupervisor
 from haptwin.runtime.process import ProcessConfig
 from haptwin.sim.scene import SceneConfig
 from haptwin.sim.world import SimConfig
-from tests.fci.lab_steps import couple
+from tests.fci.lab_steps import couple, franky_lab
 from tests.fci.test_fci import FRANKY_SIM_LOST_S, NEUTRAL_Q, faults, franky_sim_process, wait_for
 from tests.fci.test_fci import why as arms
 from tests.fci.test_trial_on_franky import free_space_layout
@@ -43,9 +43,9 @@ EVERY = 3
 def lab(fr3_library):
     from tests.fci.conftest import serving
 
-    config = LabConfig(
-        ArmSpec("fr3", HOSTS[0]),
-        ArmSpec("fr3", HOSTS[1]),
+    config = franky_lab(
+        HOSTS[0],
+        HOSTS[1],
         # One in three lost is far below what a robot tolerates: the watch is widened so
         # that the losses, not the watch, are what the test sees.
         startup=StartupConfig(

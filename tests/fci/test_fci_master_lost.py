@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from haptwin.control.ipc.layout import field
-from haptwin.control.lab_config import ArmSpec, LabConfig, StartupConfig
+from haptwin.control.lab_config import StartupConfig
 from haptwin.runtime.lab_supervisor import LabSupervisor
-from tests.fci.lab_steps import couple
+from tests.fci.lab_steps import couple, franky_lab
 from tests.fci.test_fci import (
     FRANKY_SIM_LOST_S,
     NEUTRAL_Q,
@@ -25,9 +25,9 @@ pytestmark = pytest.mark.fci
 
 
 def test_killing_the_master_process_stops_the_slave_safely(robot):
-    config = LabConfig(
-        ArmSpec("fr3", "127.0.0.1"),
-        ArmSpec("fr3", "127.0.0.2"),
+    config = franky_lab(
+        "127.0.0.1",
+        "127.0.0.2",
         startup=StartupConfig(neutral_q=NEUTRAL_Q, lost_command_s=FRANKY_SIM_LOST_S),
     )
     lab = LabSupervisor(franky_sim_process(), config)

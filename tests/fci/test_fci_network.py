@@ -17,10 +17,10 @@ import pytest
 from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH, Phase
 from haptwin.control.ipc.layout import FAULT_BITS, bits, field
 from haptwin.control.ipc.net_peer import NetPeer
-from haptwin.control.lab_config import ArmSpec, LabConfig, NetLinkConfig, StartupConfig
+from haptwin.control.lab_config import NetLinkConfig, StartupConfig
 from haptwin.runtime.lab_supervisor import LabSupervisor
 from haptwin.runtime.link_key import ENV
-from tests.fci.lab_steps import couple
+from tests.fci.lab_steps import couple, franky_lab
 from tests.fci.test_fci import (
     FRANKY_SIM_LOST_S,
     NEUTRAL_Q,
@@ -40,9 +40,9 @@ KEY = "5a" * 32
 @pytest.fixture(scope="module")
 def net_lab(robot):
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    config = LabConfig(
-        ArmSpec("fr3", "127.0.0.1"),
-        ArmSpec("fr3", "127.0.0.2"),
+    config = franky_lab(
+        "127.0.0.1",
+        "127.0.0.2",
         startup=StartupConfig(neutral_q=NEUTRAL_Q, lost_command_s=FRANKY_SIM_LOST_S),
         link=NetLinkConfig(endpoint=endpoint, max_delay_ms=10.0),
     )

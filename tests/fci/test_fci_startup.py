@@ -15,13 +15,13 @@ import pytest
 
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import field
-from haptwin.control.lab_config import ArmSpec, LabConfig, StartupConfig
+from haptwin.control.lab_config import StartupConfig
 from haptwin.runtime.lab_supervisor import LabSupervisor
 from haptwin.runtime.supervisor import CommandRejected
 from haptwin.sim.scene import SceneConfig
 from haptwin.sim.world import SimConfig
 from haptwin.task.layout import TaskLayout
-from tests.fci.lab_steps import awaiting, confirm_until, couple
+from tests.fci.lab_steps import awaiting, confirm_until, couple, franky_lab
 from tests.fci.test_fci import FRANKY_SIM_LOST_S, franky_sim_process, phases, wait_for, why
 
 pytestmark = pytest.mark.fci
@@ -34,9 +34,9 @@ def lab(robot):
     process = franky_sim_process(sim=SimConfig(scene=SceneConfig(layout=LAYOUT)))
     supervisor = LabSupervisor(
         process,
-        LabConfig(
-            ArmSpec("fr3", "127.0.0.1"),
-            ArmSpec("fr3", "127.0.0.2"),
+        franky_lab(
+            "127.0.0.1",
+            "127.0.0.2",
             startup=StartupConfig(lost_command_s=FRANKY_SIM_LOST_S),
         ),
     )

@@ -13,9 +13,9 @@ import time
 
 import pytest
 
-from haptwin.control.lab_config import ArmSpec, LabConfig, StartupConfig
+from haptwin.control.lab_config import StartupConfig
 from haptwin.runtime.lab_supervisor import LabSupervisor
-from tests.fci.lab_steps import couple
+from tests.fci.lab_steps import couple, franky_lab
 from tests.fci.test_fci import (
     FRANKY_SIM_LOST_S,
     NEUTRAL_Q,
@@ -31,9 +31,9 @@ pytestmark = pytest.mark.fci
 
 @pytest.fixture(scope="module")
 def lab(robot):
-    config = LabConfig(
-        ArmSpec("fr3", "127.0.0.1"),
-        ArmSpec("fr3", "127.0.0.2"),
+    config = franky_lab(
+        "127.0.0.1",
+        "127.0.0.2",
         startup=StartupConfig(neutral_q=NEUTRAL_Q, lost_command_s=FRANKY_SIM_LOST_S),
     )
     supervisor = LabSupervisor(franky_sim_process(), config)

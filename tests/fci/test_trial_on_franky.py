@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from haptwin.control.ipc.layout import TrialState
-from haptwin.control.lab_config import ArmSpec, LabConfig, StartupConfig
+from haptwin.control.lab_config import StartupConfig
 from haptwin.control.scripted_hand import ENV
 from haptwin.runtime.arm_process import ArmProcessConfig, lab_models
 from haptwin.runtime.lab_supervisor import LabSupervisor
@@ -34,7 +34,7 @@ from haptwin.runtime.process import ProcessConfig
 from haptwin.sim.scene import SceneConfig
 from haptwin.sim.world import SimConfig
 from haptwin.task.layout import HoleBlockConfig, PuckConfig, TaskLayout
-from tests.fci.lab_steps import couple
+from tests.fci.lab_steps import couple, franky_lab
 from tests.fci.test_fci import (
     FRANKY_SIM_LOST_S,
     NEUTRAL_Q,
@@ -95,9 +95,9 @@ def trial_robot(fr3_library):
 
 @pytest.fixture(scope="module")
 def lab_and_layout(trial_robot):
-    lab = LabConfig(
-        ArmSpec("fr3", TRIAL_HOSTS[0]),
-        ArmSpec("fr3", TRIAL_HOSTS[1]),
+    lab = franky_lab(
+        TRIAL_HOSTS[0],
+        TRIAL_HOSTS[1],
         startup=StartupConfig(neutral_q=NEUTRAL_Q, lost_command_s=FRANKY_SIM_LOST_S),
     )
     slave = lab_models(ArmProcessConfig("slave", lab, ProcessConfig()))["slave"]

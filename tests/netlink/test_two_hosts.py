@@ -43,8 +43,10 @@ NEUTRAL_Q = [-0.3, 0.0, 0.0, -2.2, 0.0, 2.2, 0.5]
 def lab_file(path, here: str, robots: dict[str, str], endpoint: str, listen: str) -> None:
     """One host's lab file: the same arms, its side of the link."""
     path.write_text(
-        f'[master]\nrobot = "fr3"\naddress = "{robots["master"]}"\n'
-        f'[slave]\nrobot = "fr3"\naddress = "{robots["slave"]}"\n'
+        f'[master]\nrobot = "fr3"\naddress = "{robots["master"]}"\ngravity = "haptwin"\n'
+        f'[slave]\nrobot = "fr3"\naddress = "{robots["slave"]}"\ngravity = "haptwin"\n'
+        # franky-sim: no real-time machine needed, and its gravity model answers zeros
+        f"[realtime]\nallow_no_rt = true\n"
         # franky-sim is not real time on a shared machine (see tests/fci/test_fci.py)
         f"[limits]\nwatchdog_s = 0.1\n"
         f"[startup]\nneutral_q = {NEUTRAL_Q}\nlost_command_s = 0.1\n"
@@ -60,13 +62,10 @@ class Console:
 
     def __init__(self, ns: str, address: str, config, data, log) -> None:
         self.base = f"http://{address}:8000/api"
-        from haptwin.control.drivers.realtime_mode import OVERRIDE_ENV
-
         env = {
             **os.environ,
             "HAPTWIN_TOKEN": TOKEN,
             "HAPTWIN_LINK_KEY": KEY,
-            OVERRIDE_ENV: "1",  # franky-sim: no real-time kernel needed
             "PYTHONPATH": ROOT,
         }
         command = [sys.executable, "-m", "haptwin.cli.main", "up", "--config", str(config)]

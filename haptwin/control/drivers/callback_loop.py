@@ -69,6 +69,8 @@ class CallbackLoop:
         self.error = ""
         #: Robot states handed to the tick.
         self.states = 0
+        #: Torques the callback took from ``send`` and returned to libfranka.
+        self.answered = 0
         self._thread: threading.Thread | None = None
 
     @property
@@ -93,17 +95,32 @@ class CallbackLoop:
             return state
 
     def send(self, tau: np.ndarray) -> None:
-        """This tick's torque [N·m], (7,): the waiting callback returns it to libfranka."""
+        """This tick's torque [N·m], (7,): the waiting callback returns it to libfranka.
+
+        Returns once the callback has taken it (or control ended, or ``timeout_s``
+        passed), waiting with the GIL released: the torque leaves for the robot before
+        the tick's post-write work (telemetry, the record, the trial) takes the GIL,
+        which would otherwise hold the callback thread back by up to the interpreter's
+        switch interval (5 ms)."""
         with self._cond:
+            answered = self.answered
             self._tau = [float(t) for t in tau]
             self._cond.notify_all()
+            self._cond.wait_for(
+                lambda: self.answered > answered or not self._running or self._finish,
+                self.timeout_s,
+            )
 
     def finish(self, wait_s: float = 1.0) -> None:
         """End control: the next callback returns the last torque with ``motion_finished``."""
         with self._cond:
             self._finish = True
             self._cond.notify_all()
-        if self._thread is not None and self._thread is not threading.current_thread():
+        if (
+            wait_s > 0
+            and self._thread is not None
+            and self._thread is not threading.current_thread()
+        ):
             self._thread.join(wait_s)
 
     # -- the control thread --------------------------------------------------------------
@@ -136,7 +153,11 @@ class CallbackLoop:
             if self._tau is not None:
                 self._last_tau = self._tau
                 self._tau = None
-            elif not answered:
+                self.answered += 1
+                torques = self._make(self._last_tau, self._finish)
+                self._cond.notify_all()  # send() returns: the torque is on its way
+                return torques
+            if not answered:
                 self._state = None
                 raise TickTimeout(
                     f"haptwin sent no torque within {self.timeout_s * 1000:.0f} ms of a state"

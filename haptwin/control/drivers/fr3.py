@@ -41,7 +41,7 @@ from haptwin.control.drivers.errors import DriverError, connect_message
 from haptwin.control.drivers.libfranka_state import CLOCK_STOPPED, to_arm_state
 from haptwin.control.drivers.load import flange_load
 from haptwin.control.drivers.load_check import load_mismatch, mismatch_message
-from haptwin.control.drivers.realtime_mode import announce, connect_hint, enforce_realtime
+from haptwin.control.drivers.realtime_mode import announce, connect_hint, require_fifo
 from haptwin.control.drivers.robot_gravity import ReportedGravity, choose_gravity
 from haptwin.control.lab_config import CollisionConfig
 from haptwin.control.model import ArmModel
@@ -55,13 +55,14 @@ class Fr3Driver:
         name: ``"master"`` or ``"slave"``.
         address: the robot's FCI address.
         model: our model of the arm (end-effector pose, Jacobian, fallback gravity).
+        allow_no_rt: connect with libfranka's ``kIgnore`` (``drivers.realtime_mode``).
     """
 
     robot_type = "fr3"
     #: Its states' ``tau_J_d`` is the command the robot last received.
     echoes_commands = True
 
-    def __init__(self, name: str, address: str, model: ArmModel) -> None:
+    def __init__(self, name: str, address: str, model: ArmModel, allow_no_rt: bool = False) -> None:
         try:
             import pylibfranka
         except ImportError as exc:
@@ -85,13 +86,14 @@ class Fr3Driver:
         self.coriolis = CoriolisFeed()
         self._control_error = ""
         rt = pylibfranka.RealtimeConfig
-        config = rt.kEnforce if enforce_realtime() else rt.kIgnore
+        config = rt.kIgnore if allow_no_rt else rt.kEnforce
         try:
             self._robot = pylibfranka.Robot(address, config)
         except Exception as exc:  # pylibfranka raises several unrelated types
             message = connect_message(name, "fr3", address, exc)
             raise DriverError(message + connect_hint(str(exc))) from exc
-        self._realtime = announce(name)
+        self._realtime = announce(name, allow_no_rt)
+        self.allow_no_rt = allow_no_rt
 
     # -- start-up --------------------------------------------------------------------
 
@@ -145,7 +147,11 @@ class Fr3Driver:
         return float(np.max(np.abs(robot_g - ours)))
 
     def start(self) -> None:
-        """Arm torque control: libfranka's begins at the next ``read()``."""
+        """Arm torque control: libfranka's begins at the next ``read()``.
+
+        Raises ``DriverError`` under enforced real time in a process not at
+        ``SCHED_FIFO`` (``realtime_mode.require_fifo``)."""
+        require_fifo(self.name, self.allow_no_rt)
         self._control_error = ""
         self._armed = True
 

@@ -20,6 +20,18 @@ link ends libfranka's control with an exception: the driver then reads with
 A state whose robot time does not advance (a cached state, a silent robot) carries the
 error ``state_clock_stopped``, which the arm's watch latches.
 
+Torque first, and a state that stops arriving latches within 5 ms. ``write()`` returns
+only once libfranka's callback has taken the torque (``CallbackLoop.send``, waiting with
+the GIL released), so the tick's post-write work never delays it. ``read()`` waits
+``state_wait_s`` (5 ms) for the next state, on a condition that releases the GIL, then
+ends control and reports the last state with the error (libfranka's own UDP timeout
+would take 1 s, and ``Robot.control`` offers none shorter). Where the library thread
+holds the GIL while it waits for the robot (panda-python's ``control`` binding does,
+between callbacks), no Python thread can time out until it lets go; the state that then
+arrives carries the robot time it was late by, and one more than ``STATE_LATE_S`` of
+robot time after the last carries ``state_late``: the fault latches at the first moment
+haptwin runs again, named with the robot's own milliseconds.
+
 Not tested against a robot or a simulator here: franky-sim speaks libfranka's newer
 protocol, which libfranka 0.9.2 refuses (see README, "Real arms"); the tests drive a
 fake with panda-python's API and behaviour.
@@ -40,7 +52,7 @@ from haptwin.control.drivers.errors import DriverError, connect_message
 from haptwin.control.drivers.libfranka_state import CLOCK_STOPPED, to_arm_state
 from haptwin.control.drivers.load import flange_load
 from haptwin.control.drivers.load_check import load_mismatch, mismatch_message
-from haptwin.control.drivers.realtime_mode import announce, connect_hint, enforce_realtime
+from haptwin.control.drivers.realtime_mode import announce, connect_hint, require_fifo
 from haptwin.control.drivers.robot_gravity import ReportedGravity, choose_gravity
 from haptwin.control.lab_config import CollisionConfig
 from haptwin.control.model import ArmModel
@@ -48,8 +60,14 @@ from haptwin.control.payload import Payload
 
 #: libfranka's low-pass cutoff [Hz] at which its filter is off (``kMaxCutoffFrequency``).
 CUTOFF_OFF_HZ = 1000.0
-#: Longest wait [s] of ``read()`` for the robot's next state under torque control.
-STATE_WAIT_S = 0.1
+#: Longest wait [s] of ``read()`` for the robot's next state under torque control, and
+#: the longest robot time [s] between two states before a fault: 5 robot ticks.
+STATE_WAIT_S = 0.005
+#: Longest robot time [s] between two states under torque control: 5 robot ticks.
+STATE_LATE_S = 0.005
+#: The error a state carries that came more than ``STATE_LATE_S`` of robot time after the
+#: one before: the robot's states stopped arriving meanwhile (the arm's watch latches it).
+STATE_LATE = "state_late"
 
 
 class PandaDriver:
@@ -61,6 +79,7 @@ class PandaDriver:
         model: our model of the arm.
         tick_timeout_s: longest wait [s] of libfranka's callback for the tick's torque.
         state_wait_s: longest wait [s] of ``read()`` for the robot's next state.
+        allow_no_rt: connect with libfranka's ``kIgnore`` (``drivers.realtime_mode``).
     """
 
     robot_type = "panda"
@@ -74,6 +93,7 @@ class PandaDriver:
         model: ArmModel,
         tick_timeout_s: float = TIMEOUT_S,
         state_wait_s: float = STATE_WAIT_S,
+        allow_no_rt: bool = False,
     ) -> None:
         try:
             import panda_py
@@ -97,19 +117,22 @@ class PandaDriver:
         #: Adds the robot model's Coriolis torque to each command (once its model is loaded).
         self.coriolis = CoriolisFeed()
         self._loop: CallbackLoop | None = None
+        #: States read under the current torque control.
+        self._control_reads = 0
         self._armed = False
         self._control_error = ""
         self._last_time: float | None = None
         self._last_state: Any = None
         rt = panda_py.libfranka.RealtimeConfig
-        config = rt.kEnforce if enforce_realtime() else rt.kIgnore
+        config = rt.kIgnore if allow_no_rt else rt.kEnforce
         try:
             self._panda = panda_py.Panda(address, realtime_config=config)
             self._robot = self._panda.get_robot()
         except Exception as exc:
             message = connect_message(name, "panda", address, exc)
             raise DriverError(message + connect_hint(str(exc))) from exc
-        self._realtime = announce(name)
+        self._realtime = announce(name, allow_no_rt)
+        self.allow_no_rt = allow_no_rt
 
     # -- start-up --------------------------------------------------------------------
 
@@ -160,8 +183,10 @@ class PandaDriver:
         """Arm torque control: it begins at the next ``read()``.
 
         Raises ``DriverError`` when panda-python holds an error of its own controller
-        thread (``raise_error``), which must be cleared first.
+        thread (``raise_error``), which must be cleared first, or under enforced real
+        time in a process not at ``SCHED_FIFO`` (``realtime_mode.require_fifo``).
         """
+        require_fifo(self.name, self.allow_no_rt)
         try:
             self._panda.raise_error()
         except Exception as exc:
@@ -188,7 +213,8 @@ class PandaDriver:
             wait = self.state_wait_s if self._loop.states else max(self.state_wait_s, 1.0)
             state = self._loop.next_state(wait)
             if state is not None:
-                return self._convert(state)
+                self._control_reads += 1
+                return self._late(self._convert(state), self._control_reads == 1)
             self._end_control(self._loop.error)
         try:
             self._py_error()
@@ -223,6 +249,7 @@ class PandaDriver:
 
     def _begin(self) -> None:
         self.coriolis.reset()
+        self._control_reads = 0
 
         def control(callback: Any) -> None:
             self._robot.control(callback, limit_rate=False, cutoff_frequency=CUTOFF_OFF_HZ)
@@ -230,11 +257,22 @@ class PandaDriver:
         self._loop = CallbackLoop(control, self._torques, self.tick_timeout_s)
         self._loop.start()
 
+    def _late(self, arm: ArmState, first: bool) -> ArmState:
+        """``arm`` with ``state_late`` when it came more than ``STATE_LATE_S`` of robot time
+        after the state before it (not for control's first state)."""
+        if first or self.elapsed <= STATE_LATE_S + 1e-9:
+            return arm
+        self._control_error = self._control_error or (
+            f"the robot's state came {self.elapsed * 1000:.0f} ms of robot time after the "
+            f"last (more than {STATE_LATE_S * 1000:.0f} ms): the robot or the link stalled"
+        )
+        return replace(arm, errors=(*arm.errors, STATE_LATE))
+
     def _end_control(self, error: str) -> None:
         self._armed = False
         loop, self._loop = self._loop, None
-        if loop is not None:
-            loop.finish()
+        if loop is not None:  # no join: its thread may be stuck in libfranka for a while
+            loop.finish(wait_s=0.0)
         self._control_error = error or "torque control ended"
 
     def _py_error(self) -> None:
