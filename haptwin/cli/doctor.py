@@ -161,6 +161,11 @@ def format_report(report: dict[str, Any]) -> str:
     if report.get("realtime") is not None:
         lines.append("  real-time set-up of this machine:")
         lines += format_checks(report["realtime"], report["realtime_enforced"] is False)
+    if report.get("arm_checks"):
+        from haptwin.cli.arm_checks import format_arms
+
+        lines.append("  the arms, read at rest (nothing moved):")
+        lines += format_arms(report["arm_checks"])
     if report.get("realtime_refusal"):
         lines.append(f"REFUSED: {report['realtime_refusal']}")
     return "\n".join(lines)

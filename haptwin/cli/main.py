@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from collections.abc import Sequence
 
-from haptwin.errors import HaptwinError
+from haptwin.errors import ConfigError, HaptwinError
 from haptwin.runtime.config_file import add_config_option
 
 
@@ -17,6 +18,16 @@ def _doctor(args: argparse.Namespace) -> int:
 
     settings = load_settings(args.config)
     report = run_doctor(settings.sim, settings.lab, allow_no_rt=getattr(args, "allow_no_rt", False))
+    if getattr(args, "arms", False):
+        if settings.lab is None:
+            raise ConfigError("--arms", "needs a lab file (--config) naming the arms")
+        from haptwin.cli.arm_checks import check_arms
+
+        lab = settings.lab
+        if getattr(args, "allow_no_rt", False):
+            lab = dataclasses.replace(lab, allow_no_rt=True)
+        report["arm_checks"] = check_arms(lab, settings.process)
+        report["ok"] = report["ok"] and all(a["ok"] for a in report["arm_checks"].values())
     print(json.dumps(report) if args.json else format_report(report))
     if report.get("realtime_refusal"):
         return 2  # real arms would be refused here: as haptwin up --config refuses them
@@ -41,6 +52,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="with a lab file: pass a machine without real-time set-up (franky-sim or a "
         "rehearsal only; said in the report)",
+    )
+    doctor.add_argument(
+        "--arms",
+        action="store_true",
+        help="with a lab file: connect to each arm (nothing moves) and show its gravity "
+        "check and its torque sensor's offset at rest, which the arm processes remove",
     )
     doctor.set_defaults(func=_doctor)
     from haptwin.cli import analyze, bench, margins, power, study, trial, up

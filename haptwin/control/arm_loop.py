@@ -205,9 +205,10 @@ class ArmLoop:
         """Latch the e-stop: damped stop until ``reset``."""
         self.safety.estop()
 
-    def latch_driver_error(self, reason: str) -> None:
-        """Latch ``arm_fault`` for an error of the robot's library, with its words."""
-        self._fault(Fault.ARM_FAULT, reason)
+    def latch(self, fault: Fault, reason: str) -> None:
+        """Latch ``fault`` found outside the tick's own checks (a library error, a lost
+        grasp), with its reason; the first reason is kept."""
+        self._fault(fault, reason)
 
     def confirm(self, motion: Motion) -> bool:
         """The console's word for ``motion``: start it if this arm waits for it (True);

@@ -65,6 +65,8 @@ class Fault(enum.StrEnum):
     #: Real arms: the start-up sequence failed (neutral pose not reached, alignment
     #: timed out).
     STARTUP = "startup"
+    #: Real arms: the Franka Hand dropped the peg (or stopped answering); the trial aborts.
+    GRASP_LOST = "grasp_lost"
 
 
 class SafetyStage:

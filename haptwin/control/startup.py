@@ -202,15 +202,18 @@ CALIBRATION_S = 0.5
 REST_SPEED = 0.02
 
 
-def calibrate_at_rest(driver, seconds: float = CALIBRATION_S, dt: float = 0.001):
-    """The torque filter's noise (``KalmanNoise``) from ``seconds`` of one arm's sensor at
-    rest: τ_J − g(q) of consecutive states read outside torque control (the robot's own
-    controller holding the arm), estimated by ``torque_filter.calibrate`` as the
-    simulation does (``sim.session.calibrated_coupling``). Runs before control starts,
-    never inside a tick.
+def measure_at_rest(driver, seconds: float = CALIBRATION_S, dt: float = 0.001):
+    """The torque filter's noise (``KalmanNoise``) and the torque sensor's offset [N·m],
+    (7,), from ``seconds`` of one arm's sensor at rest: τ_J − g(q) of consecutive states
+    read outside torque control (the robot's own controller holding the arm). The noise
+    is estimated by ``torque_filter.calibrate`` as the simulation does
+    (``sim.session.calibrated_coupling``); the offset is the samples' mean, which an arm
+    at rest should read as zero: the drivers remove it from every later τ_J
+    (``tau_offset``), so that τ_ext = τ_J − g(q) starts from zero. Runs before control
+    starts, never inside a tick.
 
     Raises ``ConfigError`` naming the joint when the arm moved (faster than
-    ``REST_SPEED``) meanwhile: its motion would pass for sensor noise.
+    ``REST_SPEED``) meanwhile: its motion would pass for sensor noise and offset.
     """
     from haptwin.control.torque_filter import calibrate
 
@@ -227,4 +230,9 @@ def calibrate_at_rest(driver, seconds: float = CALIBRATION_S, dt: float = 0.001)
                 "filter was calibrated at rest; keep hands off the arm and start again",
             )
         samples[i] = state.tau_J - driver.model.gravity(state.q)
-    return calibrate(samples, dt)
+    return calibrate(samples, dt), samples.mean(axis=0)
+
+
+def calibrate_at_rest(driver, seconds: float = CALIBRATION_S, dt: float = 0.001):
+    """The torque filter's noise alone (``measure_at_rest``)."""
+    return measure_at_rest(driver, seconds, dt)[0]

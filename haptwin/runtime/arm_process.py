@@ -40,6 +40,7 @@ from haptwin.control.arm_state import ArmMode, ArmState
 from haptwin.control.config import CouplingConfig
 from haptwin.control.drivers.errors import DriverError
 from haptwin.control.drivers.factory import make_driver
+from haptwin.control.drivers.grasp import open_hand
 from haptwin.control.drivers.libfranka_state import CLOCK_STOPPED
 from haptwin.control.dropped_commands import DroppingDriver, drops_from_env
 from haptwin.control.ipc import commands as cmd
@@ -53,7 +54,7 @@ from haptwin.control.limits import JointLimits
 from haptwin.control.model import ArmModel
 from haptwin.control.safety import JOINT_MARGIN, Fault
 from haptwin.control.scripted_hand import ScriptedHandDriver, script_from_env
-from haptwin.control.startup import calibrate_at_rest
+from haptwin.control.startup import measure_at_rest
 from haptwin.errors import HaptwinError
 from haptwin.runtime.arm_realtime import prepare_realtime
 from haptwin.runtime.lab_commands import LabCommands
@@ -126,6 +127,13 @@ def check_ready(name: str, state: ArmState) -> None:
         )
 
 
+def _innermost(driver):
+    """The robot's own driver under the test-only wrappers (``ScriptedHandDriver``, …)."""
+    while hasattr(driver, "_driver"):
+        driver = driver._driver
+    return driver
+
+
 def _connect(config: ArmProcessConfig):
     role = config.role
     # TEST ONLY: a scripted hand on the master (refused outside a test run).
@@ -144,7 +152,12 @@ def _connect(config: ArmProcessConfig):
     check_ready(role, driver.first_state())
     payload = models["slave"].payload if role == "slave" else None
     diff = driver.configure(config.lab.collision, payload, config.lab.arm(role).gravity)
-    noise = calibrate_at_rest(driver)  # the sensor at rest, before control starts
+    noise, offset = measure_at_rest(driver)  # the sensor at rest, before control starts
+    _innermost(driver).tau_offset = offset  # removed from every later tau_J
+    arm = config.lab.arm(role)
+    hand = open_hand(role, arm.robot, arm.address) if arm.hand else None
+    if hand is not None:
+        hand.check_now()  # a hand holding no peg refuses the start
     realtime = prepare_realtime(
         role,
         config.lab.arm(role).cpu,
@@ -155,7 +168,10 @@ def _connect(config: ArmProcessConfig):
     info = {**driver.info(), **realtime, "gravity_diff_nm": round(diff, 3)}
     info["realtime_enforced"] = not config.lab.allow_no_rt
     info["noise_std_nm"] = [round(float(v) ** 0.5, 4) for v in noise.measurement]
-    return driver, neutral, info, models, noise
+    info["tau_offset_nm"] = [round(float(v), 4) for v in offset]
+    if hand is not None:
+        info["grasp_width_mm"] = round(hand.latest.width * 1000, 2)
+    return driver, neutral, info, models, noise, hand
 
 
 def open_net_peer(config: ArmProcessConfig) -> NetPeer | None:
@@ -201,7 +217,7 @@ def _read(driver, last: ArmState | None, loop: ArmLoop) -> ArmState:
     except Exception as exc:
         if last is None:
             raise
-        loop.latch_driver_error(f"{loop.role}: the robot's library failed a read: {_words(exc)}")
+        loop.latch(Fault.ARM_FAULT, f"{loop.role}: the library failed a read: {_words(exc)}")
         return dataclasses.replace(last, errors=(*last.errors, CLOCK_STOPPED))
 
 
@@ -236,7 +252,7 @@ def arm_main(
     net: NetPeer | None = None
     try:
         net = open_net_peer(config)
-        driver, neutral, info, models, noise = _connect(config)
+        driver, neutral, info, models, noise, hand = _connect(config)
         loop = ArmLoop(  # a descent the IK cannot follow is refused here
             role,
             driver,
@@ -296,6 +312,8 @@ def arm_main(
     reason = ""
     console_gone = False
     clock = time.perf_counter
+    if hand is not None:
+        hand.start()  # read at the hand's own rate; the tick takes its latest reading
     gc.collect()
     gc.disable()  # no collector pauses inside the loop
     try:
@@ -303,6 +321,10 @@ def arm_main(
             state = _read(driver, state, loop)  # blocks until the robot's next state
             start = clock()
             now = time.monotonic()
+            if hand is not None and Fault.GRASP_LOST not in loop.safety.faults:
+                lost = hand.lost(now)
+                if lost:  # the peg dropped: a latched stop, and the live trial aborts
+                    loop.latch(Fault.GRASP_LOST, f"{role}: {lost}")
             if commands is not None and lab_commands is not None:
                 while not console_gone and commands.poll():
                     try:
@@ -374,7 +396,7 @@ def arm_main(
             try:
                 driver.write(tau)
             except Exception as exc:  # the drivers keep libfranka's errors; a last net
-                loop.latch_driver_error(f"{role}: the library failed a command: {_words(exc)}")
+                loop.latch(Fault.ARM_FAULT, f"{role}: the library failed a command: {_words(exc)}")
             if lab_commands is not None:
                 lab_commands.step_trial(
                     state.time,
@@ -410,6 +432,8 @@ def arm_main(
                 break
     finally:
         gc.enable()
+        if hand is not None:
+            hand.stop()
         try:
             driver.stop()
         except Exception as exc:  # the robot has stopped by itself: nothing more to end

@@ -14,6 +14,7 @@ const FAULT_WORDS = {
   arm_fault: "an arm reported an error",
   peer_fault: "the other arm stopped",
   startup: "the start-up or the align phase failed (an arm not ready in time, a refused path, or the master moved while the slave aligned to it); reset to align again",
+  grasp_lost: "the Franka Hand dropped the peg (or stopped answering); the trial was aborted, its rows kept; grasp the peg again, then reset",
 };
 
 const live = {

@@ -97,11 +97,15 @@ class Scripted:
     period_s = 0.0
     #: The robot model's g(q) [N·m] as a function of q; None: all zeros, as franky-sim's.
     gravity = None
+    #: The torque sensor's offset [N·m], (7,), on every tau_J.
+    tau_bias = [0.0] * 7
     #: Standard deviation [N·m] of the torque sensor's white noise on tau_J (seeded).
     noise_std = 0.0
     rng = np.random.default_rng(0)
     #: A reflex at this many ``readOnce`` calls into the next control (None: never).
     reflex_after: int | None = None
+    #: The Franka Hand: width [m], is_grasped, or a function giving both (None: those).
+    hand_width, hand_grasped, hand_state = 0.02, True, None
     #: Every Torques the robot received, in order.
     received: list = []
     stop_moves_from_destructor = 0
@@ -122,7 +126,9 @@ class Scripted:
         cls.tau_J_d = [0.0] * 7
         cls.dq = [0.0] * 7
         cls.q, cls.period_s, cls.gravity = None, 0.0, None
+        cls.hand_width, cls.hand_grasped, cls.hand_state = 0.02, True, None
         cls.noise_std, cls.rng = 0.0, np.random.default_rng(0)
+        cls.tau_bias = [0.0] * 7
         cls.reflex_after = None
         cls.received = []
         cls.stop_moves_from_destructor = cls.controls_started = cls.recoveries = 0
@@ -136,7 +142,7 @@ class Scripted:
         return RobotState(
             q=[0.001 * cls.ms] * 7 if cls.q is None else list(cls.q),
             dq=list(cls.dq),
-            tau_J=(cls.noise_std * cls.rng.standard_normal(7)).tolist(),
+            tau_J=(np.array(cls.tau_bias) + cls.noise_std * cls.rng.standard_normal(7)).tolist(),
             tau_J_d=list(cls.tau_J_d),
             robot_mode=cls.mode,
             current_errors=cls.errors,
@@ -255,6 +261,27 @@ class Robot:
         pass
 
 
+@dataclass
+class GripperState:
+    width: float
+    is_grasped: bool
+    max_width: float = 0.08
+
+
+class Gripper:
+    """libfranka's ``Gripper``: ``read_once`` gives the hand's width and grasp
+    (``Scripted.hand_width`` [m], ``Scripted.hand_grasped``, or the function
+    ``Scripted.hand_state`` returning both)."""
+
+    def __init__(self, address: str) -> None:
+        self.address = address
+
+    def read_once(self) -> GripperState:
+        if Scripted.hand_state is not None:
+            return GripperState(*Scripted.hand_state())
+        return GripperState(Scripted.hand_width, Scripted.hand_grasped)
+
+
 def install(monkeypatch) -> types.ModuleType:
     """Make ``import pylibfranka`` give this fake, with a fresh scripted robot."""
     Scripted.reset()
@@ -265,6 +292,8 @@ def install(monkeypatch) -> types.ModuleType:
         Torques,
         RobotState,
         Robot,
+        Gripper,
+        GripperState,
         ControlException,
         NetworkException,
         InvalidOperationException,

@@ -82,6 +82,9 @@ class Fr3Driver:
         self._armed = False
         self._last_tau = [0.0] * 7
         self._robot_model: Any = None
+        #: The torque sensor's offset at rest [N·m], (7,), removed from every τ_J
+        #: (``startup.measure_at_rest``, set by the arm process before control starts).
+        self.tau_offset = np.zeros(7)
         #: Adds the robot model's Coriolis torque to each command (once its model is loaded).
         self.coriolis = CoriolisFeed()
         self._control_error = ""
@@ -256,7 +259,7 @@ class Fr3Driver:
         robot_time = state.time.to_sec()
         self.elapsed = max(robot_time - self.robot_time, 0.0) if self.robot_time else 0.0
         self.robot_time = robot_time
-        arm = to_arm_state(state, self.model._model, time.monotonic())
+        arm = to_arm_state(state, self.model._model, time.monotonic(), self.tau_offset)
         if self.model.use_robot and self._robot_model is not None:
             self.model.update(arm.q, np.array(self._robot_model.gravity(state), dtype=float))
         if self._has_coriolis:  # tau_J_d in haptwin's terms, the Coriolis torque kept

@@ -52,22 +52,29 @@ def error_names(errors: object) -> tuple[str, ...]:
     return names or ("other_error",)
 
 
-def to_arm_state(robot_state: object, model: ArmModel, time_s: float) -> ArmState:
+def to_arm_state(
+    robot_state: object, model: ArmModel, time_s: float, tau_offset: np.ndarray | None = None
+) -> ArmState:
     """The ``ArmState`` of one libfranka ``RobotState``.
 
     Args:
         robot_state: pylibfranka's or panda-python's ``RobotState``.
         model: the arm's model (end-effector pose at the measured q).
         time_s: the state's time [s] on the clock both arm processes share.
+        tau_offset: the torque sensor's offset at rest [N·m], (7,), removed from τ_J
+            (``startup.measure_at_rest``); ``None``: none.
     """
     rs = robot_state
     q = np.array(rs.q, dtype=float)
+    tau_J = np.array(rs.tau_J, dtype=float)
+    if tau_offset is not None:
+        tau_J -= tau_offset
     position, rotation = model.ee_pose(q)
     return ArmState(
         time=time_s,
         q=q,
         dq=np.array(rs.dq, dtype=float),
-        tau_J=np.array(rs.tau_J, dtype=float),
+        tau_J=tau_J,
         tau_J_d=np.array(rs.tau_J_d, dtype=float),
         ee_position=position,
         ee_rotation=rotation,

@@ -95,6 +95,7 @@ FAULT_BITS = (
     "arm_fault",
     "peer_fault",
     "startup",
+    "grasp_lost",
 )
 ERROR_BITS = (
     "joint_position_limits_violation",

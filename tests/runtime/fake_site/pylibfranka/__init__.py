@@ -6,6 +6,7 @@ thrown in ``~ActiveControl``). Put on ``sys.path`` by the test only, never insta
 - ``HAPTWIN_FAKE_Q``: the joint angles [rad] every state reports, comma separated.
 - ``HAPTWIN_FAKE_REFLEX``: ``address:reads``: the robot at that address aborts its
   first torque control with a reflex after that many ``readOnce`` calls.
+- ``HAPTWIN_FAKE_DROP``: a file; while it exists the Franka Hand grasps nothing.
 """
 
 import os
@@ -13,6 +14,8 @@ import os
 from tests.control import fake_pylibfranka as _fake
 from tests.control.fake_pylibfranka import (  # noqa: F401  (the module's API)
     ControlException,
+    Gripper,
+    GripperState,
     InvalidOperationException,
     NetworkException,
     RealtimeConfig,
@@ -29,6 +32,14 @@ Scripted.abort_on_terminate = True
 Scripted.period_s = 0.001
 if os.environ.get("HAPTWIN_FAKE_Q"):
     Scripted.q = [float(x) for x in os.environ["HAPTWIN_FAKE_Q"].split(",")]
+
+
+def _hand() -> tuple[float, bool]:
+    dropped = os.path.exists(os.environ.get("HAPTWIN_FAKE_DROP", "/nonexistent"))
+    return (0.0, False) if dropped else (0.02, True)
+
+
+Scripted.hand_state = _hand
 
 
 class Robot(_fake.Robot):
