@@ -155,3 +155,59 @@ def test_the_link_key_comes_from_its_file_or_the_environment_and_a_bad_one_is_re
         link_key(NetLinkConfig(key_file=str(short)), {})
     with pytest.raises(ConfigError, match="hexadecimal"):
         link_key(NetLinkConfig(), {ENV: "not a key at all, not hex"})
+
+
+def test_a_lab_file_names_cpus_the_gravity_model_a_hand_and_allow_no_rt(tmp_path):
+    path = tmp_path / "lab.toml"
+    path.write_text(
+        '[master]\nrobot = "fr3"\naddress = "10.0.0.2"\ncpu = 2\ngravity = "haptwin"\n'
+        '[slave]\nrobot = "fr3"\naddress = "10.0.0.3"\ncpu = 3\nhand = true\n'
+        "[realtime]\nallow_no_rt = true\n"
+    )
+    _, lab = load_config(path)
+    assert (lab.master.cpu, lab.slave.cpu) == (2, 3)
+    assert (lab.master.gravity, lab.slave.gravity) == ("haptwin", "check")
+    assert (lab.master.hand, lab.slave.hand) == (False, True)
+    assert lab.allow_no_rt is True
+    path.write_text(
+        '[master]\nrobot = "fr3"\naddress = "10.0.0.2"\n[slave]\nrobot = "fr3"\n'
+        'address = "10.0.0.3"\n'
+    )
+    assert load_config(path)[1].allow_no_rt is False  # enforced unless the file says so
+
+
+@pytest.mark.parametrize(
+    "extra, match",
+    [
+        ("[master]\ncpu = -1", "master.cpu"),
+        ('[master]\ncpu = "2"', "master.cpu"),
+        ("[master]\ncpu = true", "master.cpu"),
+        ('[master]\ngravity = "mine"', "master.gravity"),
+        ('[slave]\nhand = "yes"', "slave.hand"),
+        ("[slave]\ncpu = 2\n[master]\ncpu = 2", "slave.cpu.*CPU of its own"),
+        ('[realtime]\nallow_no_rt = "yes"', "realtime.allow_no_rt"),
+        ("[realtime]\nenforce = false", "realtime"),
+    ],
+)
+def test_a_bad_real_time_or_arm_key_is_refused_with_its_name(tmp_path, extra, match):
+    arms = {
+        "master": 'robot = "fr3"\naddress = "10.0.0.2"',
+        "slave": 'robot = "fr3"\naddress = "10.0.0.3"',
+    }
+    tables: dict[str, list[str]] = {}
+    current = None
+    for line in extra.splitlines():
+        if line.startswith("["):
+            current = line.strip("[]")
+            tables.setdefault(current, [])
+        else:
+            tables[current].append(line)
+    text = ""
+    for name in ("master", "slave"):
+        text += f"[{name}]\n{arms[name]}\n" + "\n".join(tables.pop(name, [])) + "\n"
+    for name, lines in tables.items():
+        text += f"[{name}]\n" + "\n".join(lines) + "\n"
+    path = tmp_path / "lab.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=match):
+        load_config(path)
