@@ -98,8 +98,14 @@ def faults(lab) -> dict[str, list[str]]:
 def test_both_arms_connect_move_to_neutral_align_and_couple(lab):
     info = lab.arm_info
     assert info["master"]["robot"] == info["slave"]["robot"] == "fr3"
-    # franky-sim's model answers g(q) = 0: the driver must notice and use ours.
+    # franky-sim's model answers g(q) = 0: the lab names ours, the difference is reported.
     assert info["slave"]["gravity"] == "haptwin" and info["slave"]["gravity_diff_nm"] > 6
+    # run without real time (allow_no_rt), and said so: the drivers, and the console's
+    # status that shows it in red
+    assert all("NOT enforced" in a["realtime"] for a in info.values())
+    assert all(a["realtime_enforced"] is False for a in info.values())
+    assert lab.status()["realtime_enforced"] is False
+    assert all(len(a["tau_offset_nm"]) == 7 for a in info.values())  # measured at rest
     assert couple(lab, 60), why(lab)
     assert faults(lab) == {"master": [], "slave": []}
     row = lab.reader().latest()
