@@ -155,9 +155,9 @@ def _connect(config: ArmProcessConfig):
     noise, offset = measure_at_rest(driver)  # the sensor at rest, before control starts
     _innermost(driver).tau_offset = offset  # removed from every later tau_J
     arm = config.lab.arm(role)
-    hand = open_hand(role, arm.robot, arm.address) if arm.hand else None
-    if hand is not None:
-        hand.check_now()  # a hand holding no peg refuses the start
+    gripper = open_hand(role, arm.robot, arm.address) if arm.hand else None
+    if gripper is not None:
+        gripper.check_now()  # a Franka Hand holding no peg refuses the start
     realtime = prepare_realtime(
         role,
         config.lab.arm(role).cpu,
@@ -169,9 +169,9 @@ def _connect(config: ArmProcessConfig):
     info["realtime_enforced"] = not config.lab.allow_no_rt
     info["noise_std_nm"] = [round(float(v) ** 0.5, 4) for v in noise.measurement]
     info["tau_offset_nm"] = [round(float(v), 4) for v in offset]
-    if hand is not None:
-        info["grasp_width_mm"] = round(hand.latest.width * 1000, 2)
-    return driver, neutral, info, models, noise, hand
+    if gripper is not None:
+        info["grasp_width_mm"] = round(gripper.latest.width * 1000, 2)
+    return driver, neutral, info, models, noise, gripper
 
 
 def open_net_peer(config: ArmProcessConfig) -> NetPeer | None:
@@ -252,7 +252,7 @@ def arm_main(
     net: NetPeer | None = None
     try:
         net = open_net_peer(config)
-        driver, neutral, info, models, noise, hand = _connect(config)
+        driver, neutral, info, models, noise, gripper = _connect(config)
         loop = ArmLoop(  # a descent the IK cannot follow is refused here
             role,
             driver,
@@ -312,8 +312,8 @@ def arm_main(
     reason = ""
     console_gone = False
     clock = time.perf_counter
-    if hand is not None:
-        hand.start()  # read at the hand's own rate; the tick takes its latest reading
+    if gripper is not None:
+        gripper.start()  # read at the hand's own rate; the tick takes its latest reading
     gc.collect()
     gc.disable()  # no collector pauses inside the loop
     try:
@@ -321,8 +321,8 @@ def arm_main(
             state = _read(driver, state, loop)  # blocks until the robot's next state
             start = clock()
             now = time.monotonic()
-            if hand is not None and Fault.GRASP_LOST not in loop.safety.faults:
-                lost = hand.lost(now)
+            if gripper is not None and Fault.GRASP_LOST not in loop.safety.faults:
+                lost = gripper.lost(now)
                 if lost:  # the peg dropped: a latched stop, and the live trial aborts
                     loop.latch(Fault.GRASP_LOST, f"{role}: {lost}")
             if commands is not None and lab_commands is not None:
@@ -432,8 +432,8 @@ def arm_main(
                 break
     finally:
         gc.enable()
-        if hand is not None:
-            hand.stop()
+        if gripper is not None:
+            gripper.stop()
         try:
             driver.stop()
         except Exception as exc:  # the robot has stopped by itself: nothing more to end

@@ -9,6 +9,7 @@ import pathlib
 import sys
 import time
 
+import numpy as np
 import pytest
 
 from haptwin.control.config import CouplingConfig
@@ -56,7 +57,7 @@ def fake_lab(monkeypatch, hand: bool = False, **env: str) -> LabSupervisor:
     safety = dataclasses.replace(coupling.safety, watchdog_s=LOOSE_S)
     process = ProcessConfig(coupling=dataclasses.replace(coupling, safety=safety))
     supervisor = LabSupervisor(process, config)
-    supervisor.start()
+    supervisor.start(timeout=300)  # a loaded 2-core machine takes minutes to spawn both
     return supervisor
 
 
@@ -121,15 +122,18 @@ def test_a_grasp_lost_mid_trial_latches_grasp_lost_and_aborts_it_with_its_rows_k
             time.sleep(0.5)  # rows of the live trial
             drop.touch()  # the hand lets go of the peg
             assert wait_for(lambda: info()["state"] == "aborted", 10), info()
-            assert "slave grasp_lost" in info()["reason"], info()
             slave = lab.status()["arms"]["slave"]
             assert "grasp_lost" in slave["faults"]
             assert "no longer grasps the peg" in slave["reason"], slave
             assert wait_for(lambda: "parquet" in (info().get("files") or {}), 60), info()
-            columns, _ = read_log(info()["files"]["parquet"])
+            finished = info()
+            assert "slave grasp_lost" in finished["reason"], finished
+            columns, _ = read_log(finished["files"]["parquet"])
         states = columns["trial_state"]
         assert len(states) > 100  # the live trial's rows, kept
-        assert states[-1] == TrialState.ABORTED and TrialState.ARMED in states
+        assert states[-1] == TrialState.ABORTED  # the last row: the tick it aborted
+        live = (TrialState.ARMED, TrialState.RUNNING)  # the fake's peg stands above the rim
+        assert np.isin(states[:-1], live).all()
     finally:
         app.state.console.close()
         lab.stop()
