@@ -252,6 +252,11 @@ class ArmLoop:
         """Latch the e-stop: damped stop until ``reset``."""
         self.safety.estop()
 
+    def latch(self, fault: Fault, reason: str) -> None:
+        """Latch ``fault`` found outside the tick's own checks (a library error, a lost
+        grasp), with its reason; the first reason is kept."""
+        self._fault(fault, reason)
+
     def confirm(self, motion: Motion) -> bool:
         """The console's word for ``motion``: start it if this arm waits for it (True);
         a word for another motion, none awaited or a latched stop changes nothing (False)."""

@@ -68,6 +68,8 @@ class Fault(enum.StrEnum):
     #: Joint torque coupling without passivity over a link measured slower than
     #: ``passivity.TORQUE_DELAY_LIMIT_S`` one way (set by the arm loop).
     LINK_DELAY = "link_delay"
+    #: Real arms: the Franka Hand dropped the peg (or stopped answering); the trial aborts.
+    GRASP_LOST = "grasp_lost"
 
 
 class SafetyStage:

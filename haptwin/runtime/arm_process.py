@@ -9,9 +9,10 @@ pipe, and runs the trial state machine on the slave's measured joint angles.
 
 Start-up, in order: connect (a clear message if the robot's and the library's versions
 differ), check mode and errors, set the collision thresholds and the payload, compare
-the robot's gravity with ours, calibrate the torque filter from the arm at rest, start
-torque control; then the ``ArmLoop`` phases
-(neutral pose, wait, align, coupling), each motion waiting for the console's word
+the robot's gravity with ours, calibrate the torque filter from the arm at rest, pin
+the process to its CPU, raise it to ``SCHED_FIFO`` and lock its memory (refused, named,
+where real time is enforced: ``runtime.arm_realtime``), start torque control; then the
+``ArmLoop`` phases (neutral pose, wait, align, coupling), each motion waiting for the console's word
 (``ConfirmMotion``, the lab link's confirmation count). The process reports the outcome
 to the console on ``status`` before its first tick, and later the cause of each fault when it
 latches. Nothing here writes to disk or logs per tick.
@@ -39,6 +40,8 @@ from haptwin.control.arm_state import ArmMode, ArmState
 from haptwin.control.config import CouplingConfig
 from haptwin.control.drivers.errors import DriverError
 from haptwin.control.drivers.factory import make_driver
+from haptwin.control.drivers.grasp import open_hand
+from haptwin.control.drivers.libfranka_state import CLOCK_STOPPED
 from haptwin.control.dropped_commands import DroppingDriver, drops_from_env
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH, LabLink, Phase
@@ -50,11 +53,11 @@ from haptwin.control.latched import StopLatched
 from haptwin.control.limits import JointLimits
 from haptwin.control.model import ArmModel
 from haptwin.control.path_check import master_keepout
-from haptwin.control.realtime import fifo_priority
 from haptwin.control.safety import JOINT_MARGIN, Fault
 from haptwin.control.scripted_hand import ScriptedHandDriver, script_from_env
-from haptwin.control.startup import calibrate_at_rest
+from haptwin.control.startup import measure_at_rest
 from haptwin.errors import HaptwinError
+from haptwin.runtime.arm_realtime import prepare_realtime
 from haptwin.runtime.lab_commands import LabCommands
 from haptwin.runtime.lab_telemetry import fill_record, fill_row
 from haptwin.runtime.process import STOP_TICKS, ProcessConfig
@@ -125,6 +128,13 @@ def check_ready(name: str, state: ArmState) -> None:
         )
 
 
+def _innermost(driver):
+    """The robot's own driver under the test-only wrappers (``ScriptedHandDriver``, …)."""
+    while hasattr(driver, "_driver"):
+        driver = driver._driver
+    return driver
+
+
 def _connect(config: ArmProcessConfig):
     role = config.role
     # TEST ONLY: a scripted hand on the master (refused outside a test run).
@@ -135,19 +145,34 @@ def _connect(config: ArmProcessConfig):
         JointLimits.of(config.lab.arm(name).robot).apply_to(model)
     neutral = neutral_pose(config, models["slave"])
     JointLimits.of(config.lab.arm(role).robot).check_pose(neutral, JOINT_MARGIN, "neutral pose")
-    driver = make_driver(role, config.lab.arm(role), models[role])
+    driver = make_driver(role, config.lab.arm(role), models[role], config.lab.allow_no_rt)
     if drops is not None:  # next to the robot: what the hand writes is lost too
         driver = DroppingDriver(driver, drops)
     if hand is not None:
         driver = ScriptedHandDriver(driver, hand)
     check_ready(role, driver.first_state())
     payload = models["slave"].payload if role == "slave" else None
-    diff = driver.configure(config.lab.collision, payload)
-    noise = calibrate_at_rest(driver)  # the sensor at rest, before control starts
+    diff = driver.configure(config.lab.collision, payload, config.lab.arm(role).gravity)
+    noise, offset = measure_at_rest(driver)  # the sensor at rest, before control starts
+    _innermost(driver).tau_offset = offset  # removed from every later tau_J
+    arm = config.lab.arm(role)
+    gripper = open_hand(role, arm.robot, arm.address) if arm.hand else None
+    if gripper is not None:
+        gripper.check_now()  # a Franka Hand holding no peg refuses the start
+    realtime = prepare_realtime(
+        role,
+        config.lab.arm(role).cpu,
+        config.lab.allow_no_rt,
+        want_fifo=config.process.realtime_priority,
+    )
     driver.start()
-    info = {**driver.info(), "gravity_diff_nm": round(diff, 3)}
+    info = {**driver.info(), **realtime, "gravity_diff_nm": round(diff, 3)}
+    info["realtime_enforced"] = not config.lab.allow_no_rt
     info["noise_std_nm"] = [round(float(v) ** 0.5, 4) for v in noise.measurement]
-    return driver, neutral, info, models, noise
+    info["tau_offset_nm"] = [round(float(v), 4) for v in offset]
+    if gripper is not None:
+        info["grasp_width_mm"] = round(gripper.latest.width * 1000, 2)
+    return driver, neutral, info, models, noise, gripper
 
 
 def open_net_peer(config: ArmProcessConfig) -> NetPeer | None:
@@ -176,6 +201,25 @@ def _tell(pipe: Connection, message: object) -> None:
         pipe.send(message)
     except (BrokenPipeError, ConnectionResetError, EOFError, OSError):
         pass
+
+
+def _words(exc: BaseException) -> str:
+    """The library's own text of ``exc`` (its type's name when it has none)."""
+    return str(exc) or type(exc).__name__
+
+
+def _read(driver, last: ArmState | None, loop: ArmLoop) -> ArmState:
+    """The driver's next state. The drivers catch their library's exceptions themselves
+    (``drivers.fr3``, ``drivers.panda``); should one still escape, the last state stands
+    in with its clock stopped and the fault latches with the library's words, so that the
+    process ramps its arm down and stays up for a reset. With no state yet it re-raises."""
+    try:
+        return driver.read()
+    except Exception as exc:
+        if last is None:
+            raise
+        loop.latch(Fault.ARM_FAULT, f"{loop.role}: the library failed a read: {_words(exc)}")
+        return dataclasses.replace(last, errors=(*last.errors, CLOCK_STOPPED))
 
 
 def _ramp_down(loop: ArmLoop, ring: TelemetryRing, tick: int) -> int:
@@ -209,7 +253,7 @@ def arm_main(
     net: NetPeer | None = None
     try:
         net = open_net_peer(config)
-        driver, neutral, info, models, noise = _connect(config)
+        driver, neutral, info, models, noise, gripper = _connect(config)
         loop = ArmLoop(  # a descent the IK cannot follow is refused here
             role,
             driver,
@@ -226,7 +270,9 @@ def arm_main(
                 else None
             ),
         )
-    except HaptwinError as exc:
+    except Exception as exc:  # haptwin's refusals and the robot library's own errors
+        if not isinstance(exc, HaptwinError):
+            exc = DriverError(f"{role}: the robot's library refused the start-up: {_words(exc)}")
         record[RECORD["phase"]] = Phase.FAILED
         link.publish(role, record)
         if net is not None:
@@ -265,27 +311,28 @@ def arm_main(
     mirrored, followed_boot = -1, None
     loop.resets_seen = resets
     row = np.zeros(WIDTH)
-    # SCHED_FIFO when permitted: the loop blocks in the driver's read between ticks, so it
-    # never starves the machine, and nothing at normal priority delays its tick.
-    realtime = fifo_priority(50) if pc.realtime_priority else False
-    ring.state = ProcessState.RUNNING
-    _tell(
-        status,
-        {"ok": True, "role": role, "pid": os.getpid(), "realtime_priority": realtime, **info},
-    )
+    ring.state = ProcessState.RUNNING  # pinned, SCHED_FIFO, locked: arm_realtime
+    _tell(status, {"ok": True, "role": role, "pid": os.getpid(), **info})
     tick, stop_at, lost_at = 0, None, None
+    state: ArmState | None = None
     window_start, window_ticks, rate = time.monotonic(), 0, 0.0
     last_now: float | None = None
     reason = ""
     console_gone = False
     clock = time.perf_counter
+    if gripper is not None:
+        gripper.start()  # read at the hand's own rate; the tick takes its latest reading
     gc.collect()
     gc.disable()  # no collector pauses inside the loop
     try:
         while True:
-            state = driver.read()  # blocks until the robot's next state
+            state = _read(driver, state, loop)  # blocks until the robot's next state
             start = clock()
             now = time.monotonic()
+            if gripper is not None and Fault.GRASP_LOST not in loop.safety.faults:
+                lost = gripper.lost(now)
+                if lost:  # the peg dropped: a latched stop, and the live trial aborts
+                    loop.latch(Fault.GRASP_LOST, f"{role}: {lost}")
             if commands is not None and lab_commands is not None:
                 while not console_gone and commands.poll():
                     try:
@@ -354,7 +401,10 @@ def arm_main(
                         except DriverError as exc:
                             loop.reason = str(exc)
             tau = loop.step(state, peer, now)
-            driver.write(tau)
+            try:
+                driver.write(tau)
+            except Exception as exc:  # the drivers keep libfranka's errors; a last net
+                loop.latch(Fault.ARM_FAULT, f"{role}: the library failed a command: {_words(exc)}")
             if lab_commands is not None:
                 lab_commands.step_trial(
                     state.time,
@@ -390,7 +440,12 @@ def arm_main(
                 break
     finally:
         gc.enable()
-        driver.stop()
+        if gripper is not None:
+            gripper.stop()
+        try:
+            driver.stop()
+        except Exception as exc:  # the robot has stopped by itself: nothing more to end
+            _tell(status, {"reason": loop.reason or f"{role}: stop failed: {_words(exc)}"})
         ring.state = ProcessState.EXITED
         ring.close()
         link.close()

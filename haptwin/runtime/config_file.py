@@ -28,9 +28,15 @@ drives the robots instead of the simulation (``control.lab_config``)::
     keep_out = { min = [0.7, -1.0, -0.4], max = [2.0, 1.0, 2.0] }  # [m], master base
                                   # frame: the person's side, kept clear at start-up
     table_z = -0.1                # [m] top of the master's table (default: [layout]'s)
+    cpu = 2                       # optional: the CPU its arm process is pinned to
+    gravity = "check"             # check | robot | haptwin: whose g(q) (ArmSpec.gravity)
     [slave]
     robot = "fr3"
     address = "172.16.0.3"
+    cpu = 3
+    hand = true                   # a Franka Hand holds the peg: grasp checked each tick
+    [realtime]
+    allow_no_rt = false           # true only for franky-sim or a rehearsal (--allow-no-rt)
 
     [coupling.slave]              # gains (defaults: paper §IV)
     kp = [240, 240, 240, 240, 100, 60, 20]
@@ -86,7 +92,9 @@ from haptwin.control.config import (
     TorqueCouplingConfig,
 )
 from haptwin.control.lab_config import (
+    GRAVITY_SOURCES,
     KEEP_OUT_REACH_M,
+    MAX_CPU,
     ArmSpec,
     CollisionConfig,
     KeepOutBox,
@@ -110,7 +118,7 @@ from haptwin.task.layout import (
     TaskLayout,
 )
 
-_LAB = {"master", "slave", "collision", "startup", "payload", "link"}
+_LAB = {"master", "slave", "collision", "startup", "payload", "link", "realtime"}
 _TOP = {
     "seed",
     "autopilot",
@@ -347,7 +355,7 @@ def _payload(table: object) -> Payload:
 def _arm(table: object, where: str) -> ArmSpec:
     # the master's start-up moves are checked against its table and the person's side
     extra = {"keep_out", "table_z"} if where == "master" else set()
-    table = _only(table, {"robot", "address"} | extra, where)
+    table = _only(table, {"robot", "address", "cpu", "gravity", "hand"} | extra, where)
     for key in ("robot", "address"):
         if key not in table:
             raise ConfigError(f"{where}.{key}", f"is required in [{where}]")
@@ -361,6 +369,7 @@ def _arm(table: object, where: str) -> ArmSpec:
             min=v.numbers(f"{where}.keep_out.min", box["min"], 3, -reach, reach, unit="m"),
             max=v.numbers(f"{where}.keep_out.max", box["max"], 3, -reach, reach, unit="m"),
         )
+    cpu = table.get("cpu")
     return ArmSpec(
         robot=v.string(f"{where}.robot", table["robot"]),
         address=v.string(f"{where}.address", table["address"]),
@@ -370,6 +379,9 @@ def _arm(table: object, where: str) -> ArmSpec:
             if "table_z" not in table
             else v.number(f"{where}.table_z", table["table_z"], -0.4, 0.0, unit="m")
         ),
+        cpu=None if cpu is None else v.integer(f"{where}.cpu", cpu, 0, MAX_CPU),
+        gravity=v.string(f"{where}.gravity", table.get("gravity", "check"), GRAVITY_SOURCES),
+        hand=v.boolean(f"{where}.hand", table.get("hand", False)),
     )
 
 
@@ -387,7 +399,13 @@ def _lab(data: dict) -> LabConfig | None:
         startup=_build(StartupConfig, data.get("startup", {}), "startup"),
         payload=None if payload is None else _payload(payload),
         link=None if "link" not in data else _build(NetLinkConfig, data["link"], "link"),
+        allow_no_rt=_allow_no_rt(data.get("realtime", {})),
     )
+
+
+def _allow_no_rt(table: object) -> bool:
+    table = _only(table, {"allow_no_rt"}, "realtime")
+    return v.boolean("realtime.allow_no_rt", table.get("allow_no_rt", False))
 
 
 #: What ``--config FILE`` says in the help of every command that takes it.

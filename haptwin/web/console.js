@@ -15,6 +15,7 @@ const FAULT_WORDS = {
   peer_fault: "the other arm stopped",
   startup: "the start-up or the align phase failed (an arm not ready in time, a refused path, or the master moved while the slave aligned to it); reset to align again",
   link_delay: "the link between the arms became slower than 20 ms one way under joint torque coupling without passivity; set a passivity mode or another condition, then reset",
+  grasp_lost: "the Franka Hand dropped the peg (or stopped answering); the trial was aborted, its rows kept; grasp the peg again, then reset",
 };
 
 const live = {
@@ -251,6 +252,13 @@ async function pollHealth() {
     if (!alive) {
       const reason = control.reason || (control.exitcode != null ? `it exited with code ${control.exitcode}` : control.state || "");
       $("control_reason").textContent = reason ? `— ${reason}` : "";
+    }
+    if (control.realtime_enforced === false && !$("nort_banner")) {  // --allow-no-rt, in red
+      const nort = document.createElement("div");
+      nort.id = "nort_banner";
+      nort.className = "banner stopped";
+      nort.innerHTML = "<b>REAL TIME NOT ENFORCED</b> (--allow-no-rt): franky-sim or a rehearsal only, never with a person at the master.";
+      $("banners").prepend(nort);
     }
     const storage = h.storage;
     $("storage_banner").hidden = !storage || storage.ok !== false;

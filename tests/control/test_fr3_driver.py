@@ -5,28 +5,31 @@ import pytest
 
 from haptwin.control.arm_state import ArmMode
 from haptwin.control.drivers.errors import DriverError
-from haptwin.control.drivers.realtime_mode import OVERRIDE_ENV
 from haptwin.control.model import ArmModel
 from tests.control import fake_pylibfranka as fake
 
 
 @pytest.fixture
 def robot(monkeypatch):
-    monkeypatch.delenv(OVERRIDE_ENV, raising=False)
     fake.install(monkeypatch)
     return fake.Scripted
 
 
-def make_driver():
+def make_driver(allow_no_rt: bool = True):
+    """The FR3 driver; without real-time enforcement unless asked, since pytest does not
+    run at SCHED_FIFO."""
     from haptwin.control.drivers.fr3 import Fr3Driver
 
-    return Fr3Driver("master", "172.16.0.2", ArmModel())
+    return Fr3Driver("master", "172.16.0.2", ArmModel(), allow_no_rt=allow_no_rt)
 
 
-def test_control_starts_at_the_first_read_and_ends_with_motion_finished(robot):
-    driver = make_driver()
+def test_control_starts_at_the_first_read_and_ends_with_motion_finished(robot, monkeypatch):
+    import os
+
+    driver = make_driver(allow_no_rt=False)
     assert robot.realtime_config is fake.RealtimeConfig.kEnforce
     assert driver.info()["realtime"] == "enforced"
+    monkeypatch.setattr(os, "sched_getscheduler", lambda pid: os.SCHED_FIFO)  # as arm_realtime
     driver.start()
     assert robot.controls_started == 0  # set-up after start() costs the robot nothing
     for k in range(3):
@@ -65,21 +68,29 @@ def test_a_stop_after_a_reflex_sends_nothing_and_does_not_raise(robot):
     assert robot.received[-1].motion_finished
 
 
-def test_without_a_real_time_kernel_the_connection_says_how_to_fix_it(robot, monkeypatch):
+def test_without_a_real_time_kernel_the_connection_says_how_to_fix_it(robot):
     robot.realtime_kernel = False
     with pytest.raises(DriverError, match="PREEMPT_RT.*haptwin doctor --config") as err:
-        make_driver()
-    assert OVERRIDE_ENV in str(err.value)
+        make_driver(allow_no_rt=False)
+    assert "--allow-no-rt" in str(err.value)
 
 
-def test_the_development_override_connects_without_real_time_and_says_so_loudly(
-    robot, monkeypatch, capsys
-):
+def test_enforced_real_time_refuses_torque_control_outside_sched_fifo(robot, monkeypatch):
+    import os
+
+    driver = make_driver(allow_no_rt=False)
+    monkeypatch.setattr(os, "sched_getscheduler", lambda pid: os.SCHED_OTHER)
+    with pytest.raises(DriverError, match="does not run at SCHED_FIFO"):
+        driver.start()
+    driver.read()  # nothing was armed: no torque control began
+    assert robot.controls_started == 0
+
+
+def test_allow_no_rt_connects_without_real_time_and_says_so_loudly(robot, capsys):
     robot.realtime_kernel = False
-    monkeypatch.setenv(OVERRIDE_ENV, "1")
-    driver = make_driver()
+    driver = make_driver(allow_no_rt=True)
     assert robot.realtime_config is fake.RealtimeConfig.kIgnore
-    assert "IGNORED" in driver.info()["realtime"]
+    assert "NOT enforced" in driver.info()["realtime"]
     assert "NOT enforced" in capsys.readouterr().err
 
 
@@ -147,3 +158,54 @@ def test_the_filter_is_calibrated_from_the_sensor_at_rest_and_refused_when_the_a
     robot.dq = [0.0, 0.0, 0.05, 0.0, 0.0, 0.0, 0.0]
     with pytest.raises(ConfigError, match="joint 3 moved at 0.050 rad/s"):
         calibrate_at_rest(driver)
+
+
+def test_gravity_disagreement_of_1_nm_refuses_start_up_naming_the_joint(robot):
+    from haptwin.control.lab_config import CollisionConfig
+
+    driver = make_driver()
+    ours = driver.model._model.gravity
+    robot.q = [0.0, 0.3, 0.0, -2.0, 0.0, 2.3, 0.785]
+    robot.gravity = lambda q: ours(q) + np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    expected = ours(np.array(robot.q))[2]
+    with pytest.raises(DriverError, match="joint 3") as err:
+        driver.configure(CollisionConfig(), None)
+    assert f"robot {expected + 1.0:.3f} N·m, haptwin {expected:.3f} N·m" in str(err.value)
+    assert 'gravity = "robot"' in str(err.value)  # and how to name the model instead
+    assert not driver.model.use_robot and robot.controls_started == 0
+    # 0.4 N·m apart is the same robot: its gravity is used
+    robot.gravity = lambda q: ours(q) + 0.4
+    assert driver.configure(CollisionConfig(), None) == pytest.approx(0.4)
+    assert driver.model.use_robot
+    # the lab file names the model: used without the check, the difference still reported
+    robot.gravity = None  # all zeros, as franky-sim's
+    assert driver.configure(CollisionConfig(), None, gravity="haptwin") > 1.0
+    assert not driver.model.use_robot and driver.info()["gravity"] == "haptwin"
+
+
+def test_reflex_in_destructor_path_never_reached_and_the_control_lock_is_freed(robot):
+    """libfranka's ``~ActiveControl`` runs ``cancelMotion`` for an unfinished control, and
+    for a motion a reflex aborted that throws in the destructor (the process terminates).
+    The driver finishes every control it lets go, so recovery finds the lock free."""
+    import gc
+
+    driver = make_driver()
+    driver.start()
+    robot.reflex_after = 3
+    for _ in range(3):
+        driver.read()
+        driver.write(np.zeros(7))
+    state = driver.read()  # readOnce raises: the control is aborted, not finished
+    gc.collect()
+    assert robot.terminations == 0 and robot.locked == 0
+    assert "joint_reflex" in state.errors
+    assert "motion aborted by reflex" in driver.control_error  # libfranka's own words
+    driver.stop()  # nothing left to end, nothing raised
+    driver.recover()  # automaticErrorRecovery needs the control lock: it is free
+    assert robot.recoveries == 1 and driver.read().mode is ArmMode.MOVE
+    # a stop whose last read meets a reflex finishes the dead control as well
+    robot.reflex_after = 0
+    driver.stop()
+    gc.collect()
+    assert robot.terminations == 0 and robot.locked == 0
+    assert robot.controls_started == 2

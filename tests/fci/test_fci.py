@@ -18,10 +18,10 @@ import pytest
 from haptwin.control.config import CouplingConfig, SafetyConfig
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import FAULT_BITS, field, unbits
-from haptwin.control.lab_config import ArmSpec, LabConfig, StartupConfig
+from haptwin.control.lab_config import StartupConfig
 from haptwin.runtime.lab_supervisor import LabSupervisor
 from haptwin.runtime.process import ProcessConfig
-from tests.fci.lab_steps import couple
+from tests.fci.lab_steps import couple, franky_lab
 
 pytestmark = pytest.mark.fci
 
@@ -67,9 +67,9 @@ def wait_for(predicate, timeout: float, period: float = 0.1) -> bool:
 
 @pytest.fixture(scope="module")
 def lab(robot):
-    config = LabConfig(
-        ArmSpec("fr3", "127.0.0.1"),
-        ArmSpec("fr3", "127.0.0.2"),
+    config = franky_lab(
+        "127.0.0.1",
+        "127.0.0.2",
         startup=StartupConfig(neutral_q=NEUTRAL_Q, lost_command_s=FRANKY_SIM_LOST_S),
     )
     supervisor = LabSupervisor(franky_sim_process(), config)
@@ -98,8 +98,14 @@ def faults(lab) -> dict[str, list[str]]:
 def test_both_arms_connect_move_to_neutral_align_and_couple(lab):
     info = lab.arm_info
     assert info["master"]["robot"] == info["slave"]["robot"] == "fr3"
-    # franky-sim's model answers g(q) = 0: the driver must notice and use ours.
+    # franky-sim's model answers g(q) = 0: the lab names ours, the difference is reported.
     assert info["slave"]["gravity"] == "haptwin" and info["slave"]["gravity_diff_nm"] > 6
+    # run without real time (allow_no_rt), and said so: the drivers, and the console's
+    # status that shows it in red
+    assert all("NOT enforced" in a["realtime"] for a in info.values())
+    assert all(a["realtime_enforced"] is False for a in info.values())
+    assert lab.status()["realtime_enforced"] is False
+    assert all(len(a["tau_offset_nm"]) == 7 for a in info.values())  # measured at rest
     assert couple(lab, 60), why(lab)
     assert faults(lab) == {"master": [], "slave": []}
     row = lab.reader().latest()
