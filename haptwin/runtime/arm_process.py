@@ -166,6 +166,7 @@ def write_link_stats(record: np.ndarray, net: NetPeer) -> np.ndarray:
     record[RECORD["link_delay"]] = net.stats.delay_s
     record[RECORD["link_jitter"]] = net.stats.jitter_s
     record[RECORD["link_loss"]] = net.stats.loss
+    record[RECORD["link_refused"]] = net.refusals
     return record
 
 
@@ -254,7 +255,7 @@ def arm_main(
     # that followed its own console's count would be out of step with it).
     remote = config.lab.link is not None and config.lab.link.here != "both"
     follow_resets = remote and role == "slave"
-    mirrored, followed_boot = -1, None
+    mirrored, followed_session = -1, None
     loop.resets_seen = resets
     row = np.zeros(WIDTH)
     # SCHED_FIFO when permitted: the loop blocks in the driver's read between ticks, so it
@@ -336,8 +337,8 @@ def arm_main(
                     link.publish(peer_role, peer)
                 if follow_resets and peer is not None:
                     theirs = int(peer[RECORD["resets_seen"]])
-                    if net.peer_boot != followed_boot:  # a master process (re)started
-                        followed_boot, resets = net.peer_boot, theirs
+                    if net.sessions != followed_session:  # a master process (re)started
+                        followed_session, resets = net.sessions, theirs
                         loop.resets_seen = theirs  # in step with it; no stop is cleared
                     elif theirs > resets and stop_at is None:  # the master's console's reset
                         resets = theirs

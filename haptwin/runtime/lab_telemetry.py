@@ -89,7 +89,7 @@ def fill_row(
         row[_SL[f"faults_{suffix}"]] = rec[RECORD["faults"]]
         row[_SL[f"errors_{suffix}"]] = rec[RECORD["errors"]]
         row[_SL[f"phase_{suffix}"]] = rec[RECORD["phase"]]
-        for name in ("delay", "jitter", "loss"):
+        for name in ("delay", "jitter", "loss", "refused"):
             row[_SL[f"link_{name}_{suffix}"]] = rec[RECORD[f"link_{name}"]]
     master = loop.side if isinstance(loop.side, MasterSide) else None
     out = loop.output if isinstance(loop.output, MasterOutput) else None

@@ -1,4 +1,5 @@
-"""The key that signs the network link's messages (``control.ipc.net_peer``).
+"""The lab's link key, from which each network link session's key is derived
+(``control.ipc.link_session``).
 
 Both hosts of a lab hold the same key: in the file ``[link] key_file`` names, else in
 ``$HAPTWIN_LINK_KEY``, as hexadecimal digits (``python -c "import secrets;
@@ -12,7 +13,7 @@ import os
 import secrets
 from pathlib import Path
 
-from haptwin.control.ipc.net_peer import KEY_MIN_BYTES
+from haptwin.control.ipc.link_session import KEY_MIN_BYTES
 from haptwin.control.lab_config import NetLinkConfig
 from haptwin.errors import ConfigError
 

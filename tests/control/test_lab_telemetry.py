@@ -56,3 +56,32 @@ def test_each_arms_phase_reaches_the_row_from_its_record(loop):
         Phase.COUPLED,
         Phase.ALIGN,
     )
+
+
+def test_each_ends_link_refusals_reach_the_row_and_the_consoles_state_by_reason(loop):
+    from haptwin.control.ipc.link_session import LinkEnd
+    from haptwin.runtime.arm_process import write_link_stats
+    from haptwin.server.state_view import row_state
+
+    end = LinkEnd("master", bytes(range(32)))
+    assert not end.accept(b"")  # malformed
+    for message in LinkEnd("slave", bytes(32)).outgoing(np.zeros(RECORD_WIDTH)):
+        assert not end.accept(message)  # a hello signed with another key
+    own = write_link_stats(np.zeros(RECORD_WIDTH), end)
+    peer = np.zeros(RECORD_WIDTH)
+    peer[RECORD["link_refused"]] = [0, 0, 50, 3]  # the slave's end, in its record
+    row = fill_row(np.zeros(WIDTH), loop, own, peer, 0)
+    assert list(field(row, "link_refused_m")) == [1, 1, 0, 0]
+    refused = row_state(row)["link"]["refused"]
+    assert refused["master"] == {
+        "malformed": 1,
+        "bad_signature": 1,
+        "other_session": 0,
+        "replayed": 0,
+    }
+    assert refused["slave"] == {
+        "malformed": 0,
+        "bad_signature": 0,
+        "other_session": 50,
+        "replayed": 3,
+    }

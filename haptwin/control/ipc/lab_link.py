@@ -29,7 +29,7 @@ import numpy as np
 from haptwin.errors import HaptwinError
 
 MAGIC = 0x4C41424C  # "LABL"
-VERSION = 4
+VERSION = 5
 ROLES = ("master", "slave")
 
 #: (name, width) of a side's record, in order.
@@ -58,6 +58,7 @@ RECORD_FIELDS: tuple[tuple[str, int], ...] = (
     ("link_delay", 1),  # the network link as this arm received it (net_peer): delay [s],
     ("link_jitter", 1),  # its jitter [s]
     ("link_loss", 1),  # and the fraction lost; 0 over shared memory
+    ("link_refused", 4),  # the messages it refused, by layout.LINK_REFUSALS reason
 )
 RECORD_WIDTH = sum(w for _, w in RECORD_FIELDS)
 _starts = np.cumsum([0] + [w for _, w in RECORD_FIELDS]).tolist()

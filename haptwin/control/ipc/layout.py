@@ -71,6 +71,8 @@ FIELDS: tuple[tuple[str, int], ...] = (
     ("link_delay_s", 1),  # the same for master → slave, measured at the slave
     ("link_jitter_s", 1),
     ("link_loss_s", 1),
+    ("link_refused_m", 4),  # network link messages the master's end refused, by LINK_REFUSALS
+    ("link_refused_s", 4),  # the same at the slave's end (counts since its process started)
     # -- passivity per joint (control.passivity): zeros when off ------------------------
     ("energy_obs_m", 7),  # master port's observed energy [J] (TDPA: W; two-layer: tank level)
     ("energy_obs_s", 7),  # slave port's observed energy [J]
@@ -95,6 +97,14 @@ FAULT_BITS = (
     "arm_fault",
     "peer_fault",
     "startup",
+)
+#: Why a network link end refused a message (``control.ipc.link_session``), in the order
+#: of the ``link_refused_*`` columns.
+LINK_REFUSALS = (
+    "malformed",  # wrong size, magic, version or sender role
+    "bad_signature",  # its signature does not verify: not made with the lab's key
+    "other_session",  # of no session this end has open: a recorded earlier session
+    "replayed",  # a sequence number not above the newest taken: this session's own, again
 )
 ERROR_BITS = (
     "joint_position_limits_violation",
