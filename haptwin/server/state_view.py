@@ -9,6 +9,7 @@ from haptwin.control.ipc.layout import (
     CONDITION_CODES,
     ERROR_BITS,
     FAULT_BITS,
+    LINK_REFUSALS,
     TrialState,
     field,
     unbits,
@@ -29,6 +30,12 @@ def _segment(row: np.ndarray) -> str | None:
 def _phase(row: np.ndarray, name: str) -> str:
     code = int(field(row, name))
     return Phase(code).label if code in Phase._value2member_map_ else "unknown"
+
+
+def _refused(row: np.ndarray, suffix: str) -> dict[str, int]:
+    """The network link's refusals at one receiving end, by ``LINK_REFUSALS`` reason."""
+    counts = field(row, f"link_refused_{suffix}")
+    return {name: int(n) for name, n in zip(LINK_REFUSALS, counts, strict=True)}
 
 
 def _per_side(row: np.ndarray, name: str, scale: float) -> dict:
@@ -95,6 +102,8 @@ def row_state(row: np.ndarray) -> dict:
             "delay_ms": _per_side(row, "link_delay", 1000.0),
             "jitter_ms": _per_side(row, "link_jitter", 1000.0),
             "loss": _per_side(row, "link_loss", 1.0),
+            # network link messages each receiving end refused, by reason (link_session)
+            "refused": {"master": _refused(row, "m"), "slave": _refused(row, "s")},
             "energy_observed_min_j": {
                 "master": round(float(field(row, "energy_obs_m").min()), 6),
                 "slave": round(float(field(row, "energy_obs_s").min()), 6),

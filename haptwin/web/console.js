@@ -65,12 +65,22 @@ function showLink(link) {
   const j = (v) => `${(Math.abs(v) < 5e-4 ? 0 : v).toFixed(3)} J`;  // no "-0.000"
   $("link_measured").textContent = `measured delay: ${side(link.delay_ms, ms)}; jitter: ${side(link.jitter_ms, ms)}; `
     + `loss: ${side(link.loss, pct)}; lowest observed energy: ${side(link.energy_observed_min_j, j)}; `
-    + `dissipated: ${side(link.energy_dissipated_j, j)}`;
+    + `dissipated: ${side(link.energy_dissipated_j, j)}`
+    + (link.refused ? `; refused: ${side(link.refused, refusals)}` : "");
+}
+
+// A network link end's refused messages: the total, then each reason that counts any.
+function refusals(byReason) {
+  const counts = Object.entries(byReason).filter(([, n]) => n > 0);
+  const total = counts.reduce((sum, [, n]) => sum + n, 0);
+  return counts.length ? `${total} (${counts.map(([why, n]) => `${why} ${n}`).join(", ")})` : "0";
 }
 
 function showLinkSettings(settings) {
-  if (!settings) {  // real arms: no simulated link
-    $("link_panel").hidden = true;
+  if (!settings) {  // real arms: no simulated link to set, the network link's figures
+    document.querySelectorAll("#link_panel label, #link_apply").forEach((e) => { e.style.display = "none"; });
+    $("link_title").textContent = "Network link";
+    $("link_title").title = "the link between the arm processes as each receiving end measured it, and the messages each end refused (forged, of another session, or replayed)";
     return;
   }
   $("link_delay").value = settings.delay_ms;
