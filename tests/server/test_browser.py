@@ -274,6 +274,8 @@ def test_the_network_link_panel_sets_the_link_and_shows_what_the_sides_measure(b
             "document.getElementById('link_measured').textContent"
             ".includes('measured delay: master 40.0 ms · slave 40.0 ms')"
         )
+        # the network link's refusals: none in simulation (a real link's ends count them)
+        assert "refused: master 0 · slave 0" in page.text_content("#link_measured")
         assert _api(console, "GET", "/link")["settings"]["passivity"] == "tdpa"
         page.screenshot(path=str(OUT / "link_panel.png"), timeout=SHOT_MS)
         page.fill("#link_loss", "0.9")  # past the bound: refused in plain words, nothing changes
