@@ -29,7 +29,7 @@ import numpy as np
 from haptwin.errors import HaptwinError
 
 MAGIC = 0x4C41424C  # "LABL"
-VERSION = 6
+VERSION = 7
 ROLES = ("master", "slave")
 
 #: (name, width) of a side's record, in order.
@@ -66,6 +66,7 @@ RECORD_FIELDS: tuple[tuple[str, int], ...] = (
     ("energy_diss", 7),
     ("saturation", 1),  # the slave: Saturation bits of its reference this tick
     ("saturation_count", 1),  # the slave: ticks it saturated since its process started
+    ("link_refused", 4),  # the messages it refused, by layout.LINK_REFUSALS reason
 )
 RECORD_WIDTH = sum(w for _, w in RECORD_FIELDS)
 _starts = np.cumsum([0] + [w for _, w in RECORD_FIELDS]).tolist()
