@@ -37,6 +37,7 @@ from haptwin.runtime.arm_process import ArmProcessConfig, arm_main
 from haptwin.runtime.link_key import link_key
 from haptwin.runtime.process import ProcessConfig
 from haptwin.runtime.supervisor import (
+    ESTOP_POLL_S,
     HEARTBEAT_FIFO,
     HEARTBEAT_NICE,
     HEARTBEAT_S,
@@ -285,8 +286,7 @@ class LabSupervisor:
         if self.link is None:
             raise ControlProcessDown("no arm process was started")
         if isinstance(command, cmd.EStop):
-            self.link.estop()
-            return cmd.Reply(0, True)
+            return self.estop(timeout)
         master_here = "master" in self.roles
         if isinstance(command, cmd.Reset):
             if not master_here:
@@ -325,6 +325,38 @@ class LabSupervisor:
         if not reply.ok:
             raise rejected(reply)
         return reply
+
+    def estop(self, timeout: float = 2.0) -> cmd.Reply:
+        """Latch the damped stop on both arms through the lab link's e-stop count (no
+        lock, no pipe: it works with either arm's process gone), then wait until the
+        record of each arm whose process runs here shows it, at most ``timeout`` [s].
+        Always ok: the count is written, and an arm that does not show the latch in
+        time is named in ``data["not_shown"]`` (its own watchdog stops it when it has
+        lost the link). ``data["tick"]``: the tick of the record in which the master's
+        arm (else the slave's) was seen latched."""
+        link = self.link
+        if link is None:
+            raise ControlProcessDown("no arm process was started")
+        link.estop()
+        deadline = time.monotonic() + timeout
+        ticks: dict[str, int] = {}
+        waiting = [r for r in self.roles if r in self.processes]
+        while waiting:
+            for role in list(waiting):
+                record = link.read(role)
+                if record is not None and "estop" in unbits(record[RECORD["faults"]], FAULT_BITS):
+                    ticks[role] = int(record[RECORD["tick"]])
+                    waiting.remove(role)
+                elif not self.processes[role].is_alive():
+                    waiting.remove(role)
+            if not waiting or time.monotonic() > deadline:
+                break
+            time.sleep(ESTOP_POLL_S)
+        data: dict = {"not_shown": waiting}
+        first = next((ticks[r] for r in ROLES if r in ticks), None)
+        if first is not None:
+            data["tick"] = first
+        return cmd.Reply(0, True, data=data)
 
     def _confirm(self, motion: Motion) -> cmd.Reply:
         """The operator's word for ``motion``, to both arms through the link; refused

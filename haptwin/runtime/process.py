@@ -1,7 +1,8 @@
 """The control process: the 1 kHz loop that owns the arms.
 
-Per tick: wait for the deadline (live) or not (batch), drain the command pipe, run
-the session's tick (read, both sides, safety, command, step), fill the loop-health
+Per tick: wait for the deadline (live) or not (batch), drain the command pipe, act on
+a change of the ring's e-stop word (``TelemetryRing.estop``), run the session's tick
+(read, both sides, safety, command, step), fill the loop-health
 columns and publish the row to the telemetry ring. A ``Reset`` or ``StartTrial``
 (``REBUILDS``) runs in steps of a few hundred µs, one after each tick's row, in its
 slack; the commands behind it wait, and an E-STOP cancels it and acts at once.
@@ -211,6 +212,9 @@ def control_main(
     )
     stop_at: int | None = None
     lost_at: float | None = None
+    # The last e-stop a loop acted on: a press during start-up (or while a lost process
+    # was being replaced) is acted on at the first tick.
+    estops = ring.estops_seen
     console_gone = False
 
     def ramp_down() -> int:
@@ -309,6 +313,12 @@ def control_main(
                     rebuild[:] = [envelope, session.rebuild_steps(envelope.command)]
                 else:
                     _send(replies, replied(envelope, lambda e=envelope: session.apply(e.command)))
+            if ring.estops != estops:  # the console's e-stop word: no pipe, no lock
+                estops = ring.estops
+                if stop_at is None:  # else the ending's ramp holds the e-stop already
+                    cancel_rebuild("interrupted by the E-STOP")
+                    session.apply(cmd.EStop())
+                ring.ack_estop(estops, session.tick_count)
             if signals.requested and stop_at is None:
                 stop_at = ramp_down()
             if stop_at is not None:  # nothing may lift the stop of a process that ends

@@ -33,6 +33,8 @@ HEARTBEAT_S = 0.2
 #: The heartbeat thread's SCHED_FIFO priority (below the loop's 50) and fallback nice
 #: value: a console starved by a loaded machine must not look dead to its loop.
 HEARTBEAT_FIFO, HEARTBEAT_NICE = 5, -5
+#: How often [s] an e-stop looks whether the loop has acted on it (a tick is 1 ms).
+ESTOP_POLL_S = 0.0002
 
 
 class ControlProcessDown(HaptwinError):
@@ -124,6 +126,9 @@ class ControlSupervisor:
         self.info: dict = {}
         self._ids = itertools.count(1)
         self._lock = threading.RLock()
+        #: Taken only around raising the ring's e-stop word (``estop``), never while
+        #: waiting: no command, reader or stream holds it.
+        self._estop_lock = threading.Lock()
         self._beating = threading.Event()
         self._beat_thread: threading.Thread | None = None
         self._commands = self._replies = None
@@ -256,8 +261,35 @@ class ControlSupervisor:
 
     # -- commands --------------------------------------------------------------------
 
+    def estop(self, timeout: float = 2.0) -> cmd.Reply:
+        """Latch the damped stop on both arms through the ring's e-stop word
+        (``TelemetryRing.estop``), not the command pipe: no command in flight (a reset
+        or a trial start waits for its reply under the command lock) and no other work
+        of the console delays it. Returns once the loop has acted on it, with the tick
+        whose telemetry row first shows the latch; ``ControlProcessDown`` when no
+        control process runs, or none acts on it within ``timeout`` [s]."""
+        ring = self.ring
+        if ring is None or ring.closed or not self.alive:
+            raise ControlProcessDown(self._down_reason())
+        with self._estop_lock:
+            count = ring.estop()
+        deadline = time.monotonic() + timeout
+        while True:
+            if ring.closed:
+                raise ControlProcessDown(self._down_reason())
+            if ring.estops_seen >= count:
+                return cmd.Reply(0, True, data={"tick": ring.estop_tick})
+            if not self.alive:
+                raise ControlProcessDown(self._down_reason())
+            if time.monotonic() > deadline:
+                raise ControlProcessDown("the control process did not take the e-stop in time")
+            time.sleep(ESTOP_POLL_S)
+
     def send(self, command: object, timeout: float = 2.0) -> cmd.Reply:
-        """Send one command and wait for its reply; raises ``CommandRejected`` on refusal."""
+        """Send one command and wait for its reply; raises ``CommandRejected`` on refusal.
+        An ``EStop`` goes through the ring's e-stop word (``estop``)."""
+        if isinstance(command, cmd.EStop):
+            return self.estop(timeout)
         with self._lock:
             if not self.alive:
                 raise ControlProcessDown(self._down_reason())

@@ -8,7 +8,11 @@ overwritten meanwhile, or that were overwritten before the reader came, are repo
 as lost (the reader was lapped) instead of being returned.
 
 The header also carries the console's heartbeat (so that the loop notices a dead
-console), the control process's pid and state, and the loop's lateness histogram.
+console), the control process's pid and state, the loop's lateness histogram, and the
+console's e-stop word: a count the console raises (``estop``) and the loop acts on when
+it changes, writing back the count it acted on and the tick whose row first shows the
+latch (``ack_estop``). No lock and no pipe stands between a press and the loop, as with
+the lab link's e-stop count (``lab_link``).
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ _FLOAT_HEADER = 32
 _HEADER_BYTES = 8 * (_INT_HEADER + _FLOAT_HEADER)
 # int header slots
 _MAGIC, _VERSION, _WIDTH, _CAPACITY, _SEQ, _PID, _STATE = range(7)
+_ESTOPS, _ESTOPS_SEEN, _ESTOP_TICK = 7, 8, 9
 # float header slots
 _HEARTBEAT = 0
 _HISTOGRAM = 1  # .. 1 + len(LATENESS_BINS_US)
@@ -166,6 +171,35 @@ class TelemetryRing:
         """Seconds since the console's last heartbeat (inf before the first)."""
         beat = float(self._float[_HEARTBEAT])
         return time.monotonic() - beat if beat > 0 else float("inf")
+
+    # -- the console's e-stop word ---------------------------------------------------
+
+    def estop(self) -> int:
+        """Ask the loop for a latched damped stop (called by the console); the count to
+        wait for in ``estops_seen``."""
+        self._int[_ESTOPS] += 1
+        return int(self._int[_ESTOPS])
+
+    @property
+    def estops(self) -> int:
+        """E-stops the console asked for since the ring was created."""
+        return int(self._int[_ESTOPS])
+
+    def ack_estop(self, count: int, tick: int) -> None:
+        """The loop acted on e-stop ``count``: rows from ``tick`` on show the latch
+        (called by the loop; the tick is written first, so a reader of the count finds it)."""
+        self._int[_ESTOP_TICK] = tick
+        self._int[_ESTOPS_SEEN] = count
+
+    @property
+    def estops_seen(self) -> int:
+        """The e-stop count the loop last acted on."""
+        return int(self._int[_ESTOPS_SEEN])
+
+    @property
+    def estop_tick(self) -> int:
+        """The tick whose row first showed the e-stop the loop last acted on."""
+        return int(self._int[_ESTOP_TICK])
 
     def histogram(self) -> dict[str, int]:
         """Lateness histogram: bin label → ticks."""
