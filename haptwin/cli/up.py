@@ -203,6 +203,7 @@ def main(args: argparse.Namespace) -> int:
             host="127.0.0.1",
             data_dir=args.data,
             db_path=args.db,
+            stream_clients=settings.stream_clients,
         )
         host = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
         print(f"haptwin console: http://{host}:{args.port}/?token={token}", flush=True)

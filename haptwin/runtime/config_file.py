@@ -47,6 +47,8 @@ drives the robots instead of the simulation (``control.lab_config``)::
     key_file = "link.key"         # the link key (>= 32 hex digits); default $HAPTWIN_LINK_KEY
     [layout]                      # task layout fields, e.g. table_height = -0.1,
     start_hole = { xy = [0.5, -0.3] }   # start_hole, finish_hole, puck, peg as tables
+    [console]
+    stream_clients = 16           # telemetry stream clients served at once (1-1000)
 
 Every value is checked as the API checks it, typed first (``runtime.config_values``):
 an unknown key, a value of the wrong type or shape, one outside its range or an
@@ -103,6 +105,11 @@ from haptwin.task.layout import (
 
 _LAB = {"master", "slave", "collision", "startup", "payload", "link"}
 _TOP = {"seed", "autopilot", "overrun", "coupling", "obstacles", "limits", "layout"} | _LAB
+_TOP |= {"console"}  # the console's own table (``_console``)
+#: Telemetry stream clients the console serves at once by default (``server.stream_hub``),
+#: and the most a file may ask for.
+STREAM_CLIENTS = 16
+STREAM_CLIENTS_MAX = 1000
 _COUPLING = {"condition", "weights", "fixture", "slave", "position", "torque", "master_cap"}
 _LIMITS = {"tau_max", "rate_max", "watchdog_s", "stop_damping"}
 _OBSTACLE = {"name", "x", "y", "radius", "height"}
@@ -373,11 +380,14 @@ class Settings:
             whether the simulated operator drives.
         lab: the two real arms, ``None`` for the simulation.
         path: the file read, ``None`` for the defaults.
+        stream_clients: the console's telemetry stream clients served at once; one
+            more is refused (``[console] stream_clients``).
     """
 
     process: ProcessConfig = dataclasses.field(default_factory=ProcessConfig)
     lab: LabConfig | None = None
     path: Path | None = None
+    stream_clients: int = STREAM_CLIENTS
 
     @property
     def sim(self) -> SimConfig:
@@ -406,8 +416,9 @@ def load_settings(path: Path | None) -> Settings:
     naming the key for a missing file, an unknown key or a bad value."""
     if path is None:
         return Settings()
-    process, lab = load_config(path)
-    return Settings(process=process, lab=lab, path=Path(path))
+    data = _read(path)
+    process, lab = _checked(data, path)
+    return Settings(process=process, lab=lab, path=Path(path), stream_clients=_console(data))
 
 
 def load_process_config(path: Path) -> ProcessConfig:
@@ -418,15 +429,29 @@ def load_process_config(path: Path) -> ProcessConfig:
 
 def load_config(path: Path) -> tuple[ProcessConfig, LabConfig | None]:
     """The configuration ``path`` describes, and its lab (``None``: the simulation)."""
+    return _checked(_read(path), path)
+
+
+def _read(path: Path) -> dict:
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise ConfigError("config", f"no such file: {path}") from None
     except IsADirectoryError:
         raise ConfigError("config", f"{path} is a folder, not a TOML file") from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise ConfigError("config", f"{path} is not a readable TOML file: {exc}") from None
+
+
+def _console(data: dict) -> int:
+    """``[console] stream_clients`` (the default without it)."""
+    table = _only(data.get("console", {}), {"stream_clients"}, "console")
+    value = table.get("stream_clients", STREAM_CLIENTS)
+    return v.integer("console.stream_clients", value, 1, STREAM_CLIENTS_MAX)
+
+
+def _checked(data: dict, path: Path) -> tuple[ProcessConfig, LabConfig | None]:
     try:
         return _parse(data)
     except ConfigError:
@@ -437,6 +462,7 @@ def load_config(path: Path) -> tuple[ProcessConfig, LabConfig | None]:
 
 def _parse(data: dict) -> tuple[ProcessConfig, LabConfig | None]:
     _only(data, _TOP, "config")
+    _console(data)  # the console's own table: checked here too, read by load_settings
     sim = SimConfig()
     if "seed" in data:
         sim = dataclasses.replace(sim, seed=v.integer("seed", data["seed"], 0, 2**32 - 1))

@@ -21,6 +21,7 @@ from pathlib import Path
 from fastapi import FastAPI
 
 from haptwin.errors import HaptwinError
+from haptwin.runtime.config_file import STREAM_CLIENTS
 from haptwin.runtime.supervisor import ControlSupervisor
 from haptwin.server.console import Console
 from haptwin.server.guard import ConsoleGuard
@@ -38,15 +39,17 @@ def create_app(
     host: str = "127.0.0.1",
     data_dir: Path | None = None,
     db_path: Path | None = None,
+    stream_clients: int = STREAM_CLIENTS,
 ) -> FastAPI:
     """The console app around a started ``supervisor``.
 
     ``view``: ``False`` for no 3D view, ``True`` for one on any free port, or its port.
     ``data_dir``: where the study database, trial recordings and reports live; ``None``
     runs without recording or studies. ``db_path``: the study database elsewhere than
-    ``data_dir/haptwin-study.sqlite``.
+    ``data_dir/haptwin-study.sqlite``. ``stream_clients``: the telemetry stream's
+    clients served at once (``[console] stream_clients``).
     """
-    console = Console(supervisor, token, None, data_dir, db_path)
+    console = Console(supervisor, token, None, data_dir, db_path, stream_clients)
     if view is not False:
         console.view = SceneView(
             console.reader.latest,

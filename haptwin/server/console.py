@@ -1,5 +1,5 @@
 """What the console's routes share: the supervisor, a telemetry reader, the obstacles,
-the recorder, the study desk and the 3D view."""
+the recorder, the study desk, the telemetry stream's hub and the 3D view."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ from fastapi import (
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import TrialState, field
 from haptwin.errors import HaptwinError
+from haptwin.runtime.config_file import STREAM_CLIENTS
 from haptwin.runtime.supervisor import (
     CommandRejected,
     ControlProcessDown,
@@ -25,6 +26,7 @@ from haptwin.server.auth import token_matches
 from haptwin.server.page_visibility import PageVisibility
 from haptwin.server.scene_view import SceneView, view_key_matches
 from haptwin.server.state_view import row_state
+from haptwin.server.stream_hub import StreamHub
 from haptwin.server.study_desk import StudyDesk
 from haptwin.study.db import DB_NAME, Database
 from haptwin.study.db import resolve as resolve_db
@@ -45,6 +47,7 @@ class Console:
         view: SceneView | None,
         data_dir: Path | None = None,
         db_path: Path | None = None,
+        stream_clients: int = STREAM_CLIENTS,
     ) -> None:
         self.supervisor = supervisor
         self.study: StudyDesk | None = None
@@ -68,6 +71,8 @@ class Console:
         #: The open pages and which are on screen (their streams say so).
         self.pages = PageVisibility()
         self.reader = supervisor.reader()
+        #: The telemetry stream's frames, built once for all its clients.
+        self.stream = StreamHub(self.stream_frame, max_clients=stream_clients)
         layout = supervisor.config.sim.scene.layout
         self.obstacles = {
             o.name: s.ObstacleOut(
@@ -85,6 +90,16 @@ class Console:
         self.layout = layout
         self.fixture_distance = supervisor.config.coupling.fixture.distance
         self.refresh_view()
+
+    def stream_frame(self) -> dict:
+        """One message of the telemetry stream: the newest row's state, whether the
+        control process lives, the trial and the obstacles (``routes.stream``)."""
+        row = self.reader.latest()
+        message = row_state(row) if row is not None else {}
+        message["control_alive"] = self.supervisor.alive
+        message["trial"] = self.trial_info(message.get("trial_id", 0))
+        message["obstacles"] = [o.model_dump() for o in list(self.obstacles.values())]
+        return message
 
     def trial_info(self, trial_id: int) -> dict | None:
         """What the page shows about control trial ``trial_id``: the console's record of
@@ -209,7 +224,9 @@ class Console:
         )
 
     def close(self) -> None:
-        """Stop recording (a trial still open is kept, closed as aborted) and the view."""
+        """Stop recording (a trial still open is kept, closed as aborted), the stream
+        and the view."""
+        self.stream.close()
         if self.recorder is not None:
             self.recorder.stop()
             self.recorder = None
