@@ -207,7 +207,16 @@ def main(args: argparse.Namespace) -> int:
         )
         host = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
         print(f"haptwin console: http://{host}:{args.port}/?token={token}", flush=True)
-        uvicorn.run(app, host=args.host, port=args.port, log_level="warning", access_log=False)
+        uvicorn.run(
+            app,
+            host=args.host,
+            port=args.port,
+            log_level="warning",
+            access_log=False,
+            # The stream encodes each frame once for every client: compressing it for
+            # each client on the event loop would undo that (a 2 KB frame, 30 a second).
+            ws_per_message_deflate=False,
+        )
         signals.stopping = True
     except Stopping as exc:
         print(f"haptwin: {exc} received", file=sys.stderr, flush=True)
