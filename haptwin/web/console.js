@@ -208,10 +208,11 @@ function connect() {
     if (wasLost) { viewAfterReconnect(); refreshObstacles(); say("Connection to the console server is back", "info"); }
   };
   ws.onmessage = (ev) => show(JSON.parse(ev.data));
-  ws.onclose = () => {
-    if (live.connected) say("Connection to the console server lost: the badges are stale until it is back");
+  ws.onclose = (ev) => {
+    const full = ev.code === 1013;  // the stream serves its cap of clients (the reason says so)
+    if (live.connected && !full) say("Connection to the console server lost: the badges are stale until it is back");
     live.connected = false;
-    badge("connection", "connection lost", "bad");
+    badge("connection", full ? ev.reason : "connection lost", "bad");
     document.body.classList.add("stale");
     setTimeout(connect, 1000);
   };
