@@ -6,7 +6,9 @@ reader process polling its telemetry at 60 Hz, once in each pacing mode (shared,
 dedicated-core where the machine allows it, else the reason it does not; side by side
 in ``pacing_modes``), the telemetry ring's write, and (not with ``--quick``) a whole
 simulated study, ``haptwin study --simulated 6 --jobs 2`` (6 × 3 × 3 trials with their
-logs, ``.rrd`` files, TLX model, analysis and report), by its wall time.
+logs, ``.rrd`` files, TLX model, analysis and report), by its wall time, and the
+e-stop's latency under 0, 16 and 50 telemetry stream clients (``cli.bench_estop``;
+``--only estop_latency_ms`` runs it alone, also with ``--quick``).
 Numbers are wall-clock on whatever machine runs it (the batch trial also per CPU
 second, and the live part says what else the machine ran); tests never assert them.
 """
@@ -306,11 +308,29 @@ def simulated_study(participants: int = 6, jobs: int = 2) -> dict:
     }
 
 
-def run_bench(quick: bool, dedicated: bool = True) -> dict[str, Any]:
+def estop_figures(quick: bool) -> dict[str, Any]:
+    """``estop_latency_ms`` (p50, p99, max per count of stream clients) and ``estop``,
+    the rest of its run (``cli.bench_estop``)."""
+    from haptwin.cli import bench_estop
+
+    run = bench_estop.estop_latency(
+        presses=bench_estop.QUICK_PRESSES if quick else bench_estop.PRESSES
+    )
+    return {"estop_latency_ms": run.pop("estop_latency_ms"), "estop": run}
+
+
+#: Sections ``--only`` may run alone, and the function giving their figures.
+SECTIONS = {"estop_latency_ms": estop_figures}
+
+
+def run_bench(quick: bool, dedicated: bool = True, only: str | None = None) -> dict[str, Any]:
     """Every figure of ``haptwin bench``; ``dedicated=False`` skips the dedicated-core
-    live run (which, as root, lifts the machine's real-time throttle while it runs)."""
+    live run (which, as root, lifts the machine's real-time throttle while it runs);
+    ``only``: just that section (``SECTIONS``)."""
     ticks = 5_000 if quick else 30_000
     result: dict[str, Any] = {"quick": quick}
+    if only is not None:
+        return result | SECTIONS[only](quick)
     result["tick_compute_us"] = {c.value: tick_compute(c, ticks) for c in Condition}
     result["constant_work_us"] = constant_work(ticks, result["tick_compute_us"]["torque"]["p50"])
     result["world_step_us"] = world_step(ticks)
@@ -331,6 +351,8 @@ def run_bench(quick: bool, dedicated: bool = True) -> dict[str, Any]:
     result["rebuild"] = rebuild(5 if quick else 30)
     # In the same run as the batch trial (issue 18); minutes, so not with --quick.
     result["study"] = {"skipped": "--quick"} if quick else simulated_study()
+    # Its own console and minutes of presses: alone with --quick (``--only``).
+    result |= {"estop_latency_ms": {"skipped": "--quick"}} if quick else estop_figures(quick)
     result["targets"] = {
         "tick_compute_us.torque.p99": 50.0,
         "batch_realtime_factor": 10.0,
@@ -340,6 +362,7 @@ def run_bench(quick: bool, dedicated: bool = True) -> dict[str, Any]:
         "live_dedicated.late_ticks_per_100k": 10.0,
         "rebuild.start_trial_late": 0,
         "rebuild.reset_late": 0,
+        "estop_latency_ms.50.p99": 100.0,
     }
     return result
 
@@ -355,10 +378,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="skip the dedicated-core live run (it takes a CPU and, as root, lifts the "
         "kernel's real-time throttle while it runs)",
     )
+    p.add_argument(
+        "--only",
+        choices=sorted(SECTIONS),
+        default=None,
+        help="run only this section (estop_latency_ms: the e-stop's latency with 0, 16 "
+        "and 50 telemetry stream clients, a console of its own, minutes)",
+    )
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    result = run_bench(args.quick, dedicated=not args.no_dedicated)
+    result = run_bench(args.quick, dedicated=not args.no_dedicated, only=args.only)
     print(json.dumps(result) if args.json else json.dumps(result, indent=2))
     return 0

@@ -33,3 +33,29 @@ def test_bench_quick_prints_every_figure_as_json():
     assert shared["late_ticks_per_100k"] == live["late_ticks_per_100k"]
     assert shared["lateness_p99_us"] == live["lateness_us"]["p99"] and shared["refused"] is None
     assert dedicated["refused"] and dedicated["lateness_p99_us"] is None
+    assert result["estop_latency_ms"] == {"skipped": "--quick"}  # alone: the test below
+
+
+def test_bench_estop_section_alone_gives_the_latency_with_0_16_and_50_stream_clients():
+    proc = subprocess.run(
+        [sys.executable, "-m", "haptwin.cli.main", "bench", "--quick", "--json"]
+        + ["--only", "estop_latency_ms"],
+        capture_output=True,
+        text=True,
+        timeout=1800,  # its own console's start-up takes minutes on a loaded machine
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    result = json.loads(proc.stdout)
+    assert set(result) == {"quick", "estop_latency_ms", "estop"}  # that section only
+    run = result["estop"]
+    assert run["presses"] == 8 and len(run["load_average_before"]) == 3
+    for n in ("0", "16", "50"):
+        latency = result["estop_latency_ms"][n]
+        assert set(latency) == {"p50", "p99", "max"} and latency["p50"] > 0
+        assert latency == run["by_clients"][n]["estop_ms"]
+        assert run["by_clients"][n]["state_ms"]["p50"] > 0
+        assert run["by_clients"][n]["response_ms"]["p50"] > 0
+        assert run["by_clients"][n]["console_cpu_s_per_s"] > 0
+    # the clients were connected and served throughout
+    assert run["by_clients"]["50"]["stream_msgs_per_client_s"]["min"] > 0
+    assert "stream_msgs_per_client_s" not in run["by_clients"]["0"]
