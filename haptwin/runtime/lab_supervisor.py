@@ -332,14 +332,16 @@ class LabSupervisor:
         record of each arm whose process runs here shows it, at most ``timeout`` [s].
         Always ok: the count is written, and an arm that does not show the latch in
         time is named in ``data["not_shown"]`` (its own watchdog stops it when it has
-        lost the link). ``data["tick"]``: the tick of the record in which the master's
-        arm (else the slave's) was seen latched."""
+        lost the link), one whose process has ended in ``data["gone"]``.
+        ``data["tick"]``: the tick of the record in which the master's arm (else the
+        slave's) was seen latched."""
         link = self.link
         if link is None:
             raise ControlProcessDown("no arm process was started")
         link.estop()
         deadline = time.monotonic() + timeout
         ticks: dict[str, int] = {}
+        gone: list[str] = []
         waiting = [r for r in self.roles if r in self.processes]
         while waiting:
             for role in list(waiting):
@@ -348,11 +350,12 @@ class LabSupervisor:
                     ticks[role] = int(record[RECORD["tick"]])
                     waiting.remove(role)
                 elif not self.processes[role].is_alive():
+                    gone.append(role)
                     waiting.remove(role)
             if not waiting or time.monotonic() > deadline:
                 break
             time.sleep(ESTOP_POLL_S)
-        data: dict = {"not_shown": waiting}
+        data: dict = {"not_shown": waiting, "gone": gone}
         first = next((ticks[r] for r in ROLES if r in ticks), None)
         if first is not None:
             data["tick"] = first

@@ -46,7 +46,7 @@ def test_the_estop_returns_when_both_arms_records_show_the_latch(link):
     assert press.is_alive()  # the master's record does not show it yet
     link.publish("master", _record(42, ["estop", "stale_packet"]))
     press.join(60)
-    assert replies[0].ok and replies[0].data == {"not_shown": [], "tick": 42}
+    assert replies[0].ok and replies[0].data == {"not_shown": [], "gone": [], "tick": 42}
     assert link.estops == 1
 
 
@@ -55,7 +55,9 @@ def test_an_arm_that_does_not_show_the_latch_is_named_and_a_gone_one_not_awaited
     supervisor.processes = {"master": _Process(True), "slave": _Process(False)}
     link.publish("master", _record(7, []))
     reply = supervisor.estop(timeout=0.05)
-    assert reply.ok and reply.data == {"not_shown": ["master"]} and link.estops == 1
+    assert (
+        reply.ok and reply.data == {"not_shown": ["master"], "gone": ["slave"]} and link.estops == 1
+    )
     link.publish("master", _record(8, ["estop"]))
     reply = supervisor.estop(timeout=60)
-    assert reply.data == {"not_shown": [], "tick": 8} and link.estops == 2
+    assert reply.data == {"not_shown": [], "gone": ["slave"], "tick": 8} and link.estops == 2
