@@ -171,18 +171,24 @@ class _Console:
             self.proc.join(10)
 
 
-def _until_clear(console: _Console, reader: TelemetryReader, timeout: float = 120.0) -> None:
+def _until_clear(console: _Console, reader: TelemetryReader, timeout: float = 300.0) -> int:
     """Reset until the newest row shows no stop: a reset while an arm still moves may
-    latch ``startup`` again (``SimSession``), and a loaded machine runs it slowly."""
+    latch ``startup`` again (``SimSession``), and a loaded machine runs it slowly. A
+    control process that stopped itself (its console's heartbeat came late) is
+    restarted; returns how many were."""
     deadline = time.monotonic() + timeout
-    said = ""
+    said, restarts = "", 0
     while time.monotonic() < deadline:
         response = console.http.post("/api/reset")
         said = f"{response.status_code} {response.text[:200]}"
+        if response.status_code == 503 and "restart it" in response.text:
+            restarted = console.http.post("/api/control/restart", timeout=900.0)
+            restarts += restarted.status_code == 200
+            continue
         settle = time.monotonic() + 3.0
         while time.monotonic() < min(settle, deadline):
             if not row_latched(reader.latest()):
-                return
+                return restarts
             time.sleep(0.01)
     latched = row_latched(reader.latest())
     raise RuntimeError(f"the resets did not clear the stop ({latched}; last reset: {said})")
@@ -251,10 +257,10 @@ def estop_latency(clients: tuple[int, ...] = CLIENTS, presses: int = PRESSES) ->
                     said = ready.recv() if ready.poll(600) else "none within 600 s"
                     if said != "connected":
                         raise RuntimeError(f"{n} stream clients did not connect: {said}")
-                latency, response, state = [], [], []
+                latency, response, state, restarts = [], [], [], 0
                 cpu, wall = _cpu_s(console.proc.pid), time.monotonic()
                 for _ in range(presses):
-                    _until_clear(console, reader)
+                    restarts += _until_clear(console, reader)
                     time.sleep(rng.uniform(0.05, 0.25))
                     latched, answered = _press(console, reader)
                     latency.append(latched)
@@ -266,6 +272,9 @@ def estop_latency(clients: tuple[int, ...] = CLIENTS, presses: int = PRESSES) ->
                     "estop_ms": _stats(latency),
                     "response_ms": _stats(response),
                     "state_ms": _stats(state),
+                    # control processes that stopped themselves (a late heartbeat) and
+                    # were restarted between presses: the machine was starved
+                    "control_restarts": restarts,
                     # the console process's CPU use meanwhile (its control process apart)
                     "console_cpu_s_per_s": round(
                         (_cpu_s(console.proc.pid) - cpu) / (time.monotonic() - wall), 3

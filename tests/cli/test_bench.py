@@ -56,6 +56,7 @@ def test_bench_estop_section_alone_gives_the_latency_with_0_16_and_50_stream_cli
         assert run["by_clients"][n]["state_ms"]["p50"] > 0
         assert run["by_clients"][n]["response_ms"]["p50"] > 0
         assert run["by_clients"][n]["console_cpu_s_per_s"] > 0
+    print(json.dumps(run))  # the figures, with the load they were measured under
     # the clients were connected and served throughout
     assert run["by_clients"]["50"]["stream_msgs_per_client_s"]["min"] > 0
     assert "stream_msgs_per_client_s" not in run["by_clients"]["0"]
