@@ -8,7 +8,7 @@ time between is the latency [ms]. Between presses it resets, waits for the rows 
 no stop and then a random 50–250 ms, so that presses fall anywhere in the stream's
 cycle. Also measured: the e-stop's response time, ``GET /api/state``'s, the messages
 each stream client received per second (30 is every frame) and the CPU the console's
-process used per second meanwhile (what a machine must spare it, whatever its load).
+process used per second meanwhile (on a starved machine, what it got).
 """
 
 from __future__ import annotations
