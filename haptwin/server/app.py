@@ -24,7 +24,7 @@ from haptwin.errors import HaptwinError
 from haptwin.runtime.supervisor import ControlSupervisor
 from haptwin.server.console import Console
 from haptwin.server.guard import ConsoleGuard
-from haptwin.server.routes import control, obstacles, pages, stream, study, trials
+from haptwin.server.routes import control, obstacles, pages, replay, stream, study, trials
 from haptwin.server.routes import layout as layout_routes
 from haptwin.server.routes import view as view_routes
 from haptwin.server.routes.errors import install_error_handlers
@@ -70,6 +70,7 @@ def create_app(
         trials.router,
         view_routes.api_router,
         study.router,
+        replay.router,
         stream.router,
         view_routes.router,
         pages.router,

@@ -2,8 +2,8 @@
 
 A pure ASGI middleware, so its answers come before FastAPI reads or parses a body:
 
-- ``/api/…`` and ``/reports/…`` without the token (or with a malformed one) are a 401,
-  and the body is never read;
+- ``/api/…``, ``/reports/…`` and ``/replay/…`` without the token (or with a malformed
+  one) are a 401, and the body is never read;
 - a state-changing request (POST, PUT, PATCH, DELETE) whose ``Origin`` is not the
   console's own (the ``Host`` it was sent to) is a 403; one authenticated by the cookie
   must also carry ``X-Haptwin-Client: console`` (403 otherwise). Bearer-token clients
@@ -35,7 +35,7 @@ from haptwin.server.auth import CLIENT_HEADER, CLIENT_VALUE, presented
 #: hundred bytes.
 MAX_BODY = 1 << 20
 WRITES = frozenset({"POST", "PUT", "PATCH", "DELETE"})
-_PROTECTED = ("/api/", "/reports/")
+_PROTECTED = ("/api/", "/reports/", "/replay/")
 _VIEW_SOCKETS = frozenset({"/view", "/view/"})
 _NO_FOREIGN_FRAMES = [
     (b"content-security-policy", b"frame-ancestors 'self'"),
