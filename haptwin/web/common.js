@@ -93,6 +93,14 @@ function dismissAll(kind) {
   }
 }
 
+// Once an action succeeds, its earlier refusals ("TLX form not saved: …", "Next trial
+// refused: …") are out of date: they go. `what` is the action's name in ACTIONS.
+function dismissAction(what) {
+  for (const [text, el] of messages) {
+    if (el.classList.contains("error") && text.startsWith(`${what} `)) { messages.delete(text); el.remove(); }
+  }
+}
+
 // Every /api call: the CSRF header, plain-word refusals, and a message when the server
 // cannot be reached. Throws after saying so; `quiet` leaves the saying to the caller.
 async function api(method, path, body, { quiet = false } = {}) {
