@@ -148,6 +148,12 @@ class NextTrialIn(Strict):
     max_armed_s: float = Field(
         60.0, **TRIAL_TIME_S.pydantic(), description="longest wait [s] for the trial to start"
     )
+    position: int | None = Field(
+        None,
+        ge=0,
+        description="the schedule slot (0-based) the experimenter confirmed; refused (409) "
+        "when the participant's next trial is another",
+    )
 
 
 class TlxIn(Strict):

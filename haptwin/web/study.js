@@ -235,9 +235,10 @@ $("confirm_no").onclick = closeConfirm;
 $("confirm_run").onkeydown = (e) => { if (e.key === "Escape") closeConfirm(); };
 $("confirm_yes").onclick = () => {
   if (!pendingRun) return;
-  const { participant } = pendingRun;
+  const { participant, next } = pendingRun;
   closeConfirm();
-  act("POST", `/participants/${participant.id}/next-trial`, { autopilot: $("autopilot").checked })
+  // The slot confirmed: the server refuses if the participant's next trial is another now.
+  act("POST", `/participants/${participant.id}/next-trial`, { autopilot: $("autopilot").checked, position: next.position })
     .then((t) => { say(`Started ${participant.code}'s trial #${t.position + 1} · ${t.condition} (trial ${t.id})`, "info"); return refresh(); }, () => {});
 };
 

@@ -182,29 +182,48 @@ def test_focus_survives_updates_and_the_next_trial_is_named_and_confirmed(consol
 
 
 def _clear_stop(console) -> None:
-    """Reset until no stop is latched (an align that fails latches ``startup`` again)."""
+    """Reset until no stop is latched and both arms are coupled: a reset clears the
+    latch at once, and an align that then fails (a loaded machine) latches ``startup``
+    again, so the faults alone say too early."""
     for _ in range(4):
         _api(console, "POST", "/reset")
-        deadline = time.monotonic() + 40
+        deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
             state = _api(console, "GET", "/state")
-            if not state["faults"]["master"] and not state["faults"]["slave"]:
+            if state["faults"]["master"] or state["faults"]["slave"]:
+                break  # latched again: reset again
+            if set(state["phase"].values()) == {"coupled"}:
                 return
             time.sleep(0.5)
-    raise AssertionError(f"the stop stays latched: {state['faults']}")
+    raise AssertionError(f"the arms do not couple: {state['faults']}, {state['phase']}")
+
+
+NEXT_R01 = "#participants tbody tr[data-code='R01'] button.next"
 
 
 def test_replay_in_page_opens_a_finished_trial_in_the_viewer(console, study_page):
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
     study = _study(console, "replay")
     person = _api(console, "POST", f"/studies/{study['id']}/participants", {"code": "R01"})
-    _clear_stop(console)
     page = study_page(study["id"])
     origin = urlsplit(console).netloc
     requests = []
     page.on("request", lambda r: requests.append(r.url))
-    # Run the next trial from the page (confirmed), with the simulated operator.
+    # Run the next trial from the page (confirmed), with the simulated operator, once the
+    # page sees the arms clear (a loaded machine can latch a stop again meanwhile).
     page.check("#autopilot")
-    page.locator("#participants tbody tr[data-code='R01'] button.next").click()
+    run = page.locator(NEXT_R01)
+    for attempt in range(4):
+        _clear_stop(console)
+        try:
+            page.wait_for_function(
+                "(s) => !document.querySelector(s).disabled", arg=NEXT_R01, timeout=20_000
+            )
+            break
+        except PlaywrightTimeout:
+            print(f"attempt {attempt}: {page.inner_text('#live')}")
+    run.click()
     page.click("#confirm_yes")
     trial = None
     deadline = time.monotonic() + 120
@@ -231,15 +250,16 @@ def test_replay_in_page_opens_a_finished_trial_in_the_viewer(console, study_page
     frame = frames[0]
     frame.wait_for_selector("#the_canvas_id", state="attached")
     # The viewer's application starts (49 MB of WebAssembly, compiled on a loaded machine)
-    # and fetches the trial's recording from the console, with the page's cookie.
-    frame.wait_for_function("window._handle !== undefined", timeout=300_000)
+    # and fetches the trial's recording from the console, with the page's cookie. The
+    # predicates are functions, not strings: the viewer's policy forbids eval.
+    frame.wait_for_function("() => window._handle !== undefined", timeout=300_000)
     rrd = f"/replay/study-trials/{trial['id']}/replay.rrd"
     deadline = time.monotonic() + 60
     while not any(urlsplit(u).path == rrd for u in requests):
         assert time.monotonic() < deadline, f"the viewer never asked for {rrd}: {requests}"
         page.wait_for_timeout(300)
     page.wait_for_timeout(3000)
-    assert not frame.evaluate("window._handle.has_panicked()")
+    assert not frame.evaluate("() => window._handle.has_panicked()")
     outside = [
         u
         for u in requests

@@ -184,3 +184,23 @@ def test_the_report_is_made_and_served(client, study):
         client.get(f"/reports/{study['id']}/fig7_torque_error.png", headers=AUTH).status_code == 200
     )
     assert client.get(f"/reports/{study['id']}/../../x", headers=AUTH).status_code == 404
+
+
+def test_next_trial_runs_only_the_slot_the_experimenter_confirmed(client, study):
+    r = client.post(f"/api/studies/{study['id']}/participants", headers=AUTH, json={"code": "C01"})
+    person = r.json()
+    path = f"/api/participants/{person['id']}/next-trial"
+    before = client.get(
+        f"/api/studies/{study['id']}/trials?participant={person['id']}", headers=AUTH
+    )
+    # Its next trial is slot 0 (#1): a start confirmed for #2 is refused and starts nothing.
+    r = client.post(path, headers=AUTH, json={"position": 1})
+    assert r.status_code == 409
+    detail = r.json()["detail"]
+    assert f"next trial is now #1 · {person['condition_order'][0]}, not #2" in detail
+    assert client.post(path, headers=AUTH, json={"position": -1}).status_code == 422
+    after = client.get(
+        f"/api/studies/{study['id']}/trials?participant={person['id']}", headers=AUTH
+    )
+    assert after.json() == before.json()
+    assert {t["status"] for t in after.json()} == {"pending"}

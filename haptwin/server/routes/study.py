@@ -125,6 +125,12 @@ def _study_router() -> APIRouter:
             trial = _guard(d.service.next_trial, participant_id)
             if trial is None:
                 raise HTTPException(422, detail=f"participant {person['code']} has run every trial")
+            if body.position is not None and trial["position"] != body.position:
+                raise HTTPException(
+                    409,
+                    detail=f"{person['code']}'s next trial is now #{trial['position'] + 1} · "
+                    f"{trial['condition']}, not #{body.position + 1}: confirm it again",
+                )
             if trial["status"] != "pending":
                 raise HTTPException(
                     422, detail=f"trial {trial['id']} is {trial['status']}; stop it first"
