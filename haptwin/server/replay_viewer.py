@@ -6,7 +6,9 @@ The console relays them under ``/replay/viewer/`` behind its token
 (``server.routes.replay``), so the browser needs no second port and nothing from the
 internet: the viewer's page is served without its web-font links, with analytics off,
 and with a Content-Security-Policy that lets it load from the console's origin alone.
-The viewer is started on the first replay and runs as long as the console does.
+The viewer is started on the first replay and runs as long as the console does. Its
+loopback port serves the viewer's program only, the same for everyone: a recording
+reaches the viewer from the console's own routes, which need the token.
 """
 
 from __future__ import annotations

@@ -7,6 +7,7 @@ and a software-rendered WebGL page would starve a 2-core machine.
 """
 
 import time
+import urllib.error
 from urllib.parse import urlsplit
 
 import pytest
@@ -39,7 +40,7 @@ def console(data_dir, chromium):  # noqa: F811 (the fixture imported above)
     proc = _start_console(data_dir, port, free_port(), log)
     yield f"http://127.0.0.1:{port}"
     proc.terminate()
-    proc.wait(15)
+    proc.wait(120)  # the damped stop, on a loaded machine
     log.close()
 
 
@@ -185,8 +186,15 @@ def _clear_stop(console) -> None:
     """Reset until no stop is latched and both arms are coupled: a reset clears the
     latch at once, and an align that then fails (a loaded machine) latches ``startup``
     again, so the faults alone say too early."""
-    for _ in range(4):
-        _api(console, "POST", "/reset")
+    for _ in range(6):
+        try:
+            _api(console, "POST", "/reset")
+        except urllib.error.HTTPError as exc:  # a command unanswered on a loaded machine
+            if exc.code != 503:
+                raise
+            print(f"reset: {exc.read().decode()}")
+            time.sleep(3)
+            continue
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
             state = _api(console, "GET", "/state")
@@ -195,7 +203,7 @@ def _clear_stop(console) -> None:
             if set(state["phase"].values()) == {"coupled"}:
                 return
             time.sleep(0.5)
-    raise AssertionError(f"the arms do not couple: {state['faults']}, {state['phase']}")
+    raise AssertionError(f"the arms do not couple: {_api(console, 'GET', '/state')['faults']}")
 
 
 NEXT_R01 = "#participants tbody tr[data-code='R01'] button.next"
@@ -266,8 +274,17 @@ def test_replay_in_page_opens_a_finished_trial_in_the_viewer(console, study_page
         if urlsplit(u).scheme in ("http", "https", "ws", "wss") and urlsplit(u).netloc != origin
     ]
     assert outside == []  # nothing from the internet
-    page.screenshot(path=str(OUT / "study_replay_1440x900.png"), timeout=SHOT_MS)
     page.set_viewport_size(SIZES["1280x720"])
     page.wait_for_timeout(500)
-    assert _page_width(page) <= SIZES["1280x720"]["width"]
-    page.screenshot(path=str(OUT / "study_replay_1280x720.png"), timeout=SHOT_MS)
+    assert _page_width(page) <= SIZES["1280x720"]["width"]  # the long rerun path included
+    # The viewer renders without pause in software WebGL: on a loaded machine a frame for
+    # the screenshot may not come in time, and then the picture is left out.
+    for size in ("1280x720", "1440x900"):
+        page.set_viewport_size(SIZES[size])
+        try:
+            page.screenshot(path=str(OUT / f"study_replay_{size}.png"), timeout=SHOT_MS)
+        except PlaywrightTimeout:
+            print(f"no screenshot of the replay at {size}: no frame in time")
+    page.click("#replay_close")
+    assert page.is_hidden("#replay_panel")
+    assert not [f for f in page.frames if "/replay/viewer/" in f.url]
