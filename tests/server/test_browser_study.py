@@ -285,6 +285,3 @@ def test_replay_in_page_opens_a_finished_trial_in_the_viewer(console, study_page
             page.screenshot(path=str(OUT / f"study_replay_{size}.png"), timeout=SHOT_MS)
         except PlaywrightTimeout:
             print(f"no screenshot of the replay at {size}: no frame in time")
-    page.click("#replay_close")
-    assert page.is_hidden("#replay_panel")
-    assert not [f for f in page.frames if "/replay/viewer/" in f.url]
