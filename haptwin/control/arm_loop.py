@@ -463,7 +463,7 @@ class ArmLoop:
         tau = self._stage_torque(state, elapsed)
         push = self._push
         if self._stage == "approach" and push is not None:
-            if push.pushed(state.tau_J, self.side.model.gravity(state.q), self._tick_s):
+            if push.pushed(self.side.model.external_torque(state.q, state.tau_J), self._tick_s):
                 return self._pause(state)
         motion = self._move if self._stage == "approach" else self._descent
         if self._stage in ("approach", "descend") and motion is not None:
@@ -505,7 +505,7 @@ class ArmLoop:
         the move again from where the arm stands (its path checked anew first)."""
         push = self._push
         assert push is not None
-        pushed = push.pushed(state.tau_J, self.side.model.gravity(state.q), self._tick_s)
+        pushed = push.pushed(self.side.model.external_torque(state.q, state.tau_J), self._tick_s)
         if pushed or not np.all(np.abs(push.tau_ext) <= push.threshold):
             self._hold_q = state.q.copy()
             self._confirmed = False  # a word while pushed is not kept for later

@@ -108,6 +108,17 @@ class ArmModel:
             self._gravity_key = key
         return self._gravity
 
+    def external_torque(self, q: np.ndarray, tau_J: np.ndarray) -> np.ndarray:
+        """The external joint torque [N·m], (7,), a link-side torque sensor reading
+        ``tau_J`` at joint angles ``q`` [rad] shows: the one place it is computed.
+
+        .. math:: \\tau_{ext} = \\tau_J - g(q)
+
+        (the slave's τ_s − g(q_s) of eq. 4's input, the push a person puts on an arm).
+        A new array.
+        """
+        return tau_J - self.gravity_view(q)
+
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia M(q) [kg·m²], (7, 7), symmetric (eq. 2)."""
         m = pin.crba(self.model, self.data, q)

@@ -69,7 +69,7 @@ class SlaveSide:
             time=state.time,
             q=state.q,
             dq=state.dq,
-            tau_ext=state.tau_J - self.model.gravity_view(state.q),
+            tau_ext=self.model.external_torque(state.q, state.tau_J),
             ee_position=state.ee_position,
             energy=None if self.port is None else self.port.outgoing,
         )
@@ -81,7 +81,7 @@ class SlaveSide:
             age = None
         else:
             q = state.q
-            tau_ext = state.tau_J - self.model.gravity_view(q)
+            tau_ext = self.model.external_torque(q, state.tau_J)
             q_ref, dq_ref = self.reference.step(
                 q, packet.q, packet.dq, packet.time, tau_ext, self.model.jacobian(q)
             )

@@ -135,10 +135,11 @@ class PushWatch:
     def reset(self) -> None:
         self._for = 0.0
 
-    def pushed(self, tau_J: np.ndarray, gravity: np.ndarray, elapsed: float) -> bool:
-        """True once τ_ext has stood beyond the threshold for ``PUSH_S``; ``elapsed`` [s]
-        is the robot time this state adds."""
-        self.tau_ext = np.asarray(tau_J, dtype=float) - gravity
+    def pushed(self, tau_ext: np.ndarray, elapsed: float) -> bool:
+        """True once ``tau_ext`` [N·m], (7,) (``ArmModel.external_torque``), has stood
+        beyond the threshold for ``PUSH_S``; ``elapsed`` [s] is the robot time this state
+        adds."""
+        self.tau_ext = np.asarray(tau_ext, dtype=float)
         over = not np.all(np.abs(self.tau_ext) <= self.threshold)  # NaN counts as a push
         self._for = self._for + elapsed if over else 0.0
         return self._for >= PUSH_S - 1e-9
@@ -300,7 +301,7 @@ def measure_at_rest(driver, seconds: float = CALIBRATION_S, dt: float = 0.001):
                 f"{driver.name}: joint {j + 1} moved at {state.dq[j]:.3f} rad/s while the torque "
                 "filter was calibrated at rest; keep hands off the arm and start again",
             )
-        samples[i] = state.tau_J - driver.model.gravity(state.q)
+        samples[i] = driver.model.external_torque(state.q, state.tau_J)
     return calibrate(samples, dt), samples.mean(axis=0)
 
 

@@ -47,7 +47,7 @@ def fill_record(
     record[r["q"]] = state.q
     record[r["dq"]] = state.dq
     record[r["tau_J"]] = state.tau_J
-    record[r["tau_ext"]] = state.tau_J - loop.side.model.gravity(state.q)
+    record[r["tau_ext"]] = loop.side.model.external_torque(state.q, state.tau_J)
     record[r["x"]] = state.ee_position
     record[r["tau_cmd"]] = tau
     record[r["tau_J_d"]] = state.tau_J_d

@@ -312,7 +312,6 @@ def simulated_growth(
     ticks = int(round(duration / world.timestep))
     amplitude_log = np.empty(ticks)
     state = np.empty(len(right))
-    gravity = slave.model.gravity
     for k in range(ticks):
         session.tick()
         m, s = master.read(), slave.read()
@@ -321,7 +320,7 @@ def simulated_growth(
         state[:n], state[n : 2 * n] = m.q - q0, m.dq
         state[2 * n : 3 * n], state[3 * n : 4 * n] = s.q - q0, s.dq
         state[4 * n : -n] = session.teleop.master.filter.state
-        state[-n:] = s.tau_J - gravity(s.q)
+        state[-n:] = slave.model.external_torque(s.q, s.tau_J)
         amplitude_log[k] = np.log(max(abs(left @ state), 1e-300))
     t = np.arange(1, ticks + 1) * world.timestep
     return float(np.polyfit(t, amplitude_log, 1)[0])

@@ -153,7 +153,7 @@ def calibrated_coupling(world: TwinWorld, coupling: CouplingConfig) -> CouplingC
     for i in range(-settle, len(samples)):
         if i >= 0:
             state = world.slave.read()
-            samples[i] = state.tau_J - world.slave.model.gravity(state.q)
+            samples[i] = world.slave.model.external_torque(state.q, state.tau_J)
         for arm in (world.master, world.slave):
             held = arm.read()
             arm.write(kp * (start[arm.name] - held.q) - kd * held.dq)
@@ -560,13 +560,13 @@ class SimSession:
                 m.q,
                 m.dq,
                 m.tau_J,
-                m.tau_J - w.master.model.gravity_view(m.q),
+                w.master.model.external_torque(m.q, m.tau_J),
                 m.ee_position,
                 m.ee_rotation.ravel(),
                 s.q,
                 s.dq,
                 s.tau_J,
-                s.tau_J - w.slave.model.gravity_view(s.q),
+                w.slave.model.external_torque(s.q, s.tau_J),
                 s.ee_position,
                 s.ee_rotation.ravel(),
                 o.tau,

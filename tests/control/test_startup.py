@@ -75,12 +75,12 @@ def test_a_push_is_a_torque_beyond_the_threshold_held_for_twenty_milliseconds():
     watch = PushWatch(np.array([8.0, 8, 8, 8, 3, 3, 3]))
     g = np.full(7, 1.0)
     tau_J = g + np.array([0, 0, 0, 8.5, 0, 0, 0])  # 8.5 N·m of external torque on joint 4
-    ticks = [watch.pushed(tau_J, g, 0.001) for _ in range(round(PUSH_S / 0.001))]
+    ticks = [watch.pushed(tau_J - g, 0.001) for _ in range(round(PUSH_S / 0.001))]
     assert ticks[-1] and not any(ticks[:-1])
     assert watch.joint() == "joint 4: +8.5 N·m (threshold 8.0)"
     under = g + np.array([7.9, 7.9, 7.9, 7.9, 2.9, 2.9, 2.9])
-    assert not watch.pushed(under, g, 0.001)  # under every threshold: the count restarts
-    assert not watch.pushed(tau_J, g, 0.001)
-    assert watch.pushed(np.full(7, np.nan), g, 0.02)  # a broken reading counts as a push
+    assert not watch.pushed(under - g, 0.001)  # under every threshold: the count restarts
+    assert not watch.pushed(tau_J - g, 0.001)
+    assert watch.pushed(np.full(7, np.nan), 0.02)  # a broken reading counts as a push
     with pytest.raises(ConfigError, match="push_torque"):
         PushWatch(np.array([8.0, 8, 8, 8, 3, 3, 0]))

@@ -88,3 +88,13 @@ class ReportedGravity:
         if self.use_robot and q is self._q:
             return self._g
         return self._model.gravity(q)
+
+    def gravity_view(self, q: np.ndarray) -> np.ndarray:
+        """``gravity(q)``, not to be written to (as ``ArmModel.gravity_view``)."""
+        if self.use_robot and q is self._q:
+            return self._g
+        return self._model.gravity_view(q)
+
+    def external_torque(self, q: np.ndarray, tau_J: np.ndarray) -> np.ndarray:
+        """τ_J − g(q) [N·m], (7,), with the g(q) ``gravity`` answers."""
+        return tau_J - self.gravity_view(q)
