@@ -29,6 +29,8 @@ REACH_MAX_M = 0.70
 OBSTACLE_RADIUS_M = Range(0.0, 0.1, low_open=True, unit="m")
 OBSTACLE_HEIGHT_M = Range(0.0, 0.3, low_open=True, unit="m")
 OBSTACLE_COORDINATE_M = Range(-REACH_MAX_M, REACH_MAX_M, unit="m")
+#: Two obstacles' discs this close to touching [m] touch (rounding of 0.60 − 0.56).
+TOUCH_M = 1e-9
 
 
 def _check_positive(name: str, value: float) -> None:
@@ -180,6 +182,21 @@ def _default_obstacles() -> tuple[ObstacleConfig, ...]:
     )
 
 
+def check_apart(obstacle: ObstacleConfig, other: ObstacleConfig) -> None:
+    """Raise ``ConfigError`` if the discs of ``obstacle`` and ``other`` overlap: their
+    axes closer [m] than the sum of their radii (touching, to ``TOUCH_M``, is allowed).
+    Two cylinders cannot stand in one place, and the simulated scene would push them
+    apart."""
+    apart = math.dist(obstacle.xy, other.xy)
+    needed = obstacle.radius + other.radius
+    if apart < needed - TOUCH_M:
+        raise ConfigError(
+            f"obstacles.{obstacle.name}",
+            f"overlaps the obstacle {other.name}: their axes are {apart:.3f} m apart, "
+            f"their radii need {needed:.3f} m",
+        )
+
+
 @dataclass(frozen=True)
 class TaskLayout:
     """The whole task at the slave side (paper §V, Fig. 5): where everything stands.
@@ -226,8 +243,10 @@ class TaskLayout:
         names = [o.name for o in self.obstacles]
         if len(set(names)) != len(names):
             raise ConfigError("obstacles", f"names must be unique, got {names}")
-        for obstacle in self.obstacles:
+        for i, obstacle in enumerate(self.obstacles):
             self.check_obstacle(obstacle)
+            for other in self.obstacles[:i]:
+                check_apart(obstacle, other)
 
     def at(self, xy: tuple[float, float], height: float = 0.0) -> np.ndarray:
         """Base-frame point [m], (3,), at ``xy`` and ``height`` above the table top."""

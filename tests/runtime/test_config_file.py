@@ -47,3 +47,16 @@ def test_haptwin_up_refuses_a_bad_or_missing_file_before_starting_anything(tmp_p
     )
     assert proc.returncode == 2
     assert "no such file" in proc.stderr
+
+
+def test_overlapping_obstacles_in_the_file_are_refused_through_the_layouts_check(tmp_path):
+    path = tmp_path / "lab.toml"
+    path.write_text(
+        '[[obstacles]]\nname = "a"\nx = 0.5\ny = 0.0\n'
+        '[[obstacles]]\nname = "b"\nx = 0.53\ny = 0.0\n'  # axes 0.03 m apart, 0.04 m needed
+    )
+    with pytest.raises(ConfigError, match=r"obstacles.b: overlaps the obstacle a: .* 0.030 m"):
+        load_process_config(path)
+    path.write_text(path.read_text().replace("0.53", "0.54"))  # touching: it loads
+    names = [o.name for o in load_process_config(path).sim.scene.layout.obstacles]
+    assert names == ["a", "b"]

@@ -47,3 +47,31 @@ def test_clearance_that_leaves_no_wall_is_rejected():
         TaskLayout(puck=PuckConfig(half_width=0.014))
     with pytest.raises(ConfigError, match="hole_clearance"):
         TaskLayout(hole_clearance=-0.001)
+
+
+def test_overlapping_obstacles_are_refused_naming_both_and_the_distances():
+    # Axes 0.03 m apart, radii 0.02 + 0.02 m: the discs overlap by 0.01 m.
+    a, b = ObstacleConfig("a", (0.50, 0.0)), ObstacleConfig("b", (0.53, 0.0))
+    with pytest.raises(ConfigError) as refused:
+        TaskLayout(obstacles=(a, b))
+    assert str(refused.value) == (
+        "obstacles.b: overlaps the obstacle a: their axes are 0.030 m apart, "
+        "their radii need 0.040 m"
+    )
+    # A bigger radius closes a gap that was open: 0.05 m apart, 0.02 + 0.04 m needed.
+    with pytest.raises(ConfigError, match="overlaps the obstacle a"):
+        TaskLayout(obstacles=(a, ObstacleConfig("b", (0.55, 0.0), radius=0.04)))
+    # Touching discs (0.60 - 0.56 rounds to just under 0.04) stand, and so do apart ones.
+    touching = (ObstacleConfig("a", (0.56, 0.06)), ObstacleConfig("b", (0.60, 0.06)))
+    assert TaskLayout(obstacles=touching).obstacles == touching
+
+
+def test_overlapping_obstacles_are_refused_by_an_edit_and_the_layout_stays():
+    from haptwin.task.layout_edit import AddObstacle, MoveObstacle, edited_layout
+
+    layout = TaskLayout()  # obstacle_2 at (0.56, 0.06)
+    with pytest.raises(ConfigError, match="obstacle_3: overlaps the obstacle obstacle_2"):
+        edited_layout(layout, MoveObstacle("obstacle_3", 0.55, 0.04))
+    with pytest.raises(ConfigError, match="post: overlaps the obstacle obstacle_2"):
+        edited_layout(layout, AddObstacle("post", 0.59, 0.06))
+    assert layout == TaskLayout()
