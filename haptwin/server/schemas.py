@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
+from fastapi import Path, Query
 from pydantic import BaseModel, ConfigDict, Field
 
 from haptwin.control.config import FIXTURE_DISTANCE_M, FIXTURE_GAIN_N, WEIGHT, Condition
@@ -20,7 +21,19 @@ Finite = dict(allow_inf_nan=False)
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    """A request body: no unknown field, no NaN or inf, and every value of its own JSON
+    type (pydantic's strict mode): ``false`` is not the number 0, ``"0.6"`` is not a
+    number and ``0`` is not ``false``. An integer stands for a float (``1`` is 1.0)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
+
+
+#: SQLite's largest integer (int64): an id above it names no row of the study database.
+ID_MAX = 2**63 - 1
+#: A row id in a path (a study, participant or trial): 1 … 2⁶³ − 1, else a 422.
+RowId = Annotated[int, Path(ge=1, le=ID_MAX, description="an id, 1 … 2⁶³ − 1")]
+#: The same, as an optional query parameter.
+RowQuery = Annotated[int | None, Query(ge=1, le=ID_MAX, description="an id, 1 … 2⁶³ − 1")]
 
 
 #: The passivity modes (``PassivityMode``), as the API's enum.
@@ -107,7 +120,7 @@ REASON_PATTERN = r"\S"
 
 
 class TrialIn(Strict):
-    participant_seed: int = Field(0, ge=0)
+    participant_seed: int = Field(0, ge=0, le=ID_MAX)
     autopilot: bool = True
     max_armed_s: float = Field(
         60.0, **TRIAL_TIME_S.pydantic(), description="longest wait [s] for the trial to start"
@@ -129,7 +142,7 @@ class Ack(BaseModel):
 class StudyIn(Strict):
     name: str = Field(min_length=1, max_length=80)
     seed: int = Field(
-        0, ge=0, le=2**63 - 1, description="seeds the assignment of participants to orders"
+        0, ge=0, le=ID_MAX, description="seeds the assignment of participants to orders"
     )
     trials_per_condition: int = Field(3, ge=1, le=20)
     notes: str = Field("", max_length=2000)

@@ -39,6 +39,7 @@ function plainField(e) {
     string_too_short: "must not be empty", string_too_long: `is too long (at most ${num} characters)`,
     multiple_of: `must be a multiple of ${num}`, extra_forbidden: "is not a setting here",
     bool_parsing: "must be on or off", json_invalid: "is not valid JSON",
+    float_type: "must be a number", int_type: "must be a whole number", bool_type: "must be on or off",
   }[e.type];
   return `${name} ${say || e.msg.toLowerCase()}`;
 }
@@ -50,6 +51,7 @@ function plainReason(status, data) {
   if (status === 409 && data.latched) {
     return `the arms are stopped (${data.latched.join(", ")} latched): press reset first`;
   }
+  if (data && Array.isArray(data.errors)) return data.errors.map(plainField).join("; ");
   if (Array.isArray(detail)) return detail.map(plainField).join("; ");
   let text = typeof detail === "string" ? detail : `the server answered ${status}`;
   const band = text.match(/([\d.]+) m from the base axis is outside the reachable band \[([\d.]+), ([\d.]+)\] m/);

@@ -106,7 +106,7 @@ def test_the_api_and_the_file_refuse_the_same_values(
         assert key in message and str(bound) in message
         r = getattr(client, method)(path, headers=AUTH, json=body(value))
         assert r.status_code == 422, (value, r.text)
-        assert r.json()["detail"][0]["loc"][-1] == key.rsplit(".", 1)[-1]
+        assert r.json()["errors"][0]["loc"][-1] == key.rsplit(".", 1)[-1]
     after = client.get("/api/state", headers=AUTH).json()
     assert (after["weights"], after["fixture"]) == (before["weights"], before["fixture"])
     names = [o["name"] for o in client.get("/api/obstacles", headers=AUTH).json()]

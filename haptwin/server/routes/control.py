@@ -10,8 +10,10 @@ from haptwin.control.ipc import commands as cmd
 from haptwin.runtime.supervisor import ControlProcessDown, StillRunning
 from haptwin.server import schemas as s
 from haptwin.server.auth import Auth
+from haptwin.server.routes.errors import DESIGN, GUARD, SENDS, refusals
 
-router = APIRouter(prefix="/api")
+router = APIRouter(prefix="/api", responses=refusals(GUARD))
+NO_TELEMETRY = {503: "no telemetry yet (the control process is starting or down)"}
 
 
 @router.get("/health")
@@ -26,7 +28,10 @@ def health(c: Auth) -> dict:
     }
 
 
-@router.post("/control/restart")
+@router.post(
+    "/control/restart",
+    responses=refusals({409: "a control process runs", 503: "it could not be started"}),
+)
 def restart_control(c: Auth) -> dict:
     """A new control process after the last one was lost: arms in the damped stop,
     reset required. 409 while one runs."""
@@ -39,7 +44,7 @@ def restart_control(c: Auth) -> dict:
     return {"control": status, "latched": c.supervisor.latched()}
 
 
-@router.get("/state")
+@router.get("/state", responses=refusals(NO_TELEMETRY))
 def state(c: Auth) -> dict:
     out = c.latest()
     out["obstacles"] = [o.model_dump() for o in c.obstacles.values()]
@@ -48,19 +53,19 @@ def state(c: Auth) -> dict:
     return out
 
 
-@router.put("/condition")
+@router.put("/condition", responses=refusals({**SENDS, **DESIGN}))
 def set_condition(body: s.ConditionIn, c: Auth) -> s.Ack:
     c.refuse_during_a_study_trial()
     return s.Ack(data=c.send(cmd.SetCondition(body.condition)))
 
 
-@router.put("/weights")
+@router.put("/weights", responses=refusals({**SENDS, **DESIGN}))
 def set_weights(body: s.WeightsIn, c: Auth) -> s.Ack:
     c.refuse_during_a_study_trial()
     return s.Ack(data=c.send(cmd.SetWeights(body.real, body.virtual)))
 
 
-@router.put("/fixture")
+@router.put("/fixture", responses=refusals({**SENDS, **DESIGN}))
 def set_fixture(body: s.FixtureIn, c: Auth) -> s.Ack:
     c.refuse_during_a_study_trial()
     data = c.send(cmd.SetFixture(body.gain, body.distance))
@@ -80,7 +85,7 @@ def get_link(c: Auth) -> dict:
     return {"settings": c.link_settings(), "measured": measured}
 
 
-@router.put("/link")
+@router.put("/link", responses=refusals({**SENDS, **DESIGN}))
 def set_link(body: s.LinkIn, c: Auth) -> s.Ack:
     """New delay, jitter, loss and passivity mode for the simulated link: the sides are
     rebuilt on it and the arms align from where they stand, latched faults kept. 422
@@ -89,27 +94,27 @@ def set_link(body: s.LinkIn, c: Auth) -> s.Ack:
     return s.Ack(data=c.send(cmd.SetLink(body.delay_ms, body.jitter_ms, body.loss, body.passivity)))
 
 
-@router.put("/autopilot")
+@router.put("/autopilot", responses=refusals(SENDS))
 def set_autopilot(body: s.AutopilotIn, c: Auth) -> s.Ack:
     return s.Ack(data=c.send(cmd.SetAutopilot(body.on)))
 
 
-@router.put("/hand")
+@router.put("/hand", responses=refusals(SENDS))
 def set_hand(body: s.HandTargetIn, c: Auth) -> s.Ack:
     return s.Ack(data=c.send(cmd.SetHandTarget(body.x, body.y, body.z)))
 
 
-@router.post("/estop")
+@router.post("/estop", responses=refusals(SENDS))
 def estop(c: Auth) -> s.Ack:
     return s.Ack(data=c.send(cmd.EStop()))
 
 
-@router.post("/reset")
+@router.post("/reset", responses=refusals(SENDS))
 def reset(c: Auth) -> s.Ack:
     return s.Ack(data=c.send(cmd.Reset()))
 
 
-@router.post("/confirm/{phase}")
+@router.post("/confirm/{phase}", responses=refusals(SENDS))
 def confirm_motion(phase: str, c: Auth) -> s.Ack:
     """Real arms: start the start-up motion ``phase`` an arm waits for (see /health,
     ``control.arms.<role>.awaiting``); the operator's hands are off the master."""

@@ -1,14 +1,68 @@
-"""How refusals reach a client: invalid input and a refused configuration are 422s
-with a message, a latched stop a 409 naming what latched."""
+"""How refusals reach a client, in one shape for every 4xx (``Refusal``): ``detail`` is
+the reason in words; an invalid request (422) adds ``errors``, one per field, and a
+latched stop (409) adds ``latched``, the names of what latched. Each route lists the
+refusals it can give in OpenAPI (``refusals``)."""
 
 from __future__ import annotations
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from pydantic import BaseModel, Field
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from haptwin.control.latched import StopLatched
 from haptwin.errors import ConfigError
+
+
+class FieldError(BaseModel):
+    """One invalid value of a request: where it is, why, and pydantic's error type."""
+
+    loc: list[str | int] = Field(description='where: ["body", "x"], ["path", "study_id"]')
+    msg: str
+    type: str = Field(description="pydantic's error type, e.g. float_type, less_than_equal")
+
+
+class Refusal(BaseModel):
+    """Every 4xx and 503 of the API: nothing changed."""
+
+    detail: str = Field(description="the reason, in words")
+    errors: list[FieldError] | None = Field(None, description="422 of an invalid request")
+    latched: list[str] | None = Field(None, description="409 of a latched stop: what latched")
+
+
+def refusals(why: dict[int, str]) -> dict[int | str, dict]:
+    """``responses=`` for a route: each status code in ``why`` with its meaning there,
+    in the ``Refusal`` shape."""
+    return {code: {"model": Refusal, "description": text} for code, text in why.items()}
+
+
+#: What the console's door (``server.guard``) refuses on every ``/api`` route.
+GUARD = {
+    400: "malformed Content-Length",
+    401: "missing or wrong access token",
+    403: "a write (POST, PUT, DELETE) from another origin, or the page's without X-Haptwin-Client",
+    413: "a request body over 1 MiB",
+}
+#: Invalid input: a value of the wrong type, out of its range, or an unknown field.
+INVALID = {422: "invalid input (see errors); nothing changed"}
+#: What a command to the control process can meet (``Console.send``).
+SENDS = {
+    409: "a stop is latched (see latched): reset first; nothing changed",
+    422: "invalid input, or the control process refused the command; nothing changed",
+    503: "the control process is down",
+}
+#: A page's answer: HTML, not JSON.
+HTML_PAGE = {200: {"description": "the page", "content": {"text/html": {}}}}
+#: A change of the study's design while a study trial is armed or running.
+DESIGN = {
+    409: "a stop is latched (see latched), or a study trial is armed or running and its "
+    "design holds; nothing changed"
+}
+
+
+def _where(loc: list) -> str:
+    return ".".join(str(p) for p in loc if p != "body") or "the request"
 
 
 async def invalid_request(_: Request, exc: RequestValidationError) -> JSONResponse:
@@ -17,7 +71,15 @@ async def invalid_request(_: Request, exc: RequestValidationError) -> JSONRespon
         {"loc": list(e.get("loc", ())), "msg": e.get("msg", ""), "type": e.get("type", "")}
         for e in exc.errors()
     ]
-    return JSONResponse(status_code=422, content={"detail": errors})
+    detail = "; ".join(f"{_where(e['loc'])}: {e['msg']}" for e in errors) or "invalid request"
+    return JSONResponse(status_code=422, content={"detail": detail, "errors": errors})
+
+
+async def http_error(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+    detail = exc.detail if isinstance(exc.detail, str) else str(exc.detail)
+    return JSONResponse(
+        status_code=exc.status_code, content={"detail": detail}, headers=exc.headers
+    )
 
 
 async def config_error(_: Request, exc: ConfigError) -> JSONResponse:
@@ -31,5 +93,6 @@ async def stop_latched(_: Request, exc: StopLatched) -> JSONResponse:
 def install_error_handlers(app: FastAPI) -> None:
     """Register the console's answers to invalid input, bad values and latched stops."""
     app.add_exception_handler(RequestValidationError, invalid_request)
+    app.add_exception_handler(StarletteHTTPException, http_error)
     app.add_exception_handler(ConfigError, config_error)
     app.add_exception_handler(StopLatched, stop_latched)

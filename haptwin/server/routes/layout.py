@@ -11,9 +11,10 @@ from haptwin.control.ipc.layout import TrialState, field
 from haptwin.server import layout_store
 from haptwin.server import schemas as s
 from haptwin.server.auth import Auth
+from haptwin.server.routes.errors import GUARD, SENDS, refusals
 from haptwin.task.registration import points_of, registered
 
-router = APIRouter(prefix="/api")
+router = APIRouter(prefix="/api", responses=refusals(GUARD))
 
 #: What the console says about a registration: when it acts.
 NEXT_START = "saved in the data folder; haptwin up uses it from its next start with this --data"
@@ -28,7 +29,17 @@ def layout(c: Auth) -> dict:
     }
 
 
-@router.post("/layout/register")
+@router.post(
+    "/layout/register",
+    responses=refusals(
+        {
+            **SENDS,
+            409: "a trial is armed or running: stop it first",
+            422: "invalid input, a place the layout refuses, or no data folder",
+            503: "no telemetry yet, or the control process is down",
+        }
+    ),
+)
 def register(body: s.RegisterIn, c: Auth) -> dict:
     """Take the slave's measured peg tip as ``body.point``'s place. 409 during a trial,
     422 for a place the layout refuses or without a data folder; nothing changes then."""

@@ -8,8 +8,10 @@ from fastapi import APIRouter, HTTPException
 from haptwin.control.ipc import commands as cmd
 from haptwin.server import schemas as s
 from haptwin.server.auth import Auth
+from haptwin.server.routes.errors import DESIGN, GUARD, SENDS, refusals
 
-router = APIRouter(prefix="/api")
+router = APIRouter(prefix="/api", responses=refusals(GUARD))
+NO_OBSTACLE = {404: "no obstacle of that name"}
 
 
 @router.get("/obstacles")
@@ -17,7 +19,7 @@ def obstacles(c: Auth) -> list[s.ObstacleOut]:
     return list(c.obstacles.values())
 
 
-@router.post("/obstacles", status_code=201)
+@router.post("/obstacles", status_code=201, responses=refusals({**SENDS, **DESIGN}))
 def add_obstacle(body: s.ObstacleIn, c: Auth) -> s.ObstacleOut:
     c.refuse_during_a_study_trial()
     c.send(cmd.AddObstacle(body.name, body.x, body.y, body.radius, body.height))
@@ -26,7 +28,7 @@ def add_obstacle(body: s.ObstacleIn, c: Auth) -> s.ObstacleOut:
     return c.obstacles[body.name]
 
 
-@router.put("/obstacles/{name}")
+@router.put("/obstacles/{name}", responses=refusals({**NO_OBSTACLE, **SENDS, **DESIGN}))
 def move_obstacle(name: str, body: s.ObstacleMove, c: Auth) -> s.ObstacleOut:
     if name not in c.obstacles:
         raise HTTPException(404, detail=f"no obstacle named {name!r}")
@@ -44,7 +46,7 @@ def move_obstacle(name: str, body: s.ObstacleMove, c: Auth) -> s.ObstacleOut:
     return c.obstacles[name]
 
 
-@router.delete("/obstacles/{name}")
+@router.delete("/obstacles/{name}", responses=refusals({**NO_OBSTACLE, **SENDS, **DESIGN}))
 def remove_obstacle(name: str, c: Auth) -> s.Ack:
     if name not in c.obstacles:
         raise HTTPException(404, detail=f"no obstacle named {name!r}")

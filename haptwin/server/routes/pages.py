@@ -8,12 +8,27 @@ from fastapi.responses import FileResponse, HTMLResponse, RedirectResponse
 
 from haptwin.server.auth import COOKIE
 from haptwin.server.auth import token_from as _token_of
+from haptwin.server.routes.errors import GUARD, HTML_PAGE, INVALID, refusals
+from haptwin.server.schemas import RowId
 from haptwin.server.web_dir import WEB_DIR
 
 router = APIRouter()
+#: A page asked for without the token: a page that says so (not JSON).
+NO_TOKEN_PAGE = {
+    401: {"description": "missing or wrong access token", "content": {"text/html": {}}}
+}
 
 
-@router.get("/", response_model=None)
+@router.get(
+    "/",
+    response_model=None,
+    responses={
+        **HTML_PAGE,
+        303: {"description": "the token is now the cookie: the page"},
+        **NO_TOKEN_PAGE,
+        **refusals(INVALID),
+    },
+)
 def page(request: Request, token: str | None = None) -> object:
     console = request.app.state.console
     if token is not None:
@@ -31,7 +46,7 @@ def page(request: Request, token: str | None = None) -> object:
     return FileResponse(WEB_DIR / "index.html")
 
 
-@router.get("/study", response_model=None)
+@router.get("/study", response_model=None, responses={**HTML_PAGE, **NO_TOKEN_PAGE})
 def study_page(request: Request) -> object:
     """Studies, participants, trials and downloads, the TLX form, the report."""
     console = request.app.state.console
@@ -40,8 +55,17 @@ def study_page(request: Request) -> object:
     return FileResponse(WEB_DIR / "study.html")
 
 
-@router.get("/reports/{study_id}/{name}", response_model=None)
-def report_file(study_id: int, name: str, request: Request) -> object:
+@router.get(
+    "/reports/{study_id}/{name}",
+    response_model=None,
+    response_class=FileResponse,
+    responses={
+        **refusals({**INVALID, 404: "no such report file: make the report first"}),
+        # the console's door answers in JSON, the route (no study database) with a page
+        401: {**refusals(GUARD)[401], "content": {"text/html": {}}},
+    },
+)
+def report_file(study_id: RowId, name: str, request: Request) -> object:
     console = request.app.state.console
     if not console.check(_token_of(request)) or console.study is None:
         return HTMLResponse("<p>missing or wrong access token</p>", status_code=401)
@@ -57,9 +81,14 @@ def favicon() -> FileResponse:
     return FileResponse(WEB_DIR / "favicon.svg", media_type="image/svg+xml")
 
 
-@router.get("/web/{name}", response_model=None)
+@router.get(
+    "/web/{name}",
+    response_model=None,
+    response_class=FileResponse,
+    responses=refusals({**INVALID, 404: "no such asset"}),
+)
 def asset(name: str) -> object:
     path = (WEB_DIR / name).resolve()
     if path.parent != WEB_DIR or not path.is_file():
-        raise HTTPException(404)
+        raise HTTPException(404, detail=f"no asset {name!r}")
     return FileResponse(path)

@@ -20,6 +20,7 @@ from haptwin.errors import ConfigError
 from haptwin.server import schemas as s
 from haptwin.server.auth import Auth
 from haptwin.server.console import Console
+from haptwin.server.routes.errors import GUARD, SENDS, refusals
 from haptwin.server.study_desk import StudyDesk
 from haptwin.study.db import StorageError
 from haptwin.study.lifecycle import LifecycleError
@@ -27,6 +28,16 @@ from haptwin.study.service import NotFound
 from haptwin.study.tlx import SUBSCALES
 
 FILE_KINDS = ("parquet", "rrd", "stream")
+#: Every study route: no study database here, or it cannot be written.
+NO_DB = {503: "no study database here, or it cannot be read or written"}
+#: A route that names a study, participant or trial: ``_guard``'s refusals.
+NAMED = {
+    404: "no study, participant or trial of that id",
+    422: "invalid input (see errors), or a change the study's rules refuse",
+    **NO_DB,
+}
+#: Those that also command the control process.
+RUNS = {**SENDS, **NAMED, 503: "the control process is down, or the database fails"}
 
 
 def _guard(fn, *args, **kwargs):
@@ -42,7 +53,7 @@ def _guard(fn, *args, **kwargs):
 
 def _study_router() -> APIRouter:
     """The ``/api`` study routes, behind the console's token."""
-    api = APIRouter(prefix="/api")
+    api = APIRouter(prefix="/api", responses=refusals(GUARD))
 
     def desk(c: Console) -> StudyDesk:
         if c.study is None:
@@ -54,11 +65,11 @@ def _study_router() -> APIRouter:
         """The NASA-TLX form: six subscales on a 21-point scale (0 … 100 in steps of 5)."""
         return [{"key": k, "title": t, "question": q} for k, t, q in SUBSCALES]
 
-    @api.get("/studies")
+    @api.get("/studies", responses=refusals(NO_DB))
     def studies(c: Auth) -> list[dict]:
         return desk(c).service.studies()
 
-    @api.post("/studies", status_code=201)
+    @api.post("/studies", status_code=201, responses=refusals(NAMED))
     def create_study(body: s.StudyIn, c: Auth) -> dict:
         d = desk(c)
         return _guard(
@@ -69,16 +80,16 @@ def _study_router() -> APIRouter:
             notes=body.notes,
         )
 
-    @api.get("/studies/{study_id}")
-    def study(study_id: int, c: Auth) -> dict:
+    @api.get("/studies/{study_id}", responses=refusals(NAMED))
+    def study(study_id: s.RowId, c: Auth) -> dict:
         return _guard(desk(c).service.study, study_id)
 
-    @api.get("/studies/{study_id}/participants")
-    def participants(study_id: int, c: Auth) -> list[dict]:
+    @api.get("/studies/{study_id}/participants", responses=refusals(NAMED))
+    def participants(study_id: s.RowId, c: Auth) -> list[dict]:
         return _guard(desk(c).service.participants, study_id)
 
-    @api.post("/studies/{study_id}/participants", status_code=201)
-    def add_participant(study_id: int, body: s.ParticipantIn, c: Auth) -> dict:
+    @api.post("/studies/{study_id}/participants", status_code=201, responses=refusals(NAMED))
+    def add_participant(study_id: s.RowId, body: s.ParticipantIn, c: Auth) -> dict:
         return _guard(
             desk(c).service.add_participant,
             study_id,
@@ -88,19 +99,19 @@ def _study_router() -> APIRouter:
             handedness=body.handedness,
         )
 
-    @api.get("/studies/{study_id}/trials")
-    def study_trials(study_id: int, c: Auth, participant: int | None = None) -> list[dict]:
+    @api.get("/studies/{study_id}/trials", responses=refusals(NAMED))
+    def study_trials(study_id: s.RowId, c: Auth, participant: s.RowQuery = None) -> list[dict]:
         return _guard(desk(c).service.trials, study_id, participant)
 
-    @api.get("/study-trials/{trial_id}")
-    def study_trial(trial_id: int, c: Auth) -> dict:
+    @api.get("/study-trials/{trial_id}", responses=refusals(NAMED))
+    def study_trial(trial_id: s.RowId, c: Auth) -> dict:
         d = desk(c)
         out = _guard(d.service.trial, trial_id)
         out["events"] = d.service.events(trial_id)
         return out
 
-    @api.post("/study-trials/{trial_id}/abort")
-    def abort_trial(trial_id: int, body: s.AbortIn, c: Auth) -> dict:
+    @api.post("/study-trials/{trial_id}/abort", responses=refusals(RUNS))
+    def abort_trial(trial_id: s.RowId, body: s.AbortIn, c: Auth) -> dict:
         """Skip a pending trial (a reason is required), or stop the one that runs."""
         d = desk(c)
         trial = _guard(d.service.trial, trial_id)
@@ -116,8 +127,10 @@ def _study_router() -> APIRouter:
             return _guard(d.service.finish, trial_id, "aborted", body.reason, ran=False)
         return _guard(d.service.transition, trial_id, "aborted", body.reason)
 
-    @api.post("/participants/{participant_id}/next-trial", status_code=201)
-    def next_trial(participant_id: int, body: s.NextTrialIn, c: Auth) -> dict:
+    @api.post(
+        "/participants/{participant_id}/next-trial", status_code=201, responses=refusals(RUNS)
+    )
+    def next_trial(participant_id: s.RowId, body: s.NextTrialIn, c: Auth) -> dict:
         d = desk(c)
         d.flush()
         with d.lock:
@@ -172,8 +185,8 @@ def _study_router() -> APIRouter:
                 c.send(cmd.StopTrial(f"the study database cannot be written: {exc}"))
                 raise HTTPException(503, detail=str(exc)) from None
 
-    @api.get("/participants/{participant_id}/tlx")
-    def tlx_state(participant_id: int, c: Auth) -> dict:
+    @api.get("/participants/{participant_id}/tlx", responses=refusals(NAMED))
+    def tlx_state(participant_id: s.RowId, c: Auth) -> dict:
         d = desk(c)
         person = _guard(d.service.participant, participant_id)
         answered = [
@@ -187,13 +200,17 @@ def _study_router() -> APIRouter:
             "subscales": [{"key": k, "title": t, "question": q} for k, t, q in SUBSCALES],
         }
 
-    @api.post("/participants/{participant_id}/tlx", status_code=201)
-    def submit_tlx(participant_id: int, body: s.TlxIn, c: Auth) -> dict:
+    @api.post("/participants/{participant_id}/tlx", status_code=201, responses=refusals(NAMED))
+    def submit_tlx(participant_id: s.RowId, body: s.TlxIn, c: Auth) -> dict:
         scores = body.model_dump(exclude={"condition"})
         return _guard(desk(c).service.submit_tlx, participant_id, body.condition, scores)
 
-    @api.get("/study-trials/{trial_id}/files/{kind}")
-    def trial_file(trial_id: int, kind: str, c: Auth) -> FileResponse:
+    @api.get(
+        "/study-trials/{trial_id}/files/{kind}",
+        response_class=FileResponse,
+        responses=refusals({**NAMED, 404: "no such trial, file kind or file"}),
+    )
+    def trial_file(trial_id: s.RowId, kind: str, c: Auth) -> FileResponse:
         if kind not in FILE_KINDS:
             raise HTTPException(404, detail=f"no file kind {kind!r}; kinds are {FILE_KINDS}")
         trial = _guard(desk(c).service.trial, trial_id)
@@ -202,12 +219,12 @@ def _study_router() -> APIRouter:
             raise HTTPException(404, detail=f"trial {trial_id} has no {kind} file")
         return FileResponse(path, filename=f"trial{trial_id}-{Path(path).name}")
 
-    @api.post("/studies/{study_id}/report")
-    def make_report(study_id: int, c: Auth) -> dict:
+    @api.post("/studies/{study_id}/report", responses=refusals(NAMED))
+    def make_report(study_id: s.RowId, c: Auth) -> dict:
+        d = desk(c)
+        _guard(d.service.study, study_id)  # a 404 before the analysis stack is imported
         from haptwin.study.analysis.report import write_report
 
-        d = desk(c)
-        _guard(d.service.study, study_id)
         result = write_report(d.service, study_id, d.report_dir / f"study{study_id}")
         return {
             "url": f"/reports/{study_id}/report.html",

@@ -10,11 +10,12 @@ from fastapi import APIRouter, HTTPException
 from haptwin.control.ipc import commands as cmd
 from haptwin.server import schemas as s
 from haptwin.server.auth import Auth
+from haptwin.server.routes.errors import GUARD, INVALID, SENDS, refusals
 
-router = APIRouter(prefix="/api")
+router = APIRouter(prefix="/api", responses=refusals(GUARD))
 
 
-@router.post("/trials", status_code=201)
+@router.post("/trials", status_code=201, responses=refusals(SENDS))
 def start_trial(body: s.TrialIn, c: Auth) -> dict:
     number = c.study.service.take_trial_number() if c.study is not None else None
     data = c.send(
@@ -40,7 +41,7 @@ def start_trial(body: s.TrialIn, c: Auth) -> dict:
     return trial
 
 
-@router.post("/trials/current/stop")
+@router.post("/trials/current/stop", responses=refusals(SENDS))
 def stop_trial(c: Auth, body: s.StopIn | None = None) -> s.Ack:
     return s.Ack(data=c.send(cmd.StopTrial((body or s.StopIn()).reason)))
 
@@ -50,8 +51,11 @@ def trials(c: Auth) -> list[dict]:
     return list(c.trials.values())
 
 
-@router.get("/trials/{trial_id}")
-def trial(trial_id: int, c: Auth) -> dict:
+@router.get(
+    "/trials/{trial_id}",
+    responses=refusals({**INVALID, 404: "no trial of that id", 503: "no telemetry yet"}),
+)
+def trial(trial_id: s.RowId, c: Auth) -> dict:
     if trial_id not in c.trials:
         raise HTTPException(404, detail=f"no trial {trial_id}")
     out = dict(c.trials[trial_id])
@@ -69,7 +73,7 @@ def trial(trial_id: int, c: Auth) -> dict:
     return out
 
 
-@router.get("/recorder")
+@router.get("/recorder", responses=refusals({404: "no recording"}))
 def recorder(c: Auth) -> dict:
     if c.recorder is None:
         raise HTTPException(404, detail="this console runs without recording")

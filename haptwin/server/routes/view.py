@@ -13,12 +13,14 @@ from fastapi import APIRouter, HTTPException, Request, WebSocket
 from fastapi.responses import HTMLResponse
 
 from haptwin.server.auth import Auth, presented
+from haptwin.server.routes.errors import GUARD, HTML_PAGE, refusals
 from haptwin.server.scene_view import SECRET_HEADER, partner_origin, view_key
 from haptwin.server.web_dir import WEB_DIR
 
 VISER_CLIENT = Path(viser.__file__).resolve().parent / "client" / "build" / "index.html"
 
-api_router = APIRouter(prefix="/api")
+api_router = APIRouter(prefix="/api", responses=refusals(GUARD))
+NO_VIEW = {404: "this console runs without a 3D view"}
 router = APIRouter()
 
 
@@ -33,7 +35,7 @@ def _viser_page() -> str:
     return VISER_CLIENT.read_text().replace("<head>", f"<head>\n{scripts}", 1)
 
 
-@api_router.get("/view")
+@api_router.get("/view", responses=refusals(NO_VIEW))
 def view_info(c: Auth) -> dict:
     if c.view is None:
         raise HTTPException(404, detail="this console runs without a 3D view")
@@ -48,7 +50,7 @@ def view_info(c: Auth) -> dict:
     }
 
 
-@router.get("/view/", response_model=None)
+@router.get("/view/", response_model=None, responses={**HTML_PAGE, **refusals(NO_VIEW)})
 def view_page(request: Request) -> object:
     """viser's own client page. It holds nothing of the run and changes nothing: what
     it shows comes over the websocket, which needs the token or the view key. Only
