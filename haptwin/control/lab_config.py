@@ -14,7 +14,9 @@ import numpy as np
 
 from haptwin.control.arm_watch import LOST_S
 from haptwin.control.config import JOINT_KD, JOINT_KP
+from haptwin.control.limits import JointLimits
 from haptwin.control.payload import Payload
+from haptwin.control.safety import JOINT_MARGIN
 from haptwin.errors import ConfigError
 
 #: Robot types and the Python package that drives each.
@@ -107,8 +109,9 @@ class StartupConfig:
     """The start-up sequence and the per-tick watch (``control.startup``, ``control.arm_watch``).
 
     Attributes:
-        neutral_q: the neutral pose [rad], (7,); ``None``: the task layout's (peg in the
-            start hole).
+        neutral_q: the neutral pose [rad], (7,), of both arms; ``None``: the task layout's
+            (peg in the start hole). ``LabConfig`` checks it against each named robot's
+            own joint limits (``control.limits``; the Panda's and the FR3's differ).
         neutral_speed: peak joint speed [rad/s] of the move to the neutral pose.
         neutral_tolerance: largest joint error [rad] at which an arm counts as there.
         align_speed: fastest joint speed [rad/s] of the slave's reference while it
@@ -265,6 +268,17 @@ class LabConfig:
     def __post_init__(self) -> None:
         if (self.master.robot, self.master.address) == (self.slave.robot, self.slave.address):
             raise ConfigError("slave.address", "master and slave must be two different robots")
+        if self.startup.neutral_q is not None:
+            for role in ("master", "slave"):
+                self._check_neutral(role)
+
+    def _check_neutral(self, role: str) -> None:
+        """``startup.neutral_q`` at least ``JOINT_MARGIN`` inside ``role``'s robot's joint
+        limits, as its arm process checks it before it moves (``runtime.arm_process``)."""
+        robot = self.arm(role).robot
+        outside = JointLimits.of(robot).outside(np.asarray(self.startup.neutral_q), JOINT_MARGIN)
+        if outside:
+            raise ConfigError("startup.neutral_q", f"for the {role} ({robot}): {outside}")
 
     def arm(self, role: str) -> ArmSpec:
         """The spec of ``role`` (``"master"`` or ``"slave"``)."""

@@ -21,6 +21,13 @@ transient contact. The default ``force_max`` of 40 N is under a third of it: a f
 seated person holds with one hand without effort. The default ``tau_max`` is that
 force at the lever arms the joints have to the handle: 20 N·m at the shoulder and elbow
 joints (≈ 0.5 m), 5 N·m at the wrist (≈ 0.125 m).
+
+Bounds (a lab file may loosen the cap up to these, never past them): ``force_max`` ≤
+``FORCE_MAX_N``, ISO/TS 15066's 140 N quasi-static limit for the hand itself; and each
+``tau_max`` ≤ ``TAU_MAX_BOUND``, the default cap's joint torques at that force (the same
+lever arms, 3.5 × the default: 70 N·m at the shoulder and elbow, 17.5 N·m at the wrist),
+within Franka's own 87/12 N·m (so 12 N·m at the wrist). A cap past them would protect
+the robot only, not the hand.
 """
 
 from __future__ import annotations
@@ -31,7 +38,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from haptwin.control import kernels
+from haptwin.control.robot_bounds import TAU_MAX as ROBOT_TAU_MAX
 from haptwin.errors import ConfigError
+from haptwin.ranges import Range
 
 #: Regularisation λ² of (J Jᵀ) [m²]: negligible away from singularities, keeps it invertible.
 _REGULARISATION = 1e-9
@@ -39,6 +48,21 @@ _REGULARISATION = 1e-9
 
 def _default_tau_max() -> tuple[float, ...]:
     return (20.0, 20.0, 20.0, 20.0, 5.0, 5.0, 5.0)
+
+
+#: The default ``force_max`` [N], for which ``_default_tau_max`` holds.
+DEFAULT_FORCE_N = 40.0
+#: ``force_max`` [N]: ISO/TS 15066:2016, Annex A, Table A.2, the largest permissible
+#: quasi-static contact force on the hands and fingers.
+FORCE_MAX_N = Range(
+    0.0, 140.0, low_open=True, unit="N (ISO/TS 15066's quasi-static limit for the hand)"
+)
+#: Largest ``tau_max`` per joint [N·m], (7,): the default cap's joint torques at 140 N
+#: (× 140 / 40), within Franka's joint limits: (70, 70, 70, 70, 12, 12, 12).
+TAU_MAX_BOUND = tuple(
+    min(t * FORCE_MAX_N.high / DEFAULT_FORCE_N, robot)
+    for t, robot in zip(_default_tau_max(), ROBOT_TAU_MAX, strict=True)
+)
 
 
 @dataclass(frozen=True)
@@ -51,21 +75,32 @@ class MasterCap:
     """
 
     tau_max: tuple[float, ...] = field(default_factory=_default_tau_max)
-    force_max: float = 40.0
+    force_max: float = DEFAULT_FORCE_N
 
     def __post_init__(self) -> None:
         tau = np.asarray(self.tau_max, dtype=float)
+        bound = np.asarray(TAU_MAX_BOUND)
         if tau.shape != (7,) or not np.all(np.isfinite(tau)) or np.any(tau <= 0):
             raise ConfigError(
                 "master_cap.tau_max",
                 f"must be 7 positive finite torques in N·m, got {self.tau_max}",
             )
+        if np.any(tau > bound):
+            j = int(np.argmax(tau > bound))
+            raise ConfigError(
+                "master_cap.tau_max",
+                f"joint {j + 1}'s {tau[j]:g} N·m is over {bound[j]:g} N·m, the default cap "
+                f"at ISO/TS 15066's {FORCE_MAX_N.high:g} N for the hand (bounds {TAU_MAX_BOUND})",
+            )
         if not (isinstance(self.force_max, int | float) and math.isfinite(self.force_max)):
             raise ConfigError(
-                "master_cap.force_max", f"must be a finite force in N, got {self.force_max!r}"
+                "master_cap.force_max", f"must be a finite number in N, got {self.force_max!r}"
             )
-        if self.force_max <= 0:
-            raise ConfigError("master_cap.force_max", f"must be positive, got {self.force_max}")
+        if self.force_max not in FORCE_MAX_N:
+            raise ConfigError(
+                "master_cap.force_max",
+                f"must lie in {FORCE_MAX_N}, got {self.force_max!r}",
+            )
 
 
 def handle_force(tau: np.ndarray, jacobian: np.ndarray) -> np.ndarray:

@@ -87,6 +87,7 @@ from haptwin.control.lab_config import (
     StartupConfig,
 )
 from haptwin.control.limits import TorqueLimits
+from haptwin.control.master_cap import FORCE_MAX_N, TAU_MAX_BOUND, MasterCap
 from haptwin.control.pacing import LATCH, OVERRUN_POLICIES
 from haptwin.control.payload import Payload
 from haptwin.errors import ConfigError
@@ -239,9 +240,27 @@ def _coupling(table: object) -> CouplingConfig:
     if "torque" in table:
         coupling = dataclasses.replace(coupling, torque=_torque(coupling.torque, table["torque"]))
     if "master_cap" in table:
-        cap = _replace(coupling.master_cap, table["master_cap"], "coupling.master_cap")
+        cap = _master_cap(coupling.master_cap, table["master_cap"])
         coupling = dataclasses.replace(coupling, master_cap=cap)
     return coupling
+
+
+def _master_cap(current: MasterCap, table: object) -> MasterCap:
+    """``[coupling.master_cap]``, within what protects the hand (``control.master_cap``):
+    ``force_max`` ≤ ISO/TS 15066's 140 N, each ``tau_max`` ≤ the default cap at 140 N."""
+    where = "coupling.master_cap"
+    table = _only(table, {"tau_max", "force_max"}, where)
+    tau_max = v.numbers(
+        f"{where}.tau_max",
+        table.get("tau_max", current.tau_max),
+        7,
+        0.0,
+        TAU_MAX_BOUND,
+        low_open=True,
+        unit="N·m (the default cap at ISO/TS 15066's 140 N for the hand)",
+    )
+    force = v.within(f"{where}.force_max", table.get("force_max", current.force_max), FORCE_MAX_N)
+    return MasterCap(tau_max=tau_max, force_max=force)
 
 
 def _limits(coupling: CouplingConfig, table: object) -> CouplingConfig:

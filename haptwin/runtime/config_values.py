@@ -32,11 +32,18 @@ def _range(low: float, high: float, low_open: bool, unit: str) -> str:
     return f"{'(' if low_open else '['}{low:g}, {high:g}]{unit}"
 
 
+def _in(allowed: Range) -> str:
+    """`` in [low, high]``, or nothing for a range without bounds."""
+    return "" if math.isinf(allowed.low) and math.isinf(allowed.high) else f" in {allowed}"
+
+
 def within(where: str, value: object, allowed: Range) -> float:
     """``value`` as a float if it is a finite number in ``allowed`` (the range the API's
-    schemas use too)."""
+    schemas use too); NaN and inf are "not a finite number"."""
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(where, f"must be a finite number{_in(allowed)}, got {value!r}")
     if value not in allowed:
-        raise ConfigError(where, f"must be a number in {allowed}, got {value!r}")
+        raise ConfigError(where, f"must be a number{_in(allowed)}, got {value!r}")
     return float(value)  # type: ignore[arg-type]
 
 
@@ -93,6 +100,10 @@ def numbers(
     if not isinstance(value, list | tuple) or len(value) != n:
         raise ConfigError(where, f"must be an array of {allowed}; got {value!r}")
     for i, (v, a, b) in enumerate(zip(value, lows, highs, strict=True)):
+        if isinstance(v, float) and not math.isfinite(v):
+            raise ConfigError(
+                where, f"element {i} is {v!r}: must be a finite number (an array of {allowed})"
+            )
         inside = is_number(v) and (v > a if low_open else v >= a) and v <= b
         if not inside:
             raise ConfigError(where, f"must be an array of {allowed}; element {i} is {v!r}")
