@@ -153,8 +153,16 @@ def test_strict_inputs_every_refusal_has_one_shape(client):
     is_refusal(client.get("/api/studies/999999", headers=AUTH), 404)
     is_refusal(client.put("/api/hand", json={"x": 2.0, "y": 0.0, "z": 0.0}, headers=AUTH), 422)
     is_refusal(client.get("/web/nothing.js"), 404)
+    # Names no file can have: a 404 like any other missing file, not a 500.
+    for name in ("%00.js", "a" * 5000):
+        is_refusal(client.get(f"/web/{name}"), 404)
+        is_refusal(client.get(f"/reports/1/{name}", headers=AUTH), 404)
     is_refusal(client.get("/api/nothing", headers=AUTH), 404)
     is_refusal(client.get("/api/health"), 401)
+    # A method the path does not serve: Allow names every method it does (two routes).
+    wrong = client.request("OPTIONS", "/api/obstacles/obstacle_1", headers=AUTH)
+    is_refusal(wrong, 405)
+    assert wrong.headers["allow"] == "DELETE, PUT"
     # A latched stop: the same shape, with what latched.
     assert client.post("/api/estop", headers=AUTH).status_code == 200
     try:

@@ -10,6 +10,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Route
 
 from haptwin.control.latched import StopLatched
 from haptwin.errors import ConfigError
@@ -39,7 +40,7 @@ def refusals(why: dict[int, str]) -> dict[int | str, dict]:
 
 #: What the console's door (``server.guard``) refuses on every ``/api`` route.
 GUARD = {
-    400: "malformed Content-Length",
+    400: "malformed Content-Length, or a body that cannot be read as JSON",
     401: "missing or wrong access token",
     403: "a write (POST, PUT, DELETE) from another origin, or the page's without X-Haptwin-Client",
     413: "a request body over 1 MiB",
@@ -75,11 +76,24 @@ async def invalid_request(_: Request, exc: RequestValidationError) -> JSONRespon
     return JSONResponse(status_code=422, content={"detail": detail, "errors": errors})
 
 
-async def http_error(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+def _methods_at(request: Request) -> str:
+    """Every method some route serves at the request's path (``Allow`` of a 405: the
+    router names only the first route that matched the path)."""
+    methods = {
+        m
+        for route in request.app.routes
+        if isinstance(route, Route) and route.methods and route.path_regex.match(request.url.path)
+        for m in route.methods
+    }
+    return ", ".join(sorted(methods))
+
+
+async def http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
     detail = exc.detail if isinstance(exc.detail, str) else str(exc.detail)
-    return JSONResponse(
-        status_code=exc.status_code, content={"detail": detail}, headers=exc.headers
-    )
+    headers = dict(exc.headers or {})
+    if exc.status_code == 405:
+        headers["Allow"] = _methods_at(request)
+    return JSONResponse(status_code=exc.status_code, content={"detail": detail}, headers=headers)
 
 
 async def config_error(_: Request, exc: ConfigError) -> JSONResponse:

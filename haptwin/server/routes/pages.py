@@ -3,6 +3,8 @@ assets; the pages want the token's cookie, set when the console is opened with i
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from fastapi import APIRouter, HTTPException, Request
 from fastapi.responses import FileResponse, HTMLResponse, RedirectResponse
 
@@ -13,6 +15,19 @@ from haptwin.server.schemas import RowId
 from haptwin.server.web_dir import WEB_DIR
 
 router = APIRouter()
+
+
+def _file_in(folder: Path, name: str) -> Path | None:
+    """``folder / name`` if that is a file directly in ``folder`` (resolved); ``None`` for
+    anything else: a name that leaves the folder, or one no file can have (a NUL byte,
+    too long for the file system)."""
+    try:
+        path = (folder / name).resolve()
+        return path if path.parent == folder and path.is_file() else None
+    except (OSError, ValueError):
+        return None
+
+
 #: A page asked for without the token: a page that says so (not JSON).
 NO_TOKEN_PAGE = {
     401: {"description": "missing or wrong access token", "content": {"text/html": {}}}
@@ -69,9 +84,8 @@ def report_file(study_id: RowId, name: str, request: Request) -> object:
     console = request.app.state.console
     if not console.check(_token_of(request)) or console.study is None:
         return HTMLResponse("<p>missing or wrong access token</p>", status_code=401)
-    folder = (console.study.report_dir / f"study{study_id}").resolve()
-    path = (folder / name).resolve()
-    if path.parent != folder or not path.is_file():
+    path = _file_in((console.study.report_dir / f"study{study_id}").resolve(), name)
+    if path is None:
         raise HTTPException(404, detail=f"no report file {name!r}; make the report first")
     return FileResponse(path)
 
@@ -88,7 +102,7 @@ def favicon() -> FileResponse:
     responses=refusals({**INVALID, 404: "no such asset"}),
 )
 def asset(name: str) -> object:
-    path = (WEB_DIR / name).resolve()
-    if path.parent != WEB_DIR or not path.is_file():
+    path = _file_in(WEB_DIR, name)
+    if path is None:
         raise HTTPException(404, detail=f"no asset {name!r}")
     return FileResponse(path)
