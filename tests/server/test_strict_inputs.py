@@ -98,12 +98,12 @@ def test_strict_inputs_still_take_an_integer_for_a_float(client):
     try:
         r = client.put("/api/weights", json={"real": 1, "virtual": 0}, headers=AUTH)
         assert r.status_code == 200, r.text
-        deadline = time.monotonic() + 5  # the weights ramp at 2 /s
+        deadline = time.monotonic() + 30  # the weights ramp at 2 /s of the loop's clock
         while state(client, 0.1)["weights"] != {"real": 1.0, "virtual": 0.0}:
             assert time.monotonic() < deadline
     finally:
         client.put("/api/weights", json=before, headers=AUTH)
-        deadline = time.monotonic() + 5
+        deadline = time.monotonic() + 30
         while state(client, 0.1)["weights"] != before:
             assert time.monotonic() < deadline
 

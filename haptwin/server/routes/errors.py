@@ -10,7 +10,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
-from starlette.routing import Route
+from starlette.routing import Match
 
 from haptwin.control.latched import StopLatched
 from haptwin.errors import ConfigError
@@ -78,14 +78,16 @@ async def invalid_request(_: Request, exc: RequestValidationError) -> JSONRespon
 
 def _methods_at(request: Request) -> str:
     """Every method some route serves at the request's path (``Allow`` of a 405: the
-    router names only the first route that matched the path)."""
-    methods = {
-        m
-        for route in request.app.routes
-        if isinstance(route, Route) and route.methods and route.path_regex.match(request.url.path)
-        for m in route.methods
-    }
-    return ", ".join(sorted(methods))
+    router names only the methods of the first route that matched the path)."""
+    served = [
+        method
+        for method in ("DELETE", "GET", "HEAD", "PATCH", "POST", "PUT")
+        if any(
+            route.matches({**request.scope, "method": method})[0] == Match.FULL
+            for route in request.app.router.routes
+        )
+    ]
+    return ", ".join(served)
 
 
 async def http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
