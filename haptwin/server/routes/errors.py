@@ -12,6 +12,7 @@ from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
+from haptwin.control.ipc.ring import RingClosed
 from haptwin.control.latched import StopLatched
 from haptwin.errors import ConfigError
 
@@ -102,6 +103,10 @@ async def config_error(_: Request, exc: ConfigError) -> JSONResponse:
     return JSONResponse(status_code=422, content={"detail": str(exc)})
 
 
+async def ring_closed(_: Request, exc: RingClosed) -> JSONResponse:
+    return JSONResponse(status_code=503, content={"detail": f"{exc}; restart it"})
+
+
 async def stop_latched(_: Request, exc: StopLatched) -> JSONResponse:
     return JSONResponse(status_code=409, content={"detail": str(exc), "latched": exc.latched})
 
@@ -112,3 +117,4 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(StarletteHTTPException, http_error)
     app.add_exception_handler(ConfigError, config_error)
     app.add_exception_handler(StopLatched, stop_latched)
+    app.add_exception_handler(RingClosed, ring_closed)  # telemetry of a stopped process
