@@ -24,18 +24,21 @@ from ``GET /api/view`` and hands to the view in the address's fragment.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import hmac
 import secrets
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import mujoco
 import numpy as np
+import rich
 import viser
 
 from haptwin.control.ipc.layout import TrialState, field
+from haptwin.server.view_camera import frame_points
 from haptwin.sim.world import SimConfig, TwinWorld
 from haptwin.task.layout import TaskLayout
 
@@ -81,6 +84,21 @@ def partner_origin(host: str | None, scheme: str = "http") -> str | None:
     return f"{scheme}://{other}{':' + port if port else ''}"
 
 
+@contextlib.contextmanager
+def _quiet_viser() -> Iterator[None]:
+    """viser prints a boxed banner with its own address when it starts and a line when
+    it stops, whatever its ``verbose`` says (1.1.1: ``rich.print``, on rich's global
+    console). The console's one address is the page's, so rich's console is quiet
+    meanwhile (``Console.quiet``: it prints nothing)."""
+    console = rich.get_console()
+    was = console.quiet
+    console.quiet = True
+    try:
+        yield
+    finally:
+        console.quiet = was
+
+
 def _color(rgba: np.ndarray) -> tuple[int, int, int]:
     return tuple(int(255 * c) for c in rgba[:3])
 
@@ -117,7 +135,8 @@ class SceneView:
         #: What a connection must present in ``SECRET_HEADER``; new for every run.
         self.secret = secrets.token_urlsafe(32)
         self._relayed: set[int] = set()
-        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        with _quiet_viser():
+            self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self._admit_only_the_relay()
         self.port = self.server.get_port()
         self._nodes: dict[int, object] = {}
@@ -128,16 +147,14 @@ class SceneView:
         self._layout_version = -1
         self._lock = threading.Lock()
         self.server.scene.set_up_direction("+z")
-        # Floating: the panel (hidden by the page unless asked for) reserves no width, so
-        # the scene fills the console's frame (view-bridge.js hides it).
+        # Floating: the panel reserves no width, so the scene fills the console's frame.
         self.server.gui.configure_theme(
             control_layout="floating", show_logo=False, show_share_button=False
         )
-        # Looking at both arms from in front and above, the master (at y = -1.3 m) in frame.
-        self.server.initial_camera.position = (2.6, -0.55, 1.6)
-        self.server.initial_camera.look_at = (0.25, -0.6, 0.0)
+        self.show_panel(False)
         self.server.scene.add_grid("/floor", width=4, height=4, position=(0.0, -0.65, -0.75))
         self._add_geoms()
+        self._frame_camera(sim)
         self._add_task_labels(sim)
         self._last_pose: np.ndarray | None = None
         self._master_base = np.asarray(sim.scene.master_base, dtype=float)
@@ -188,6 +205,18 @@ class SceneView:
         ws.on_client_connect(admit)
         ws.on_client_disconnect(forget)
         ws._handle_incoming_message = gated
+
+    def show_panel(self, show: bool) -> None:
+        """Show viser's own panel (connection, scene tree, Save Canvas) or minimise it to
+        a bar in the frame's top right corner, clear of the table (viser's placement API,
+        replayed to every client that connects later)."""
+        panel = self.server.gui.main_panel
+        panel.float(x=-8, y=8)
+        if show:
+            panel.expand()
+        else:
+            panel.minimize()
+        self.panel_shown = show
 
     @property
     def clients(self) -> int:
@@ -240,6 +269,28 @@ class SceneView:
             if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE:
                 continue
             self._add_geom(g)
+
+    def _framed_points(self, sim: SimConfig) -> np.ndarray:
+        """What the default camera frames: both arms at the neutral pose, and the table's
+        top corners (the board)."""
+        d = mujoco.MjData(self.model)
+        d.qpos[self.world.master.qpos_index] = self.world.neutral_q
+        d.qpos[self.world.slave.qpos_index] = self.world.neutral_q
+        mujoco.mj_kinematics(self.model, d)
+        arms = [d.geom_xpos[g] for g in self._nodes if self._arm_of(g) is not None]
+        layout = sim.scene.layout
+        (cx, cy), (hx, hy) = layout.table_center, layout.table_half_size
+        corners = [
+            (cx + sx * hx, cy + sy * hy, layout.table_height) for sx in (-1, 1) for sy in (-1, 1)
+        ]
+        return np.array([*arms, *corners])
+
+    def _frame_camera(self, sim: SimConfig) -> None:
+        """The default camera: both arms and the board in frame (``view_camera``)."""
+        camera = self.server.initial_camera
+        position, look_at = frame_points(self._framed_points(sim), camera.fov)
+        camera.position = tuple(position)
+        camera.look_at = tuple(look_at)
 
     def _add_task_labels(self, sim: SimConfig) -> None:
         """Names over the holes and the arms' bases."""
@@ -405,4 +456,5 @@ class SceneView:
     def close(self) -> None:
         self._stop.set()
         self._thread.join(2.0)
-        self.server.stop()
+        with _quiet_viser():
+            self.server.stop()

@@ -162,3 +162,9 @@ class TlxIn(Strict):
 
 class AbortIn(Strict):
     reason: str = Field(min_length=1, max_length=200, pattern=REASON_PATTERN)
+
+
+class ViewPanelIn(Strict):
+    """Show viser's own panel in the 3D view, or minimise it to a bar."""
+
+    show: bool

@@ -4,11 +4,11 @@
 // address's fragment (never sent to a server nor in a Referer):
 //   key     the view key: viser's websocket address (?websocket=…/view?key=…) carries it,
 //           as the console's cookie does not reach this site;
-//   parent  the page's origin: the only one this frame talks to;
-//   panel   1 to show viser's own panel (scene tree, Save Canvas), hidden otherwise.
+//   parent  the page's origin: the only one this frame talks to.
 // The fragment leaves the address at once; the key stays in this frame's own address, which
 // only this frame and the console's server see. The frame tells the page when its
-// websocket opens and closes; the page may show or hide the panel with a message.
+// websocket opens and closes. viser's own panel is placed by the server through viser's
+// API (scene_view.SceneView.show_panel: a minimised bar unless asked for), not here.
 "use strict";
 (function bridge() {
   const given = new URLSearchParams(location.hash.slice(1));
@@ -24,15 +24,6 @@
     search.set("websocket", relay.href);
   }
   history.replaceState(null, "", `${location.pathname}${search.size ? "?" + search : ""}`);
-
-  // viser's panel floats over the scene (scene_view configures control_layout="floating"),
-  // so hiding it leaves the scene the frame's whole width (a docked panel kept its width).
-  const HIDE = '[data-floating-window], [data-dock-region="right"], [data-dock-region-resize="right"], #webgl-software-rendering { display: none !important; }';
-  const style = document.createElement("style");
-  style.id = "haptwin-style";
-  const showPanel = (show) => { style.textContent = show ? "" : HIDE; };
-  showPanel(given.get("panel") === "1");
-  document.head.appendChild(style);
 
   // Read by the page (through messages) and by the browser tests.
   const state = { opens: 0, closes: 0, loadedAt: Date.now(), open: false };
@@ -59,7 +50,6 @@
 
   window.addEventListener("message", (event) => {
     if (event.source !== window.parent || event.origin !== parent || !event.data) return;
-    if (event.data.haptwin === "panel") showPanel(!!event.data.show);
     if (event.data.haptwin === "hello") tell();
   });
 })();

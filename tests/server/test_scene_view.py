@@ -4,6 +4,7 @@ import pytest
 
 from haptwin.control.ipc.layout import INDEX, WIDTH, TrialState
 from haptwin.server.scene_view import SceneView
+from haptwin.server.view_camera import frame_points, image_coordinates
 from haptwin.sim.world import SimConfig
 
 
@@ -50,31 +51,56 @@ def _neutral_row(view) -> np.ndarray:
     return row
 
 
-def _ndc(camera_pos, look_at, fov, points):
-    """Points in the default camera's normalised image coordinates (±1 at the edges of
-    a square frame; +z up, as the view is set)."""
-    forward = np.asarray(look_at, float) - np.asarray(camera_pos, float)
-    forward /= np.linalg.norm(forward)
-    right = np.cross(forward, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(right, forward)
-    rel = np.asarray(points) - camera_pos
-    depth = rel @ forward
-    scale = np.tan(fov / 2) * depth
-    return np.stack([rel @ right / scale, rel @ up / scale], axis=1), depth
-
-
-def test_the_default_camera_frames_both_arms_whole(view):
+def test_the_default_camera_frames_both_arms_whole_and_the_board(view):
     view.show(_neutral_row(view))
     camera = view.server.initial_camera
-    for arm in ("master", "slave"):
-        geoms = [g for g in view._nodes if view._arm_of(g) == arm]
-        assert len(geoms) > 10, arm
-        points = np.array([view.data.geom_xpos[g] for g in geoms])
-        xy, depth = _ndc(camera.position, camera.look_at, camera.fov, points)
-        assert (depth > 0).all(), arm  # in front of the camera
+    layout = SimConfig().scene.layout
+    (cx, cy), (hx, hy) = layout.table_center, layout.table_half_size
+    corners = np.array(
+        [(cx + a * hx, cy + b * hy, layout.table_height) for a in (-1, 1) for b in (-1, 1)]
+    )
+    for what in ("master", "slave", "board"):
+        if what == "board":
+            points = corners
+        else:
+            geoms = [g for g in view._nodes if view._arm_of(g) == what]
+            assert len(geoms) > 10, what
+            points = np.array([view.data.geom_xpos[g] for g in geoms])
+        xy, depth = image_coordinates(camera.position, camera.look_at, camera.fov, points)
+        assert (depth > 0).all(), what  # in front of the camera
         # Inside a square frame with a 10 % margin (a wide frame shows more at the sides).
-        assert np.abs(xy).max() < 0.9, (arm, np.abs(xy).max(axis=0))
+        assert np.abs(xy).max() < 0.9, (what, np.abs(xy).max(axis=0))
+    # Not from afar: what it frames reaches near the frame's edge.
+    assert (
+        np.abs(image_coordinates(camera.position, camera.look_at, camera.fov, corners)[0]).max()
+        > 0.3
+    )
+
+
+def test_frame_points_centres_a_cube_at_the_fill_it_is_given():
+    cube = np.array([(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) + 5.0
+    fov = np.pi / 2
+    position, look_at = frame_points(cube, fov, direction=(1.0, 0.0, 0.0), fill=0.5)
+    np.testing.assert_allclose(look_at, [5.0, 5.0, 5.0])
+    # From +x at distance D the near face's corners (depth D - 1) are at 1 / (D - 1):
+    # the fill of 0.5 puts the camera at D = 3 (tan(45°) = 1).
+    np.testing.assert_allclose(position, [8.0, 5.0, 5.0], atol=1e-6)
+    with pytest.raises(ValueError, match="points"):
+        frame_points(np.zeros((3, 2)), fov)
+    with pytest.raises(ValueError, match="fov"):
+        frame_points(cube, 0.0)
+
+
+def test_viser_is_silent_and_its_panel_minimised_through_its_api(capsys):
+    view = SceneView(lambda: None, SimConfig(), port=0)
+    try:
+        assert view.panel_shown is False
+        view.show_panel(True)
+        assert view.panel_shown is True
+    finally:
+        view.close()
+    out = capsys.readouterr()
+    assert "viser" not in out.out + out.err and "http" not in out.out + out.err
 
 
 def test_the_peg_trail_grows_while_running_and_clears_on_a_reset(view):

@@ -12,6 +12,7 @@ import websockets
 from fastapi import APIRouter, HTTPException, Request, WebSocket
 from fastapi.responses import HTMLResponse
 
+from haptwin.server import schemas as s
 from haptwin.server.auth import Auth, presented
 from haptwin.server.scene_view import SECRET_HEADER, partner_origin, view_key
 from haptwin.server.web_dir import WEB_DIR
@@ -45,7 +46,17 @@ def view_info(c: Auth) -> dict:
         "frames_unwatched": c.view.frames_unwatched,
         "pages": c.pages.counts(),
         "clients": c.view.clients,
+        "panel": c.view.panel_shown,
     }
+
+
+@api_router.put("/view/panel")
+def view_panel(body: s.ViewPanelIn, c: Auth) -> dict:
+    """Show viser's panel in the 3D view, or minimise it (for every page that shows it)."""
+    if c.view is None:
+        raise HTTPException(404, detail="this console runs without a 3D view")
+    c.view.show_panel(body.show)
+    return {"panel": c.view.panel_shown}
 
 
 @router.get("/view/", response_model=None)
