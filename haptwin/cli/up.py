@@ -65,8 +65,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "--overrun",
         choices=OVERRUN_POLICIES,
         default=None,
-        help="what a simulated loop that keeps running late does: latch a stop (the "
-        "default, as the robot's library does) or report it in the loop's health only",
+        help="what a simulated loop that keeps running late does: report it in the "
+        "loop's health and the console's warning badge (the default) or latch a stop, as "
+        "the robot's library does (real arms always latch)",
     )
     add_link_options(p)
     p.add_argument(

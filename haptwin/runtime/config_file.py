@@ -4,8 +4,9 @@ it (``haptwin trial --config FILE`` runs the layout ``haptwin up --config FILE``
 
     seed = 3                      # the simulated world's seed
     autopilot = false             # start with the simulated operator driving
-    overrun = "latch"             # latch | report: what a loop that keeps running late
-                                  # does in simulation (report: counts it, stops nothing)
+    overrun = "report"            # latch | report: what a loop that keeps running late
+                                  # does in simulation (report, the default: counts it,
+                                  # stops nothing; real arms always latch)
 
     [coupling]
     condition = "position"        # none | position | torque
@@ -87,7 +88,7 @@ from haptwin.control.lab_config import (
     StartupConfig,
 )
 from haptwin.control.limits import TorqueLimits
-from haptwin.control.pacing import LATCH, OVERRUN_POLICIES
+from haptwin.control.pacing import LATCH, OVERRUN_POLICIES, REPORT
 from haptwin.control.payload import Payload
 from haptwin.errors import ConfigError
 from haptwin.runtime import config_values as v
@@ -455,7 +456,9 @@ def _parse(data: dict) -> tuple[ProcessConfig, LabConfig | None]:
         coupling = _limits(coupling, data["limits"])
     autopilot = v.boolean("autopilot", data.get("autopilot", False))
     lab = _lab(data)
-    overrun = v.string("overrun", data.get("overrun", LATCH), OVERRUN_POLICIES)
+    overrun = v.string(
+        "overrun", data.get("overrun", LATCH if lab is not None else REPORT), OVERRUN_POLICIES
+    )
     if lab is not None and overrun != LATCH:
         raise ConfigError("overrun", "real arms' loops are watched by their driver (libfranka)")
     config = ProcessConfig(sim=sim, coupling=coupling, autopilot=autopilot, overrun=overrun)

@@ -7,9 +7,10 @@ columns and publish the row to the telemetry ring. A ``Reset`` or ``StartTrial``
 slack; the commands behind it wait, and an E-STOP cancels it and acts at once.
 Nothing here writes to disk or logs text per tick; the console reads the ring.
 
-Safety around the loop: repeated overruns latch ``overrun`` on both sides (damped
-stop, until the operator's reset), unless ``overrun="report"`` asks only to count
-them (the simulated arms come to no harm from a late tick); a console whose heartbeat stops for
+Safety around the loop: repeated overruns are counted (``overrun="report"``, the
+default: the simulated arms come to no harm from a late tick), or with
+``overrun="latch"`` latch ``overrun`` on both sides (damped stop, until the
+operator's reset); a console whose heartbeat stops for
 ``server_timeout_s`` latches ``server_lost`` and the process exits ``exit_after_s``
 later with the arms stopped. Every other way out ramps the arms into the damped stop
 (e-stop latched, ``STOP_TICKS`` ticks) before the process exits: a ``Shutdown``
@@ -41,6 +42,7 @@ from haptwin.control.pacing import (
     LATCH,
     OVERRUN_POLICIES,
     PACING_MODES,
+    REPORT,
     SHARED,
     Pacer,
 )
@@ -90,10 +92,11 @@ class ProcessConfig:
             process refuses to start when the machine allows neither). Live only.
         dedicated_cpu: the CPU of the dedicated mode; ``None``: the first isolated
             CPU, else the last one.
-        overrun: ``"latch"`` (the default): repeated late ticks latch ``overrun`` on
-            both arms, as the robot's library aborts a loop that misses its packets;
-            ``"report"``: they are counted in the loop's health and latch nothing (a
-            simulation on a busy machine, the tests of everything but the latch).
+        overrun: ``"report"`` (the simulation's default): repeated late ticks are
+            counted in the loop's health and latch nothing (a late tick in simulation
+            endangers nobody; the console shows a warning with the count);
+            ``"latch"``: they latch ``overrun`` on both arms, as the robot's library
+            aborts a loop that misses its packets (real arms always latch).
         link: the simulated link between the sides (``control.link``; ``None``: none),
             changed live by ``SetLink``.
         passivity: both sides' energy accounting (``control.passivity``), likewise.
@@ -113,7 +116,7 @@ class ProcessConfig:
     cpu_latency_qos: bool = False
     pacing: str = SHARED
     dedicated_cpu: int | None = None
-    overrun: str = LATCH
+    overrun: str = REPORT
     link: LinkConfig | None = None
     passivity: str = "off"
 

@@ -69,3 +69,15 @@ def test_the_overrun_policy_is_checked_where_it_is_set(tmp_path):
     )
     with pytest.raises(ConfigError, match="driver"):
         load_config(path)
+
+
+def test_a_simulation_reports_late_ticks_by_default_and_real_arms_latch(tmp_path):
+    assert ProcessConfig().overrun == "report"
+    path = tmp_path / "haptwin.toml"
+    path.write_text("seed = 1\n")
+    assert load_config(path)[0].overrun == "report"
+    path.write_text(
+        '[master]\nrobot = "fr3"\naddress = "172.16.0.2"\n'
+        '[slave]\nrobot = "fr3"\naddress = "172.16.0.3"\n'
+    )
+    assert load_config(path)[0].overrun == "latch"
