@@ -3,6 +3,7 @@ it under, so the database row, the recorder's folder and metadata, every telemet
 and the page carry the same one; the console's own trials draw from the same sequence
 and never collide with a study trial's."""
 
+import re
 import time
 from pathlib import Path
 
@@ -111,3 +112,32 @@ def test_a_number_that_has_run_is_refused_by_the_control_process(client):
     with pytest.raises(HaptwinError, match="has run already"):
         client.console.supervisor.send(cmd.StartTrial(trial_id=current))
     assert client.get("/api/state", headers=AUTH).json()["trial_id"] == current
+
+
+def test_a_console_trial_is_named_like_a_headless_one_and_its_folder_is_served(client):
+    assert client.put("/api/condition", headers=AUTH, json={"condition": "torque"}).is_success
+    started = client.post(
+        "/api/trials", headers=AUTH, json={"autopilot": True, "participant_seed": 7}
+    ).json()
+    number = started["id"]
+    time.sleep(1.0)
+    client.post("/api/trials/current/stop", headers=AUTH, json={"reason": "enough"})
+    finished, _, _ = recorded(client, number)
+    # time, condition, world seed, operator seed (as cli.trial names its folders), then
+    # the trial's number and a random part.
+    assert re.fullmatch(
+        rf"\d{{8}}-\d{{6}}-torque-s0-p7-trial{number:04d}-[0-9a-f]{{12}}", finished.folder.name
+    ), finished.folder.name
+    out = client.get(f"/api/trials/{number}", headers=AUTH).json()
+    assert out["folder"] == str(finished.folder)
+    assert set(out["measures"]["time_s"]) == {"all", "fine", "gross"}
+    listing = client.get(f"/api/trials/{number}/folder", headers=AUTH)
+    assert listing.status_code == 200 and str(finished.folder) in listing.text
+    parquet = Path(finished.files["parquet"])
+    assert f'href="/api/trials/{number}/folder/{parquet.name}"' in listing.text
+    got = client.get(f"/api/trials/{number}/folder/{parquet.name}", headers=AUTH)
+    assert got.status_code == 200 and got.content == parquet.read_bytes()
+    for name in ("nothing.bin", "..%2Fhaptwin-study.sqlite"):
+        assert client.get(f"/api/trials/{number}/folder/{name}", headers=AUTH).status_code == 404
+    assert client.get(f"/api/trials/{number}/folder").status_code == 401
+    assert client.get("/api/trials/999999/folder", headers=AUTH).status_code == 404

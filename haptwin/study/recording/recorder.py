@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from haptwin.control.ipc import commands as cmd
-from haptwin.control.ipc.layout import INDEX, TrialState
+from haptwin.control.ipc.layout import CONDITION_CODES, INDEX, TrialState
 from haptwin.control.ipc.ring import RingClosed
 from haptwin.control.realtime import raise_this_thread
 from haptwin.errors import HaptwinError
@@ -51,6 +51,7 @@ from haptwin.study.recording.finalize import FinishedTrial
 #: Longest gap between two synced chunks [s] (the issue's bound is 100 ms).
 DEFAULT_PERIOD_S = 0.05
 _ID, _STATE = INDEX["trial_id"], INDEX["trial_state"]
+_CONDITION = INDEX["condition"]
 _TERMINAL = (int(TrialState.COMPLETED), int(TrialState.ABORTED))
 #: States that end the open trial's recording: a reset makes a trial idle.
 _ENDING = (*_TERMINAL, int(TrialState.IDLE))
@@ -167,13 +168,29 @@ class TrialRecorder:
             return self._folder(trial_id)
 
     def _folder(self, trial_id: int) -> Path:
-        """The folder of trial ``trial_id``: unique by construction (time, trial id and a
-        random part), and created exclusively, so two trials never share one."""
+        """The folder of trial ``trial_id``, named as a headless trial's (``cli.trial``:
+        time, condition, world seed, operator seed when annotated), then the trial id
+        and a random part: unique by construction, and created exclusively, so two
+        trials never share one."""
         if trial_id not in self._folders:
             stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-            name = f"{stamp}-trial{trial_id:04d}-{uuid.uuid4().hex[:12]}"
-            self._folders[trial_id] = self.out_dir / name
+            given = self._annotations.get(trial_id, {})
+            condition = given.get("condition")
+            if condition not in CONDITION_CODES:  # a study trial's is annotated
+                condition = self._condition_now()
+            parts = [stamp, condition, f"s{self.supervisor.config.sim.seed}"]
+            seed = given.get("participant_seed")
+            if isinstance(seed, int):
+                parts.append(f"p{seed}")
+            parts += [f"trial{trial_id:04d}", uuid.uuid4().hex[:12]]
+            self._folders[trial_id] = self.out_dir / "-".join(parts)
         return self._folders[trial_id]
+
+    def _condition_now(self) -> str:
+        """The condition in the newest telemetry row (``none`` before there is one)."""
+        row = self.reader.latest()
+        code = int(row[_CONDITION]) if row is not None else 0
+        return CONDITION_CODES[code] if 0 <= code < len(CONDITION_CODES) else "none"
 
     def wait_finished(self, trial_id: int, timeout: float = 30.0) -> FinishedTrial:
         """Block until trial ``trial_id`` was finalised."""
