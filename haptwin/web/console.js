@@ -55,7 +55,22 @@ function show(state) {
   $("compute").textContent = state.loop.compute_us.toFixed(0);
   $("late").textContent = state.loop.late_ticks;
   $("missed").textContent = state.loop.missed_ticks;
+  showLate(state.loop);
   plots.push(state);
+}
+
+// Late ticks: in simulation (overrun "report") counted and shown, never latched; on real
+// arms (or overrun "latch") a run of them latches the overrun stop instead.
+function showLate(loop) {
+  const n = loop.late_ticks, el = $("late_badge");
+  el.hidden = !(n > 0);
+  if (!n) return;
+  const report = live.overrun !== "latch";
+  el.textContent = `⚠ late ticks ${n}`;
+  el.title = `the control loop started ${n} ticks more than 500 µs late (${loop.missed_ticks} deadlines missed). `
+    + (report ? "Simulation (overrun: report): counted only, the arms are not stopped."
+      : "Overrun: latch: a run of late ticks stops the arms.");
+  el.setAttribute("aria-label", el.textContent + (report ? ", reported, not latched" : ""));
 }
 
 // What each receiving side measures of the link, and each port's passivity energies.
@@ -117,6 +132,7 @@ function showFaults(state) {
 
 function showTrial(state) {
   const running = state.trial_state === "running";
+  const ended = ["completed", "aborted"].includes(state.trial_state);
   if (running && live.trialStart?.id !== state.trial_id) live.trialStart = { id: state.trial_id, t: state.t };
   if (state.trial_state === "armed") live.trialStart = null;
   $("trial_state").textContent = state.trial_state;
@@ -127,15 +143,18 @@ function showTrial(state) {
   // The server's trial clock (from the peg leaving the start hole), also for a page opened mid-trial.
   if (running) $("trial_clock").textContent = (state.trial_clock_s ?? (started ? state.t - live.trialStart.t : 0)).toFixed(1);
   else if (state.trial_state === "armed") $("trial_clock").textContent = "0.0";
+  else if (ended && live.finalClock?.id === state.trial_id) $("trial_clock").textContent = live.finalClock.s.toFixed(2);
+  else if (ended && state.trial_clock_s) $("trial_clock").textContent = state.trial_clock_s.toFixed(2);  // the server's, at its end
   $("trial_limit").textContent = trial && trial.max_time_s ? trial.max_time_s.toFixed(0) : "–";
   const phase = state.trial_state === "armed" ? "waiting for the peg to leave the start hole"
     : running ? (state.segment || "running") : state.trial_state === "idle" ? "–" : "ended";
   $("trial_phase").textContent = phase;
   $("trial_study").textContent = trial && trial.study
     ? `${trial.study.participant} · ${trial.study.condition} · repetition ${trial.study.repetition}` : "not a study trial";
-  if (["completed", "aborted"].includes(state.trial_state) && live.trialSeen !== state.trial_id && state.trial_id) {
+  if (ended && live.trialSeen !== state.trial_id && state.trial_id) {
     live.trialSeen = state.trial_id;
-    setTimeout(() => showMeasures(state.trial_id), 1500);  // the recorder closes the trial first
+    $("trial_measures").textContent = `trial ${state.trial_id} ${state.trial_state}: the recorder finalises it…`;
+    showMeasures(state.trial_id);
   }
   if (["armed", "running"].includes(state.trial_state)) $("trial_measures").textContent = "";
   // A study trial's condition, weights and obstacles are its design: locked while it runs.
@@ -145,14 +164,130 @@ function showTrial(state) {
     .forEach((el) => { el.disabled = locked; });
 }
 
-async function showMeasures(id) {
+// -- a trial's result: the paper's measures and where its recording is -----------------
+// The nested measures (all / fine / gross) with their unit symbols, from the recorder's
+// finished trial; the trial clock then shows the server's final time.
+const RESULT_ROWS = [
+  ["time_s", "completion time", "s"], ["torque_error_nm", "torque error", "N·m"],
+  ["energy_j", "energy", "J"], ["energy_lab_j", "energy, master's sensor", "J"],
+];
+const UNIT_SUFFIX = [["_nm", "N·m"], ["_ns", "N·s"], ["_n", "N"], ["_j", "J"], ["_s", "s"]];
+const RESULT_TRIES = 40;  // ×0.5 s: the recorder finalises the trial first
+
+// "max_contact_force_n" -> ["max contact force", "N"]
+function measureLabel(key) {
+  const hit = UNIT_SUFFIX.find(([suffix]) => key.endsWith(suffix));
+  return hit ? [key.slice(0, -hit[0].length).replace(/_/g, " "), hit[1]] : [key.replace(/_/g, " "), ""];
+}
+const fmt = (v) => (v == null ? "–" : Math.abs(v) >= 100 ? v.toFixed(0) : Math.abs(v) >= 10 ? v.toFixed(2) : v.toFixed(3));
+
+async function showMeasures(id, tries = RESULT_TRIES) {
   const out = await api("GET", `/trials/${id}`, undefined, { quiet: true }).catch(() => null);
-  if (!out) return;
-  const m = out.measures || {};
-  const parts = Object.entries(m).filter(([, v]) => typeof v === "number")
-    .map(([k, v]) => `${k.replace(/_/g, " ")} ${Math.abs(v) >= 100 ? v.toFixed(0) : v.toFixed(3)}`);
-  $("trial_measures").textContent = `trial ${id} ${out.state || ""}${out.reason ? " (" + out.reason + ")" : ""}`
-    + (parts.length ? ": " + parts.join(" · ") : "");
+  if (live.trialSeen !== id) return;  // a newer trial has begun
+  if (!out || !out.measures) {
+    if (tries > 0) setTimeout(() => showMeasures(id, tries - 1), 500);
+    else if (out) $("trial_measures").textContent = `trial ${id} ${out.state || ""}: no measures recorded`;
+    return;
+  }
+  const m = out.measures;
+  if (m.time_s && m.time_s.all != null) {
+    live.finalClock = { id, s: m.time_s.all };
+    $("trial_clock").textContent = m.time_s.all.toFixed(2);
+  }
+  const box = $("trial_measures");
+  box.textContent = "";
+  const head = document.createElement("div");
+  head.className = "results-head";
+  head.textContent = `trial ${id} ${out.state || ""}${out.reason && out.reason !== out.state ? " (" + out.reason + ")" : ""}`;
+  box.appendChild(head);
+  const table = document.createElement("table");
+  table.className = "results";
+  table.id = "results_table";
+  table.innerHTML = "<thead><tr><th>measure</th><th>all</th><th>fine</th><th>gross</th></tr></thead><tbody></tbody>";
+  for (const [key, label, unit] of RESULT_ROWS) {
+    const v = m[key];
+    if (!v || typeof v !== "object") continue;
+    const tr = document.createElement("tr");
+    tr.dataset.measure = key;
+    tr.innerHTML = "<th></th><td></td><td></td><td></td>";
+    tr.cells[0].textContent = `${label} [${unit}]`;
+    ["all", "fine", "gross"].forEach((part, k) => { tr.cells[k + 1].textContent = fmt(v[part]); });
+    table.tBodies[0].appendChild(tr);
+  }
+  box.appendChild(table);
+  const more = Object.entries(m).filter(([, v]) => typeof v === "number")
+    .map(([k, v]) => { const [label, unit] = measureLabel(k); return `${label} ${fmt(v)}${unit ? " " + unit : ""}`; });
+  if (more.length) {
+    const p = document.createElement("p");
+    p.className = "results-more";
+    p.textContent = more.join(" · ");
+    box.appendChild(p);
+  }
+  if (out.folder) box.appendChild(resultFiles(id, out));
+}
+
+// Links to the trial's folder, its Parquet log and its Rerun recording, and the folder's
+// path with a copy button.
+function resultFiles(id, out) {
+  const p = document.createElement("p");
+  p.className = "results-files";
+  const link = (text, href, label) => {
+    const a = document.createElement("a");
+    a.href = href; a.textContent = text; a.target = "_blank"; a.rel = "noopener";
+    a.setAttribute("aria-label", label);
+    p.appendChild(a);
+  };
+  const base = `/api/trials/${id}/folder`;
+  link("folder", base, `trial ${id}'s folder`);
+  const name = (path) => path.split(/[\\/]/).pop();
+  if (out.files?.parquet) link(name(out.files.parquet), `${base}/${encodeURIComponent(name(out.files.parquet))}`, `trial ${id}'s Parquet log`);
+  if (out.files?.rrd) link(name(out.files.rrd), `${base}/${encodeURIComponent(name(out.files.rrd))}`, `trial ${id}'s Rerun recording (.rrd)`);
+  const path = document.createElement("code");
+  path.textContent = out.folder;
+  path.title = out.folder;
+  p.appendChild(path);
+  const copy = document.createElement("button");
+  copy.className = "small";
+  copy.textContent = "copy path";
+  copy.setAttribute("aria-label", `Copy trial ${id}'s folder path`);
+  copy.onclick = () => navigator.clipboard.writeText(out.folder)
+    .then(() => say(`Copied ${out.folder}`, "info"), () => say(`Copy refused by the browser: ${out.folder}`));
+  p.appendChild(copy);
+  return p;
+}
+
+// -- refusals, next to the control they concern ----------------------------------------
+// `api` says a refusal in the message strip; `act` also marks the refused fields and
+// writes the reason under them: the fields a validation error names, else those the
+// server's reason names ("name"), else the ones `about` lists (an obstacle's spot: x, y).
+// A success of the same action clears both.
+function act(method, path, body, { fields = {}, slot = null, about = [] } = {}) {
+  return api(method, path, body).then((out) => { clearRefusal(fields, slot); return out; }, (err) => {
+    clearRefusal(fields, slot);
+    if (err.unreachable) throw err;
+    const detail = err.data && err.data.detail;
+    let named = Array.isArray(detail)
+      ? detail.map((e) => fields[e.loc[e.loc.length - 1]]).filter(Boolean)
+      : Object.keys(fields).filter((k) => typeof detail === "string" && new RegExp(`\\b${k}\\b`).test(detail)).map((k) => fields[k]);
+    if (!named.length && typeof detail === "string" && err.status !== 409) named = about;
+    for (const id of named) {
+      $(id).classList.add("refused");
+      $(id).setAttribute("aria-invalid", "true");
+    }
+    if (slot) {
+      $(slot).textContent = err.message;
+      $(slot).hidden = false;
+    }
+    throw err;
+  });
+}
+
+function clearRefusal(fields, slot) {
+  for (const id of Object.values(fields)) {
+    $(id).classList.remove("refused");
+    $(id).removeAttribute("aria-invalid");
+  }
+  if (slot) { $(slot).hidden = true; $(slot).textContent = ""; }
 }
 
 // -- obstacles: the table follows the stream; an edited row waits for apply -------------
@@ -183,6 +318,9 @@ function obstacleRow(name) {
   tr.querySelector(".name").title = name;
   const [mv, del] = tr.querySelectorAll("button");
   const [ix, iy, ir] = tr.querySelectorAll("input");
+  [[ix, "x [m]"], [iy, "y [m]"], [ir, "radius r [m]"]].forEach(([i, what]) => i.setAttribute("aria-label", `${name}: ${what}`));
+  mv.setAttribute("aria-label", `Apply ${name}'s position and radius`);
+  del.setAttribute("aria-label", `Delete ${name}`);
   tr.querySelectorAll("input").forEach((i) => { i.oninput = () => tr.classList.add("edited"); });
   const settle = () => { tr.classList.remove("edited"); refreshObstacles(); };
   mv.onclick = () => api("PUT", "/obstacles/" + name, { x: +ix.value, y: +iy.value, radius: +ir.value })
@@ -196,6 +334,9 @@ async function refreshObstacles() {
   if (list) showObstacles(list);  // rows are rebuilt only when the names change: an edit survives
 }
 
+const LOST = "Connection to the console server lost: the badges are stale until it is back";
+const BACK = "Connection to the console server is back";
+
 function connect() {
   const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/api/stream");
   ws.onopen = () => {
@@ -205,11 +346,18 @@ function connect() {
     live.connected = true;
     live.everConnected = true;
     badge("connection", "connected", "ok");
-    if (wasLost) { viewAfterReconnect(); refreshObstacles(); say("Connection to the console server is back", "info"); }
+    if (wasLost) {
+      viewAfterReconnect(); refreshObstacles();
+      messages.get(LOST)?.querySelector(".dismiss").click();  // the loss is over: one line says so
+      say(BACK, "info");
+    }
   };
   ws.onmessage = (ev) => show(JSON.parse(ev.data));
   ws.onclose = () => {
-    if (live.connected) say("Connection to the console server lost: the badges are stale until it is back");
+    if (live.connected) {
+      messages.get(BACK)?.querySelector(".dismiss").click();
+      say(LOST);
+    }
     live.connected = false;
     badge("connection", "connection lost", "bad");
     document.body.classList.add("stale");
@@ -237,6 +385,7 @@ async function pollHealth() {
     live.healthOk = true;
     $("unreachable_banner").hidden = true;
     const control = h.control || {};
+    live.overrun = control.overrun;
     const alive = control.alive !== false;
     $("control_banner").hidden = alive;
     if (!alive) {
@@ -275,7 +424,7 @@ function reloadView() {
   $("view").hidden = !on;
   view.origin = viewOrigin();
   view.open = false;
-  const given = view.info && new URLSearchParams({ key: view.info.key, parent: location.origin, panel: $("viser_panel").checked ? "1" : "0" });
+  const given = view.info && new URLSearchParams({ key: view.info.key, parent: location.origin });
   $("view").src = on ? `${view.origin}/view/#${given}` : "about:blank";
   $("view_note").textContent = view.info ? (on ? "" : "3D view switched off") : "3D view not available";
 }
@@ -289,12 +438,10 @@ window.addEventListener("message", (event) => {
 function viewAfterReconnect() {
   setTimeout(() => { if ($("view_on").checked && view.info && !view.open) reloadView(); }, VIEW_REOPEN_MS);
 }
-// viser's own panel (scene tree, Save Canvas, websocket address) and its software-WebGL
-// notice cover the scene: hidden unless asked for (the frame applies it).
-$("viser_panel").onchange = () => {
-  const frame = $("view").contentWindow;
-  if (frame && view.info) frame.postMessage({ haptwin: "panel", show: $("viser_panel").checked }, view.origin);
-};
+// viser's own panel (connection, scene tree, Save Canvas) is a minimised bar in the
+// view's corner unless asked for: the server places it through viser's API, for every page.
+$("viser_panel").onchange = () => api("PUT", "/view/panel", { show: $("viser_panel").checked })
+  .then((r) => { $("viser_panel").checked = r.panel; }, () => { $("viser_panel").checked = !$("viser_panel").checked; });
 $("view_on").checked = localStorage.getItem("haptwin.view") !== "off";
 $("view_on").onchange = () => { localStorage.setItem("haptwin.view", $("view_on").checked ? "on" : "off"); reloadView(); };
 
@@ -304,15 +451,17 @@ for (const k of ["real", "virtual"]) {
   $("w_" + k).onchange = () => api("PUT", "/weights", { real: +$("w_real").value, virtual: +$("w_virtual").value }).catch(() => {});
 }
 document.querySelectorAll("#driver button").forEach((b) => { b.onclick = () => api("PUT", "/autopilot", { on: b.dataset.a === "true" }).catch(() => {}); });
-$("fixture_apply").onclick = () => api("PUT", "/fixture", { gain: +$("gain").value, distance: +$("distance").value }).catch(() => {});
+$("fixture_apply").onclick = () => act("PUT", "/fixture", { gain: +$("gain").value, distance: +$("distance").value },
+  { fields: { gain: "gain", distance: "distance" }, slot: "fixture_refusal" }).catch(() => {});
 $("link_apply").onclick = () => {
   const body = { delay_ms: +$("link_delay").value, jitter_ms: +$("link_jitter").value, loss: +$("link_loss").value, passivity: $("link_passivity").value };
-  api("PUT", "/link", body).then((r) => {
+  act("PUT", "/link", body, { fields: { delay_ms: "link_delay", jitter_ms: "link_jitter", loss: "link_loss", passivity: "link_passivity" }, slot: "link_refusal" }).then((r) => {
     showLinkSettings(r.data.link);
     say(`Link: ${body.delay_ms} ms delay, ${body.jitter_ms} ms jitter, ${100 * body.loss} % loss, passivity ${body.passivity}; the arms align again`, "info");
   }, () => {});
 };
-$("start").onclick = () => api("POST", "/trials", { participant_seed: +$("participant").value, autopilot: true })
+$("start").onclick = () => act("POST", "/trials", { participant_seed: +$("participant").value, autopilot: true },
+  { fields: { participant_seed: "participant" }, slot: "start_refusal" })
   .then((t) => say(`Trial ${t.id} armed: it starts when the peg leaves the start hole`, "info"), () => {});
 $("stop").onclick = () => api("POST", "/trials/current/stop").catch(() => {});
 const reset = () => api("POST", "/reset").then(() => dismissAll("info"), () => {});
@@ -348,7 +497,8 @@ $("estop").onclick = () => {
 };
 $("control_restart").onclick = () => api("POST", "/control/restart")
   .then(() => say("A new control process started: the arms are stopped, reset before you go on", "info"), () => {});
-$("ob_add").onclick = () => api("POST", "/obstacles", { name: $("ob_name").value, x: +$("ob_x").value, y: +$("ob_y").value }).then(refreshObstacles, () => {});
+$("ob_add").onclick = () => act("POST", "/obstacles", { name: $("ob_name").value, x: +$("ob_x").value, y: +$("ob_y").value },
+  { fields: { name: "ob_name", x: "ob_x", y: "ob_y" }, slot: "ob_refusal", about: ["ob_x", "ob_y"] }).then(refreshObstacles, () => {});
 $("messages_clear").onclick = () => dismissAll();
 $("plots_pause").onclick = () => plots.pause(!plots.paused);
 $("plots_csv").onclick = () => plots.csvSnapshot();
@@ -360,7 +510,11 @@ function tellVisibility() {
 document.addEventListener("visibilitychange", () => { tellVisibility(); plots.draw(true); });
 
 plots.init($("plots"));
-api("GET", "/view", undefined, { quiet: true }).then((info) => { view.info = info; reloadView(); }, () => reloadView());
+api("GET", "/view", undefined, { quiet: true }).then((info) => {
+  view.info = info;
+  $("viser_panel").checked = !!info.panel;
+  reloadView();
+}, () => reloadView());
 refreshObstacles();
 api("GET", "/link", undefined, { quiet: true }).then((r) => showLinkSettings(r.settings), () => {});
 pollHealth();

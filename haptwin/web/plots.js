@@ -1,6 +1,7 @@
 // haptwin console: streaming time-series plots (uPlot, vendored in /web).
 // Each plot keeps the last WINDOW_S seconds of the stream in columns, autoscales its
-// y axis, shows values on hover in its legend (click an entry to hide that series),
+// y axis, shows in its legend the values under the cursor, else the latest ones (click
+// an entry to hide that series),
 // zooms by dragging (double-click unzooms) and is redrawn at most REDRAW_HZ, not while
 // paused or while the tab is hidden. `csvSnapshot` downloads what the buffers hold.
 "use strict";
@@ -79,7 +80,12 @@ const plots = {
     if (!force && (this.paused || document.hidden || !this.dirty || now - this.lastDraw < 1000 / REDRAW_HZ)) return;
     this.lastDraw = now;
     this.dirty = false;
-    for (const item of this.items) item.chart.setData(item.data);
+    for (const item of this.items) {
+      item.chart.setData(item.data);
+      // Not hovered: the legend gives each series' latest value, not "–".
+      const last = item.data[0].length - 1;
+      if (last >= 0 && !(item.chart.cursor.left >= 0)) item.chart.setLegend({ idx: last });
+    }
   },
 
   pause(on) {
