@@ -99,6 +99,31 @@ def _quiet_viser() -> Iterator[None]:
         console.quiet = was
 
 
+def framed_points(world: TwinWorld, sim: SimConfig) -> np.ndarray:
+    """What the default camera frames [m], (n, 3): both arms' geoms at the neutral pose,
+    and the table top's corners (the board)."""
+    model = world.model
+    d = mujoco.MjData(model)
+    d.qpos[world.master.qpos_index] = world.neutral_q
+    d.qpos[world.slave.qpos_index] = world.neutral_q
+    mujoco.mj_kinematics(model, d)
+    arms = [
+        d.geom_xpos[g]
+        for g in range(model.ngeom)
+        if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE
+        and model.body(model.geom_bodyid[g]).name.startswith(tuple(f"{a}_" for a in _ARM_COLORS))
+    ]
+    return np.array([*arms, *table_corners(sim.scene.layout)])
+
+
+def table_corners(layout: TaskLayout) -> np.ndarray:
+    """The table top's four corners [m], (4, 3), in the slave's base frame."""
+    (cx, cy), (hx, hy) = layout.table_center, layout.table_half_size
+    return np.array(
+        [(cx + sx * hx, cy + sy * hy, layout.table_height) for sx in (-1, 1) for sy in (-1, 1)]
+    )
+
+
 def _color(rgba: np.ndarray) -> tuple[int, int, int]:
     return tuple(int(255 * c) for c in rgba[:3])
 
@@ -270,25 +295,10 @@ class SceneView:
                 continue
             self._add_geom(g)
 
-    def _framed_points(self, sim: SimConfig) -> np.ndarray:
-        """What the default camera frames: both arms at the neutral pose, and the table's
-        top corners (the board)."""
-        d = mujoco.MjData(self.model)
-        d.qpos[self.world.master.qpos_index] = self.world.neutral_q
-        d.qpos[self.world.slave.qpos_index] = self.world.neutral_q
-        mujoco.mj_kinematics(self.model, d)
-        arms = [d.geom_xpos[g] for g in self._nodes if self._arm_of(g) is not None]
-        layout = sim.scene.layout
-        (cx, cy), (hx, hy) = layout.table_center, layout.table_half_size
-        corners = [
-            (cx + sx * hx, cy + sy * hy, layout.table_height) for sx in (-1, 1) for sy in (-1, 1)
-        ]
-        return np.array([*arms, *corners])
-
     def _frame_camera(self, sim: SimConfig) -> None:
         """The default camera: both arms and the board in frame (``view_camera``)."""
         camera = self.server.initial_camera
-        position, look_at = frame_points(self._framed_points(sim), camera.fov)
+        position, look_at = frame_points(framed_points(self.world, sim), camera.fov)
         camera.position = tuple(position)
         camera.look_at = tuple(look_at)
 

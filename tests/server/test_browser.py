@@ -719,18 +719,18 @@ def test_the_3d_view_draws_a_canvas_in_its_own_process_without_viser_panel(page,
     assert src.startswith(f"http://localhost:{port}/view/#key=") and TOKEN not in src
     frame = page.frame_locator("#view")
     frame.locator("canvas").first.wait_for(state="visible", timeout=120_000)
-    # viser's own panel (scene tree, Save Canvas) is hidden until asked for, and the
-    # scene takes the frame's whole width (a hidden docked panel had kept 45 % of it).
-    panel = frame.locator("[data-testid='floating-panel']")
-    panel.wait_for(state="attached", timeout=120_000)
-    assert not panel.is_visible()
+    # viser's own panel is a minimised bar ("Connected") until asked for: its scene tree
+    # and Save Canvas show only then; the scene takes the frame's whole width.
+    frame.locator("text=Connected").first.wait_for(timeout=120_000)
+    tree = frame.locator("text=Scene tree").first
+    assert not tree.is_visible()
     scene = frame.locator("canvas").first.bounding_box()
     framed = page.locator("#view").bounding_box()
     assert scene["width"] >= 0.95 * framed["width"], (scene, framed)
     page.check("#viser_panel")
-    frame.locator("text=Connected").first.wait_for(timeout=120_000)
+    tree.wait_for(state="visible", timeout=120_000)
     page.uncheck("#viser_panel")
-    panel.wait_for(state="hidden")
+    tree.wait_for(state="hidden", timeout=120_000)
     # Another site: Chromium's site isolation draws it in a renderer of its own.
     isolated = _oopif_urls(browser)
     print(f"out-of-process frames: {isolated}")

@@ -228,3 +228,30 @@ def test_the_view_key_opens_the_relay_from_the_partner_name_and_nothing_else(con
         assert response.headers.get("x-frame-options") is None
         assert key not in response.read().decode()
     assert policy == f"frame-ancestors 'self' http://127.0.0.1:{console['port']}"
+
+
+def _put(console, path: str, body: object, token: str | None = TOKEN) -> int:
+    request = urllib.request.Request(
+        console["url"] + "/api" + path,
+        method="PUT",
+        data=json.dumps(body).encode(),
+        headers={"Content-Type": "application/json"}
+        | ({"Authorization": f"Bearer {token}"} if token else {}),
+    )
+    try:
+        with urllib.request.urlopen(request, timeout=10) as response:
+            return response.status
+    except urllib.error.HTTPError as exc:
+        return exc.code
+
+
+def test_viser_panel_is_shown_only_with_the_token_and_a_valid_body(console):
+    assert get(console, "/view")["panel"] is False  # a minimised bar until asked for
+    assert _put(console, "/view/panel", {"show": True}, token=None) == 401
+    assert _put(console, "/view/panel", {"show": "maybe"}) == 422
+    assert _put(console, "/view/panel", {"show": True, "x": 1}) == 422
+    assert get(console, "/view")["panel"] is False  # the refusals changed nothing
+    assert _put(console, "/view/panel", {"show": True}) == 200
+    assert get(console, "/view")["panel"] is True
+    assert _put(console, "/view/panel", {"show": False}) == 200
+    assert get(console, "/view")["panel"] is False
