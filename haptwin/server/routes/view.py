@@ -12,8 +12,9 @@ import websockets
 from fastapi import APIRouter, HTTPException, Request, WebSocket
 from fastapi.responses import HTMLResponse
 
+from haptwin.server import schemas as s
 from haptwin.server.auth import Auth, presented
-from haptwin.server.routes.errors import GUARD, HTML_PAGE, refusals
+from haptwin.server.routes.errors import GUARD, HTML_PAGE, INVALID, refusals
 from haptwin.server.scene_view import SECRET_HEADER, partner_origin, view_key
 from haptwin.server.web_dir import WEB_DIR
 
@@ -47,7 +48,17 @@ def view_info(c: Auth) -> dict:
         "frames_unwatched": c.view.frames_unwatched,
         "pages": c.pages.counts(),
         "clients": c.view.clients,
+        "panel": c.view.panel_shown,
     }
+
+
+@api_router.put("/view/panel", responses=refusals({**INVALID, 404: "no 3D view"}))
+def view_panel(body: s.ViewPanelIn, c: Auth) -> dict:
+    """Show viser's panel in the 3D view, or minimise it (for every page that shows it)."""
+    if c.view is None:
+        raise HTTPException(404, detail="this console runs without a 3D view")
+    c.view.show_panel(body.show)
+    return {"panel": c.view.panel_shown}
 
 
 @router.get("/view/", response_model=None, responses={**HTML_PAGE, **refusals(NO_VIEW)})
