@@ -184,6 +184,7 @@ def run_simulated_study(
                 ran=r["ran"],
                 measures=r["measures"],
                 files=r["files"],
+                files_status="ready" if r["files"] else "",
             )
         else:  # a crashed trial is kept, with why
             service.finish(job.trial_id, "aborted", f"the trial crashed: {error}", ran=False)

@@ -61,7 +61,11 @@ class Console:
                 self.data_lock.release()
                 raise
             self.recorder = TrialRecorder(
-                supervisor, Path(data_dir) / "trials", on_finished=self.study.on_finished
+                supervisor,
+                Path(data_dir) / "trials",
+                on_finished=self.study.on_finished,
+                on_running=self.study.on_running,
+                on_ended=self.study.on_ended,
             ).start()
         self.token = token
         self.view = view
@@ -222,15 +226,18 @@ class Console:
 
     def storage(self) -> dict:
         """``{"ok", "error"}``: whether trial logs and the study database are written
-        (ends not yet written are tried again first)."""
+        (ends not yet written are tried again first, failed finalisings are queued
+        again, and a failed database write is cleared once the disk takes writes)."""
         errors = []
-        if self.recorder is not None and self.recorder.storage_error:
-            errors.append(f"recording: {self.recorder.storage_error}")
+        if self.recorder is not None:
+            self.recorder.retry_failed()
+            if self.recorder.storage_error:
+                errors.append(f"recording: {self.recorder.storage_error}")
         if self.study is not None:
             self.study.flush()
             if self.study.storage_error:
                 errors.append(f"study database: {self.study.storage_error}")
-            elif self.study.service.db.error:
+            elif self.study.service.db.error and not self.study.service.db.writable():
                 errors.append(f"study database: {self.study.service.db.error}")
         return {"ok": not errors, "error": "; ".join(errors)}
 

@@ -9,6 +9,7 @@ lists and dicts (condition orders, measures, file paths).
 
 from __future__ import annotations
 
+import os
 import sqlite3
 import threading
 from pathlib import Path
@@ -95,6 +96,18 @@ MIGRATIONS: tuple[str, ...] = (
     );
     INSERT INTO trial_numbers (id, kind, created_at) SELECT id, 'study', 0 FROM trials;
     """,
+    # A trial's files have a state of their own (``lifecycle.FilesStatus``): its end is
+    # recorded when the control process ends it, and its stream is finalised to Parquet
+    # after that ("pending" → "ready" | "failed"). Ended trials of older files take it
+    # from the files they name; a trial without files has "".
+    """
+    ALTER TABLE trials ADD COLUMN files_status TEXT NOT NULL DEFAULT '';
+    UPDATE trials SET files_status = CASE
+        WHEN json_extract(files, '$.parquet') IS NOT NULL THEN 'ready'
+        WHEN json_extract(files, '$.stream') IS NOT NULL THEN 'failed'
+        ELSE '' END
+    WHERE files IS NOT NULL AND status IN ('completed', 'aborted');
+    """,
 )
 SCHEMA_VERSION = len(MIGRATIONS)
 #: The database file's name inside a study or data folder.
@@ -102,6 +115,9 @@ DB_NAME = "haptwin-study.sqlite"
 #: How long [ms] a write waits for another connection's lock (``haptwin study`` reading
 #: while the console writes) before it fails with "database is locked".
 BUSY_TIMEOUT_MS = 5000
+#: Bytes the health check writes beside the database to see that a full disk has room
+#: again (several SQLite pages and a WAL frame's worth).
+PROBE_BYTES = 256 * 1024
 
 
 class StudyDatabaseError(HaptwinError):
@@ -182,6 +198,26 @@ class Database:
             if self.error and not sql.lstrip().upper().startswith(("SELECT", "BEGIN")):
                 self.error = ""
             return cur
+
+    def writable(self) -> bool:
+        """Whether the last failed write (``error``) no longer stands: a scratch file of
+        ``PROBE_BYTES`` beside the database is written, synced and removed. When it is,
+        ``error`` is cleared (a full disk had room made; the next write succeeds)."""
+        if not self.error:
+            return True
+        probe = self.path.with_name(self.path.name + ".probe")
+        try:
+            with open(probe, "wb") as f:
+                f.write(b"\0" * PROBE_BYTES)
+                f.flush()
+                os.fsync(f.fileno())
+        except OSError:
+            return False
+        finally:
+            probe.unlink(missing_ok=True)
+        with self.lock:
+            self.error = ""
+        return True
 
     def query(self, sql: str, params: tuple | dict = ()) -> list[dict]:
         with self.lock:

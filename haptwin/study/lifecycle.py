@@ -5,6 +5,11 @@
 ``aborted``: stopped, e-stop, a fault, a timeout, or a recording failure, with the
 reason kept. A pending trial may also be aborted (skipped by the experimenter). No
 other move is allowed, so a trial is never silently dropped or reopened.
+
+A trial's end is recorded when the control process ends it; its files have a state of
+their own (``FilesStatus``): ``pending`` while its stream is being finalised to
+Parquet, then ``ready``, or ``failed`` (the stream stays, and is finalised again when
+the disk has room or at the next start). Finalising never changes the trial's status.
 """
 
 from __future__ import annotations
@@ -30,6 +35,23 @@ ALLOWED: dict[TrialStatus, frozenset[TrialStatus]] = {
     TrialStatus.ABORTED: frozenset(),
 }
 TERMINAL = frozenset({TrialStatus.COMPLETED, TrialStatus.ABORTED})
+
+
+class FilesStatus(enum.StrEnum):
+    """The state of an ended trial's files ("" before its end: nothing recorded yet)."""
+
+    PENDING = "pending"
+    READY = "ready"
+    FAILED = "failed"
+
+
+def files_status_after(old: str, new: str) -> str:
+    """The files' state once ``new`` is reported over ``old``: a finalised state
+    (ready, failed) is not taken back to pending by a late report of the end, and
+    failed becomes ready when finalising is tried again and works."""
+    if new == FilesStatus.PENDING and old in (FilesStatus.READY, FilesStatus.FAILED):
+        return old
+    return FilesStatus(new).value
 
 
 class LifecycleError(HaptwinError):

@@ -20,7 +20,12 @@ from haptwin.errors import ConfigError, HaptwinError
 from haptwin.study import tlx
 from haptwin.study.db import Database
 from haptwin.study.latin_square import condition_order
-from haptwin.study.lifecycle import TERMINAL, TrialStatus, check_transition
+from haptwin.study.lifecycle import (
+    TERMINAL,
+    TrialStatus,
+    check_transition,
+    files_status_after,
+)
 
 CONDITIONS: tuple[str, ...] = tuple(c.value for c in Condition)
 HANDEDNESS = ("left", "right", "ambidextrous")
@@ -254,8 +259,15 @@ class StudyService:
 
     def transition(self, trial_id: int, status: str, reason: str = "", **fields: Any) -> dict:
         """Move trial ``trial_id`` to ``status`` (lifecycle rules), recording the event;
-        ``fields``: control_trial_id, started_at, ended_at, measures, files."""
-        allowed = {"control_trial_id", "started_at", "ended_at", "measures", "files"}
+        ``fields``: control_trial_id, started_at, ended_at, measures, files, files_status."""
+        allowed = {
+            "control_trial_id",
+            "started_at",
+            "ended_at",
+            "measures",
+            "files",
+            "files_status",
+        }
         if set(fields) - allowed:
             raise ConfigError("fields", f"unknown trial fields {sorted(set(fields) - allowed)}")
         with self.db.lock:
@@ -292,9 +304,11 @@ class StudyService:
         ran: bool,
         measures: dict | None = None,
         files: dict | None = None,
+        files_status: str = "",
     ) -> dict:
         """Close an armed or running trial as the recorder saw it end: through ``running``
-        when its clock ran (``ran``), then ``completed`` or ``aborted``."""
+        when its clock ran (``ran``), then ``completed`` or ``aborted``. ``files_status``:
+        the state of its files (``lifecycle.FilesStatus``), "" when it has none."""
         before = self.trial(trial_id)
         if ran and before["status"] == TrialStatus.PENDING:  # its console died arming it
             self.transition(trial_id, TrialStatus.ARMED)
@@ -308,17 +322,37 @@ class StudyService:
             ended_at=time.time(),
             measures=measures,
             files=_merged_files(before.get("files"), files),
+            files_status=files_status_after(before.get("files_status") or "", files_status)
+            if files_status
+            else before.get("files_status") or "",
         )
 
-    def set_files(self, trial_id: int, files: dict, measures: dict | None = None) -> dict:
-        """Record the files (and measures) of an ended trial finalised after its end was
-        written (a full disk freed, a console restarted)."""
-        before = self.trial(trial_id)
-        merged = _merged_files(before.get("files"), files)
-        self.db.execute(
-            "UPDATE trials SET files = ?, measures = COALESCE(?, measures) WHERE id = ?",
-            (json.dumps(merged), json.dumps(measures) if measures else None, trial_id),
-        )
+    def mark_running(self, trial_id: int) -> dict:
+        """The control process started trial ``trial_id``'s clock: armed → running. A
+        trial already running or ended is left as it is (a late report)."""
+        with self.db.lock:
+            if self.trial(trial_id)["status"] != TrialStatus.ARMED:
+                return self.trial(trial_id)
+            return self.transition(trial_id, TrialStatus.RUNNING)
+
+    def set_files(
+        self,
+        trial_id: int,
+        files: dict,
+        measures: dict | None = None,
+        files_status: str = "ready",
+    ) -> dict:
+        """Record the files (and measures) of an ended trial, finalised after its end was
+        written: ``files_status`` "ready", or "failed" (its stream stays)."""
+        with self.db.lock:
+            before = self.trial(trial_id)
+            merged = _merged_files(before.get("files"), files)
+            status = files_status_after(before.get("files_status") or "", files_status)
+            self.db.execute(
+                "UPDATE trials SET files = ?, measures = COALESCE(?, measures), "
+                "files_status = ? WHERE id = ?",
+                (json.dumps(merged), json.dumps(measures) if measures else None, status, trial_id),
+            )
         return self.trial(trial_id)
 
     def open_trials(self) -> list[dict]:

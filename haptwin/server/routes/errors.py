@@ -1,5 +1,6 @@
 """How refusals reach a client: invalid input and a refused configuration are 422s
-with a message, a latched stop a 409 naming what latched."""
+with a message, a latched stop a 409 naming what latched, and a study database that
+cannot be read or written (a full disk) a 503 with the reason, from whichever route."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from fastapi.responses import JSONResponse
 
 from haptwin.control.latched import StopLatched
 from haptwin.errors import ConfigError
+from haptwin.study.db import StorageError
 
 
 async def invalid_request(_: Request, exc: RequestValidationError) -> JSONResponse:
@@ -28,8 +30,14 @@ async def stop_latched(_: Request, exc: StopLatched) -> JSONResponse:
     return JSONResponse(status_code=409, content={"detail": str(exc), "latched": exc.latched})
 
 
+async def storage_error(_: Request, exc: StorageError) -> JSONResponse:
+    return JSONResponse(status_code=503, content={"detail": str(exc)})
+
+
 def install_error_handlers(app: FastAPI) -> None:
-    """Register the console's answers to invalid input, bad values and latched stops."""
+    """Register the console's answers to invalid input, bad values, latched stops and a
+    study database that cannot be written."""
     app.add_exception_handler(RequestValidationError, invalid_request)
     app.add_exception_handler(ConfigError, config_error)
     app.add_exception_handler(StopLatched, stop_latched)
+    app.add_exception_handler(StorageError, storage_error)

@@ -2,8 +2,11 @@
 
 A study trial is run from ``POST /api/participants/{id}/next-trial``: the console sets
 the trial's condition, starts it in the control process (reset to neutral, armed) and
-tells the recorder which study trial it is; when the recorder has finalised it, the
-trial's status, reason, measures and files land in the database (``on_finished``).
+tells the recorder which study trial it is. The database follows it from the recorder:
+running when its clock starts, completed or aborted (with the control process's reason)
+when it ends, its files pending until finalised, then ready (with its measures) or
+failed. Abort and next-trial record an end the control process reports before the
+recorder's report is in (``StudyDesk.settle``), so all three routes see one state.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from haptwin.errors import ConfigError
 from haptwin.server import schemas as s
 from haptwin.server.auth import Auth
 from haptwin.server.console import Console
-from haptwin.server.study_desk import StudyDesk
+from haptwin.server.study_desk import LIVE, StudyDesk
 from haptwin.study.db import StorageError
 from haptwin.study.lifecycle import LifecycleError
 from haptwin.study.service import NotFound
@@ -101,18 +104,21 @@ def _study_router() -> APIRouter:
 
     @api.post("/study-trials/{trial_id}/abort")
     def abort_trial(trial_id: int, body: s.AbortIn, c: Auth) -> dict:
-        """Skip a pending trial (a reason is required), or stop the one that runs."""
+        """Skip a pending trial (a reason is required), or stop the one that runs. A
+        trial the control process has ended already keeps the end it had there (a
+        completed trial stays completed)."""
         d = desk(c)
         trial = _guard(d.service.trial, trial_id)
-        if trial["status"] in ("armed", "running"):
+        if trial["status"] in LIVE:
             current = c.send(cmd.GetTrial())
-            if current["trial_id"] == trial["control_trial_id"] and current["state"] in (
-                "armed",
-                "running",
-            ):
-                c.send(cmd.StopTrial(body.reason))  # the recorder closes it in the database
-                return trial
-            # Not running in the control process (any more): close it here, with the reason.
+            if current["trial_id"] == trial["control_trial_id"] and current["state"] in LIVE:
+                c.send(cmd.StopTrial(body.reason))
+                current = c.send(cmd.GetTrial())  # aborted now, with the reason
+            settled = _guard(d.settle, trial_id, current, c.recorder)
+            if settled["status"] not in LIVE:
+                return settled
+            # Neither the control process nor the recorder knows its end (a control
+            # process started since): close it here, with the reason.
             return _guard(d.service.finish, trial_id, "aborted", body.reason, ran=False)
         return _guard(d.service.transition, trial_id, "aborted", body.reason)
 
@@ -120,17 +126,21 @@ def _study_router() -> APIRouter:
     def next_trial(participant_id: int, body: s.NextTrialIn, c: Auth) -> dict:
         d = desk(c)
         d.flush()
-        with d.lock:
+        with d.lock, d.write_lock:
             person = _guard(d.service.participant, participant_id)
             trial = _guard(d.service.next_trial, participant_id)
+            current = c.send(cmd.GetTrial())
+            if trial is not None and trial["status"] in LIVE:
+                # Ended in the control process, its end not yet in: it is recorded now.
+                settled = _guard(d.settle, trial["id"], current, c.recorder)
+                if settled["status"] in LIVE:
+                    raise HTTPException(
+                        422, detail=f"trial {trial['id']} is {trial['status']}; stop it first"
+                    )
+                trial = _guard(d.service.next_trial, participant_id)
             if trial is None:
                 raise HTTPException(422, detail=f"participant {person['code']} has run every trial")
-            if trial["status"] != "pending":
-                raise HTTPException(
-                    422, detail=f"trial {trial['id']} is {trial['status']}; stop it first"
-                )
-            current = c.send(cmd.GetTrial())
-            if current["state"] in ("armed", "running"):
+            if current["state"] in LIVE:
                 raise HTTPException(
                     422, detail=f"trial {current['trial_id']} is {current['state']}; stop it first"
                 )

@@ -70,6 +70,10 @@ class FinishedTrial:
         measures: the paper's measures, or ``None`` when the log could not be read.
         annotation: what the starter attached (config, study ids).
         error: what went wrong while recording or finalising, else ``""``.
+        ran: whether its clock ran (a running tick was recorded); ``None``: not known
+            (judged from its measures).
+        files_status: ``"pending"`` until finalised, then ``"ready"`` or ``"failed"``
+            (``lifecycle.FilesStatus``).
     """
 
     trial_id: int
@@ -84,6 +88,8 @@ class FinishedTrial:
     measures: dict[str, Any] | None = None
     annotation: dict[str, Any] = field(default_factory=dict)
     error: str = ""
+    ran: bool | None = None
+    files_status: str = "pending"
 
 
 def _kept_columns() -> list[str]:

@@ -66,11 +66,14 @@ def recover(folder: Path, dt: float = 0.001) -> FinishedTrial:
         annotation=annotation,
         error=error or str(side.get("error") or ""),
     )
+    finished.files_status = "failed"
     if not error:
         try:
             finalize_trial(finished, dt, replay=False)
         except Exception as exc:  # noqa: BLE001 - kept with the trial, the stream stays
             finished.error = f"finalising failed: {exc}"
+        else:
+            finished.files_status = "ready"
     write_json(folder / "trial.json", trial_sidecar(finished))
     return finished
 

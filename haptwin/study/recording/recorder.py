@@ -7,9 +7,15 @@ the tick that completed or aborted it (or the tick it went idle: a reset) — in
 (the ``trial_id`` column), so no trial is missed whoever started it; whoever started
 it can ``annotate`` it with its configuration and study identifiers.
 
-When a trial ends, a second thread has it finalised (``finalize_worker``: in a worker
-process, off the console's GIL): Parquet with the metadata, a Rerun recording, the
-paper's measures; then ``on_finished`` gets a ``FinishedTrial``.
+What the trial does is reported as it happens, from a thread of its own (so that a slow
+database never holds up the polling): ``on_running`` when its first running tick is
+recorded (the clock started), ``on_ended`` with a ``FinishedTrial`` (files
+``pending``) on the poll that records its last tick. Then a second thread has it
+finalised (``finalize_worker``: in a worker process, off the console's GIL): Parquet
+with the metadata, a Rerun recording, the paper's measures; then ``on_finished`` gets
+the ``FinishedTrial`` again, its files ``ready`` or ``failed``. A failed finalising (a
+full disk) keeps the stream and is tried again by ``retry_failed`` (the console's
+health check calls it), so that the files become ready once the disk has room.
 Faults of the recording itself abort the trial in the control process and say why:
 a lapped reader (rows lost: the log would have a gap), a write that fails (a full
 disk), the control process gone. What was synced before stays on disk, and the last
@@ -24,6 +30,7 @@ the control loop's (``SCHED_FIFO`` ``RECORDER_FIFO``, else nice ``RECORDER_NICE`
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as dt
 import json
 import threading
@@ -52,6 +59,8 @@ from haptwin.study.recording.finalize import FinishedTrial
 DEFAULT_PERIOD_S = 0.05
 _ID, _STATE = INDEX["trial_id"], INDEX["trial_state"]
 _TERMINAL = (int(TrialState.COMPLETED), int(TrialState.ABORTED))
+#: States whose row says the trial's clock has run (a completed trial ran).
+_RAN = (int(TrialState.RUNNING), int(TrialState.COMPLETED))
 #: States that end the open trial's recording: a reset makes a trial idle.
 _ENDING = (*_TERMINAL, int(TrialState.IDLE))
 #: The recorder thread's SCHED_FIFO priority (the control loop runs at 50, libfranka at
@@ -74,6 +83,7 @@ class _Open:
     lost_at_start: int
     abort_reason: str = ""
     error: str = ""
+    ran: bool = False
 
 
 class TrialRecorder:
@@ -83,7 +93,11 @@ class TrialRecorder:
         supervisor: a started control supervisor.
         out_dir: one folder per trial is made here.
         period_s: poll and chunk period [s], at most 0.1.
-        on_finished: called (from a worker thread) with each ``FinishedTrial``.
+        on_finished: called (from a worker thread) with each finalised ``FinishedTrial``.
+        on_running: called (from the events thread) with a trial's id and annotation
+            when its first running tick is recorded.
+        on_ended: called (from the events thread) with each trial's ``FinishedTrial``
+            as it ends, before finalising (its files ``pending``; a copy).
         opener: opens the stream file (tests inject a full disk).
         dt: tick length [s] for the measures.
     """
@@ -96,6 +110,8 @@ class TrialRecorder:
         on_finished: Callable[[FinishedTrial], None] | None = None,
         opener: Opener = _open_binary,
         dt: float = 0.001,
+        on_running: Callable[[int, dict[str, Any]], None] | None = None,
+        on_ended: Callable[[FinishedTrial], None] | None = None,
     ) -> None:
         if not 0 < period_s <= 0.1:
             raise ValueError("period_s must lie in (0, 0.1] s")
@@ -103,6 +119,8 @@ class TrialRecorder:
         self.out_dir = Path(out_dir)
         self.period_s = period_s
         self.on_finished = on_finished
+        self.on_running = on_running
+        self.on_ended = on_ended
         self.opener = opener
         self.dt = dt
         self.reader = supervisor.reader()
@@ -114,6 +132,12 @@ class TrialRecorder:
         if lab is not None:
             self.base_annotation["lab_config"] = to_jsonable(lab)
         self.finished: dict[int, FinishedTrial] = {}
+        #: Each trial as it ended (before finalising), by trial id: the outcome the
+        #: study desk records even before the ``on_ended`` report reaches it.
+        self.ended: dict[int, FinishedTrial] = {}
+        #: Trials whose finalising failed (their stream stays), for ``retry_failed``.
+        self._failed: dict[int, FinishedTrial] = {}
+        self._retrying: set[int] = set()
         self._annotations: dict[int, dict[str, Any]] = {}
         self._done_ids: set[int] = self._finished_in_telemetry()
         self._open: _Open | None = None
@@ -121,6 +145,7 @@ class TrialRecorder:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._finisher = ThreadPoolExecutor(1, thread_name_prefix="haptwin-finalise")
+        self._events = ThreadPoolExecutor(1, thread_name_prefix="haptwin-trial-events")
         self._pending: list = []
         self._folders: dict[int, Path] = {}
         #: The last failed write of a trial log ("" once a later trial was written).
@@ -154,6 +179,7 @@ class TrialRecorder:
             if self._open is not None:
                 self._close("aborted", self._open.abort_reason or CONSOLE_STOPPED)
         self._finisher.shutdown(wait=True)
+        self._events.shutdown(wait=True)
 
     def annotate(self, trial_id: int, annotation: dict[str, Any]) -> Path:
         """Attach configuration and study identifiers to trial ``trial_id`` (before or
@@ -256,6 +282,9 @@ class TrialRecorder:
                 chunk = chunk[: k if ended == TrialState.IDLE else k + 1]  # not the idle row
                 end = start + k + 1
             self._append(o, chunk)
+            if not o.ran and np.isin(chunk[:, _STATE], _RAN).any():
+                o.ran = True
+                self._emit(self.on_running, o.trial_id, self._annotation(o.trial_id))
             if ended is not None:
                 self._close(*self._ending(o, ended))
             elif end < len(rows):  # a newer trial's rows before this one ended
@@ -285,20 +314,21 @@ class TrialRecorder:
             self.storage_error = f"trial {trial_id}: {exc}"
             self._done_ids.add(trial_id)
             self._send_stop(f"recording failed: {exc}")
-            self._report(
-                FinishedTrial(
-                    trial_id,
-                    "aborted",
-                    f"recording failed: {exc}",
-                    folder,
-                    0,
-                    0,
-                    time.time(),
-                    time.time(),
-                    error=str(exc),
-                    annotation=self._annotation(trial_id),
-                )
+            failed = FinishedTrial(
+                trial_id,
+                "aborted",
+                f"recording failed: {exc}",
+                folder,
+                0,
+                0,
+                time.time(),
+                time.time(),
+                error=str(exc),
+                annotation=self._annotation(trial_id),
+                files_status="failed",
             )
+            self.ended[trial_id] = failed
+            self._emit(self._report, failed)
             return None
         self._open = _Open(trial_id, folder, log, time.time(), self.reader.lost)
         self._write_sidecar(self._open)
@@ -360,17 +390,79 @@ class TrialRecorder:
             files={"stream": str(o.log.path)},
             annotation=self._annotation(o.trial_id),
             error=o.error,
+            ran=o.ran,
         )
+        self._report_end(finished)
         self._pending.append(self._finisher.submit(self._finalise, finished))
 
+    def _report_end(self, finished: FinishedTrial) -> None:
+        """Keep the trial's end in ``ended`` and report it (a copy: finalising fills the
+        original's files) to ``on_ended``, with its files pending."""
+        end = dataclasses.replace(
+            finished,
+            files=dict(finished.files),
+            annotation=dict(finished.annotation),
+            files_status="pending",
+        )
+        self.ended[finished.trial_id] = end
+        self._emit(self.on_ended, end)
+
+    def _emit(self, callback: Callable | None, *args: Any) -> None:
+        """Call ``callback(*args)`` from the events thread, in order; a failure is kept
+        in ``storage_error`` (the study desk keeps what it could not write itself)."""
+        if callback is None:
+            return
+
+        def run() -> None:
+            try:
+                callback(*args)
+            except Exception as exc:  # noqa: BLE001 - shown in /api/health
+                self.storage_error = f"reporting a trial's state failed: {exc}"
+
+        try:
+            self._events.submit(run)
+        except RuntimeError:  # shut down: the console is stopping, its end runs now
+            run()
+
     def _finalise(self, finished: FinishedTrial) -> None:
+        error = finished.error
         try:
             finalize_worker.finalize(finished, self.dt)
         except Exception as exc:  # noqa: BLE001 - the trial is reported whatever happens
-            finished.error = finished.error or f"finalising failed: {exc}"
+            finished.error = error or f"finalising failed: {exc}"
+            finished.files_status = "failed"
             self.storage_error = f"trial {finished.trial_id}: finalising failed: {exc}"
+            self._failed[finished.trial_id] = finished
+        else:
+            finished.files_status = (
+                "ready" if "parquet" in finished.files or not finished.rows else "failed"
+            )
+            if self._failed.pop(finished.trial_id, None) is not None:
+                finished.error = error if "finalising failed" not in error else ""
+                if self.storage_error.startswith(f"trial {finished.trial_id}:"):
+                    self.storage_error = ""  # its files are written now
+        finally:
+            self._retrying.discard(finished.trial_id)
         write_json(finished.folder / "trial.json", sidecar(finished))
         self._report(finished)
+
+    def retry_failed(self) -> int:
+        """Finalise again, in the background, each trial whose finalising failed (its
+        stream stayed: a full disk since freed); returns how many were queued. Each is
+        reported again to ``on_finished`` (files ``ready``, or still ``failed``)."""
+        queued = 0
+        with self._lock:
+            for trial_id, finished in list(self._failed.items()):
+                if trial_id in self._retrying or "stream" not in finished.files:
+                    continue
+                self._retrying.add(trial_id)
+                try:
+                    self._pending.append(self._finisher.submit(self._finalise, finished))
+                except RuntimeError:  # shut down
+                    self._retrying.discard(trial_id)
+                    break
+                queued += 1
+        return queued
 
     def _report(self, finished: FinishedTrial) -> None:
         """Hand ``finished`` on; ``on_finished`` reports its own storage failures (the
