@@ -241,6 +241,18 @@ class Console:
                 errors.append(f"study database: {self.study.service.db.error}")
         return {"ok": not errors, "error": "; ".join(errors)}
 
+    def refuse_unless_recorded(self) -> None:
+        """503 with the reason while trial logs or the study database cannot be written
+        (``storage``): a trial started now could not be kept. Clears by itself once the
+        disk has room again."""
+        if self.recorder is None and self.study is None:
+            return
+        storage = self.storage()
+        if not storage["ok"]:
+            raise HTTPException(
+                503, detail=f"a trial started now could not be recorded: {storage['error']}"
+            )
+
     def check(self, given: str | None) -> bool:
         """Whether ``given`` is the access token (a malformed value is simply not)."""
         return token_matches(given, self.token)

@@ -9,12 +9,12 @@ lists and dicts (condition orders, measures, file paths).
 
 from __future__ import annotations
 
-import os
 import sqlite3
 import threading
 from pathlib import Path
 
 from haptwin.errors import HaptwinError
+from haptwin.study.disk_probe import has_room
 
 #: Each entry takes the schema from version ``i`` to ``i + 1``.
 MIGRATIONS: tuple[str, ...] = (
@@ -115,9 +115,6 @@ DB_NAME = "haptwin-study.sqlite"
 #: How long [ms] a write waits for another connection's lock (``haptwin study`` reading
 #: while the console writes) before it fails with "database is locked".
 BUSY_TIMEOUT_MS = 5000
-#: Bytes the health check writes beside the database to see that a full disk has room
-#: again (several SQLite pages and a WAL frame's worth).
-PROBE_BYTES = 256 * 1024
 
 
 class StudyDatabaseError(HaptwinError):
@@ -200,21 +197,13 @@ class Database:
             return cur
 
     def writable(self) -> bool:
-        """Whether the last failed write (``error``) no longer stands: a scratch file of
-        ``PROBE_BYTES`` beside the database is written, synced and removed. When it is,
-        ``error`` is cleared (a full disk had room made; the next write succeeds)."""
+        """Whether the last failed write (``error``) no longer stands: when the database's
+        folder takes a probe write (``disk_probe.has_room``), ``error`` is cleared (a full
+        disk had room made; the next write succeeds)."""
         if not self.error:
             return True
-        probe = self.path.with_name(self.path.name + ".probe")
-        try:
-            with open(probe, "wb") as f:
-                f.write(b"\0" * PROBE_BYTES)
-                f.flush()
-                os.fsync(f.fileno())
-        except OSError:
+        if not has_room(self.path.parent):
             return False
-        finally:
-            probe.unlink(missing_ok=True)
         with self.lock:
             self.error = ""
         return True

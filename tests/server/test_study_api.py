@@ -48,7 +48,7 @@ def wait_status(client, trial_id, statuses, timeout=120):
     deadline = time.monotonic() + timeout
     while True:
         t = client.get(f"/api/study-trials/{trial_id}", headers=AUTH).json()
-        if t["status"] in statuses:
+        if t["status"] in statuses and t["files_status"] != "pending":  # ended, files done
             return t
         assert time.monotonic() < deadline, t
         time.sleep(0.2)

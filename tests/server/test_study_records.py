@@ -13,7 +13,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from haptwin.control.ipc import commands as cmd
-from haptwin.control.ipc.layout import field
+from haptwin.control.ipc.layout import TrialState, field
 from haptwin.runtime.process import ProcessConfig
 from haptwin.runtime.supervisor import ControlSupervisor
 from haptwin.server.app import create_app
@@ -25,8 +25,9 @@ TOKEN = "records-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
 #: The bound [s of simulated time] between a trial's end and its end in the database.
 END_LAG_S = 1.0
-#: Generous polling bound [s of wall time] for anything to happen.
-BOUND_S = 240.0
+#: Generous polling bound [s of wall time] for anything to happen (a loaded machine
+#: runs the batch simulation at a tenth of real time).
+BOUND_S = 900.0
 
 
 @pytest.fixture(scope="module")
@@ -87,7 +88,13 @@ def sim_time(client) -> float:
     return float(field(client.app.state.console.reader.latest(), "t"))
 
 
-def poll(predicate, what: str, every: float = 0.01):
+def telemetry_state(client) -> str:
+    """The trial state in the newest telemetry row (no command to the control process)."""
+    row = client.app.state.console.reader.latest()
+    return TrialState(int(field(row, "trial_state"))).label
+
+
+def poll(predicate, what: str, every: float = 0.02):
     deadline = time.monotonic() + BOUND_S
     while not (value := predicate()):
         assert time.monotonic() < deadline, what
@@ -106,7 +113,7 @@ def start(client, person) -> dict:
 def wait_running(client, trial: dict) -> None:
     """The database says running once the control process does, within the bound."""
     assert trial["status"] == "armed" and control(client)["state"] == "armed"
-    poll(lambda: control(client)["state"] != "armed", "the clock starts")
+    poll(lambda: telemetry_state(client) != "armed", "the clock starts")
     started = control(client)["started_at"]
     poll(lambda: study_trial(client, trial["id"])["status"] != "armed", "running in the db")
     seen = sim_time(client)
@@ -118,7 +125,7 @@ def wait_running(client, trial: dict) -> None:
 def wait_end(client, trial: dict, state: str) -> dict:
     """The end in the database within ``END_LAG_S`` of simulated time of the control
     process's end; the trial as the database has it then."""
-    poll(lambda: control(client)["state"] not in ("armed", "running"), "the trial ends")
+    poll(lambda: telemetry_state(client) not in ("armed", "running"), "the trial ends")
     info = control(client)
     assert info["state"] == state, info
     ended = poll(
@@ -187,7 +194,7 @@ def test_study_record_follows_trial_stop_abort_and_next_trial_agree_after_its_en
     console.recorder.on_ended = held
     try:
         trial = start(client, person)
-        poll(lambda: control(client)["state"] == "completed", "the trial completes", every=0.2)
+        poll(lambda: telemetry_state(client) == "completed", "the trial completes", every=0.2)
         assert study_trial(client, trial["id"])["status"] in ("armed", "running")  # held
         stop = client.post("/api/trials/current/stop", headers=AUTH, json={"reason": "late"})
         assert stop.status_code == 422 and "no trial is running" in stop.json()["detail"]

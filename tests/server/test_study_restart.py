@@ -10,6 +10,8 @@ import errno
 import shutil
 import signal
 import subprocess
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -114,11 +116,13 @@ def fill(folder: Path) -> Path:
     return filler
 
 
-@pytest.mark.skipif(shutil.which("unshare") is None, reason="needs unshare and nsenter")
-def test_a_full_disk_mid_trial_is_reported_and_the_trial_ends_in_the_database(tmp_path):
+@contextmanager
+def small_disk(tmp_path: Path) -> Iterator[tuple[Path, Path, tuple[str, ...]]]:
+    """A real, small file system (48 MB tmpfs) for ``tmp_path/data``, in a private mount
+    namespace: (the data folder as the console sees it, the same folder as this process
+    sees it, the prefix that runs a command inside the namespace)."""
     data = tmp_path / "data"
     data.mkdir()
-    # A real, small file system for the data folder, in a private mount namespace.
     holder = subprocess.Popen(
         [
             "unshare",
@@ -136,7 +140,20 @@ def test_a_full_disk_mid_trial_is_reported_and_the_trial_ends_in_the_database(tm
         if holder.stdout.readline().strip() != "mounted":
             pytest.skip("cannot mount a tmpfs in a private mount namespace here")
         inside = Path(f"/proc/{holder.pid}/root") / data.relative_to("/")
-        prefix = ("nsenter", "-t", str(holder.pid), "-m", "--")
+        yield data, inside, ("nsenter", "-t", str(holder.pid), "-m", "--")
+    finally:
+        holder.kill()
+        holder.wait(10)
+
+
+needs_unshare = pytest.mark.skipif(
+    shutil.which("unshare") is None, reason="needs unshare and nsenter"
+)
+
+
+@needs_unshare
+def test_a_full_disk_mid_trial_is_reported_and_the_trial_ends_in_the_database(tmp_path):
+    with small_disk(tmp_path) as (data, inside, prefix):
         up = UpProcess(data, prefix)
         try:
             participant = study_with_participant(up)
@@ -167,6 +184,60 @@ def test_a_full_disk_mid_trial_is_reported_and_the_trial_ends_in_the_database(tm
             assert again.ok("GET", "/api/health")["storage"] == {"ok": True, "error": ""}
         finally:
             again.close()
-    finally:
-        holder.kill()
-        holder.wait(10)
+
+
+@needs_unshare
+def test_full_disk_recovers_without_a_restart_once_room_is_made(tmp_path):
+    """While the disk is full every write is a 503 and changes nothing; once room is
+    made the end not yet written is written, the files are finalised, health clears and
+    the participant's next trial runs, all in the same console."""
+    with small_disk(tmp_path) as (data, inside, prefix):
+        seen = lambda p: inside.parent / Path(p).relative_to(data.parent)  # noqa: E731
+        up = UpProcess(data, prefix)
+        try:
+            participant = study_with_participant(up)
+            trial = start_recorded_trial(up, participant)
+            filler = fill(inside)
+            up.wait(
+                lambda: not up.ok("GET", "/api/recorder")["recording"],
+                "the recorder gave up on the full disk",
+            )
+            health = up.ok("GET", "/api/health")
+            assert health["ok"] is False and "No space left" in health["storage"]["error"]
+            before = up.ok("GET", "/api/studies/1/trials")
+            for method, path, body in (
+                ("POST", "/api/trials", {"autopilot": True}),
+                ("POST", f"/api/participants/{participant}/next-trial", {"autopilot": True}),
+                ("POST", "/api/studies", {"name": "another"}),
+            ):
+                r = up.call(method, path, body)
+                assert r.status_code == 503, (path, r.status_code, r.text)
+                assert isinstance(r.json()["detail"], str) and r.json()["detail"]
+            state = up.ok("GET", "/api/state")["trial_state"]
+            assert state not in ("armed", "running")  # nothing started
+            assert up.ok("GET", "/api/studies/1/trials") == before
+            filler.unlink()  # the experimenter makes room
+            up.wait(
+                lambda: up.ok("GET", "/api/health")["storage"] == {"ok": True, "error": ""},
+                "health clears once the disk has room",
+            )
+            ended = up.wait(
+                lambda: (
+                    (t := up.ok("GET", f"/api/study-trials/{trial['id']}"))["files_status"]
+                    == "ready"
+                    and t
+                ),
+                "the trial's files finalised",
+            )
+            assert ended["status"] == "aborted", ended
+            assert "No space left on device" in ended["reason"], ended
+            columns, meta = read_log(seen(ended["files"]["parquet"]))
+            assert len(columns["t"]) > 1000
+            np.testing.assert_array_equal(np.diff(columns["tick"]), 1)
+            assert meta["annotation"]["study_trial_id"] == trial["id"]
+            nxt = start_recorded_trial(up, participant, rows=200)  # no longer blocked
+            assert nxt["id"] != trial["id"] and nxt["attempt"] == trial["attempt"] + 1
+            up.ok("POST", f"/api/study-trials/{nxt['id']}/abort", {"reason": "test over"})
+            up.stop(signal.SIGTERM)
+        finally:
+            up.close()

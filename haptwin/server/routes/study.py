@@ -125,7 +125,7 @@ def _study_router() -> APIRouter:
     @api.post("/participants/{participant_id}/next-trial", status_code=201)
     def next_trial(participant_id: int, body: s.NextTrialIn, c: Auth) -> dict:
         d = desk(c)
-        d.flush()
+        c.refuse_unless_recorded()  # a full disk: 503, and nothing starts
         with d.lock, d.write_lock:
             person = _guard(d.service.participant, participant_id)
             trial = _guard(d.service.next_trial, participant_id)
@@ -133,9 +133,15 @@ def _study_router() -> APIRouter:
             if trial is not None and trial["status"] in LIVE:
                 # Ended in the control process, its end not yet in: it is recorded now.
                 settled = _guard(d.settle, trial["id"], current, c.recorder)
-                if settled["status"] in LIVE:
+                if settled["status"] in LIVE and current["trial_id"] == trial["control_trial_id"]:
                     raise HTTPException(
-                        422, detail=f"trial {trial['id']} is {trial['status']}; stop it first"
+                        422, detail=f"trial {trial['id']} is {current['state']}; stop it first"
+                    )
+                if settled["status"] in LIVE:  # a control process started since
+                    raise HTTPException(
+                        422,
+                        detail=f"trial {trial['id']} is {trial['status']} in the study but not "
+                        "in the control process; abort it (with a reason) first",
                     )
                 trial = _guard(d.service.next_trial, participant_id)
             if trial is None:

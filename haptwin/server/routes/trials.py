@@ -16,6 +16,7 @@ router = APIRouter(prefix="/api")
 
 @router.post("/trials", status_code=201)
 def start_trial(body: s.TrialIn, c: Auth) -> dict:
+    c.refuse_unless_recorded()  # a full disk: 503, and nothing starts
     number = c.study.service.take_trial_number() if c.study is not None else None
     data = c.send(
         cmd.StartTrial(

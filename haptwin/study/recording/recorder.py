@@ -51,6 +51,7 @@ from haptwin.control.realtime import raise_this_thread
 from haptwin.errors import HaptwinError
 from haptwin.runtime.supervisor import ControlSupervisor
 from haptwin.serialize import to_jsonable
+from haptwin.study.disk_probe import has_room
 from haptwin.study.recording import finalize_worker
 from haptwin.study.recording.chunk_log import ChunkLog, Opener, RecordingError, _open_binary
 from haptwin.study.recording.finalize import FinishedTrial
@@ -72,6 +73,8 @@ RECORDER_NICE = -5
 MIN_PAUSE_S = 0.002
 #: The reason a trial still open gets when the console stops or crashes.
 CONSOLE_STOPPED = "console stopped"
+#: Shortest time [s] between two attempts to finalise again what failed (a full disk).
+RETRY_S = 2.0
 
 
 @dataclass
@@ -138,6 +141,7 @@ class TrialRecorder:
         #: Trials whose finalising failed (their stream stays), for ``retry_failed``.
         self._failed: dict[int, FinishedTrial] = {}
         self._retrying: set[int] = set()
+        self._retry_at = 0.0
         self._annotations: dict[int, dict[str, Any]] = {}
         self._done_ids: set[int] = self._finished_in_telemetry()
         self._open: _Open | None = None
@@ -448,9 +452,17 @@ class TrialRecorder:
 
     def retry_failed(self) -> int:
         """Finalise again, in the background, each trial whose finalising failed (its
-        stream stayed: a full disk since freed); returns how many were queued. Each is
-        reported again to ``on_finished`` (files ``ready``, or still ``failed``)."""
+        stream stayed: a full disk since freed), at most every ``RETRY_S``; returns how
+        many were queued. Each is reported again to ``on_finished`` (files ``ready``, or
+        still ``failed``). With none to retry, a write failure kept in
+        ``storage_error`` is cleared once the trials folder takes writes again."""
         queued = 0
+        now = time.monotonic()
+        if now < self._retry_at:
+            return 0
+        self._retry_at = now + RETRY_S
+        if self.storage_error and not self._failed and has_room(self.out_dir):
+            self.storage_error = ""
         with self._lock:
             for trial_id, finished in list(self._failed.items()):
                 if trial_id in self._retrying or "stream" not in finished.files:
