@@ -86,6 +86,11 @@ async function refresh() {
       cmd.title = `replay this trial in the Rerun viewer; in a browser, offline: rerun --serve-web --bind 127.0.0.1 ${t.files.rrd}`;
       files.appendChild(cmd);
     }
+    if (["pending", "failed"].includes(t.files_status)) {  // being finalised, or it failed
+      const state = document.createElement("span");
+      state.textContent = `files ${t.files_status}`; state.className = `files-${t.files_status}`;
+      files.appendChild(state);
+    }
     if (["armed", "running"].includes(t.status)) {
       const stop = document.createElement("button");
       stop.textContent = "abort"; stop.className = "abort";
