@@ -4,6 +4,8 @@ cannot be read or written (a full disk) a 503 with the reason, from whichever ro
 
 from __future__ import annotations
 
+import errno
+
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
@@ -34,6 +36,20 @@ async def storage_error(_: Request, exc: StorageError) -> JSONResponse:
     return JSONResponse(status_code=503, content={"detail": str(exc)})
 
 
+#: ``OSError`` numbers that mean the disk cannot take the write now (full, over quota).
+DISK_FULL = frozenset({errno.ENOSPC, errno.EDQUOT})
+
+
+async def disk_full(_: Request, exc: OSError) -> JSONResponse:
+    """A file the console writes (obstacles, a report) met a full disk: 503 with why;
+    any other ``OSError`` stays a server error."""
+    if exc.errno not in DISK_FULL:
+        raise exc
+    return JSONResponse(
+        status_code=503, content={"detail": f"the disk is full, make room and try again: {exc}"}
+    )
+
+
 def install_error_handlers(app: FastAPI) -> None:
     """Register the console's answers to invalid input, bad values, latched stops and a
     study database that cannot be written."""
@@ -41,3 +57,4 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(ConfigError, config_error)
     app.add_exception_handler(StopLatched, stop_latched)
     app.add_exception_handler(StorageError, storage_error)
+    app.add_exception_handler(OSError, disk_full)
