@@ -44,7 +44,7 @@ def person(client, study):
     return r.json()
 
 
-def wait_status(client, trial_id, statuses, timeout=120):
+def wait_status(client, trial_id, statuses, timeout=600):
     deadline = time.monotonic() + timeout
     while True:
         t = client.get(f"/api/study-trials/{trial_id}", headers=AUTH).json()

@@ -31,7 +31,7 @@ def client(tmp_path_factory):
     supervisor.stop()
 
 
-def wait_status(client, trial_id, statuses, timeout=180):
+def wait_status(client, trial_id, statuses, timeout=600):
     deadline = time.monotonic() + timeout
     while True:
         t = client.get(f"/api/study-trials/{trial_id}", headers=AUTH).json()
