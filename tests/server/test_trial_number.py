@@ -37,7 +37,7 @@ def wait_status(client, trial_id, statuses, timeout=600):
         t = client.get(f"/api/study-trials/{trial_id}", headers=AUTH).json()
         if t["status"] in statuses and t["files_status"] != "pending":  # ended, files done
             return t
-        assert time.monotonic() < deadline, t
+        assert time.monotonic() < deadline, (t["status"], t["files_status"], t["reason"])
         time.sleep(0.2)
 
 
