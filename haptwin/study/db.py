@@ -14,6 +14,7 @@ import threading
 from pathlib import Path
 
 from haptwin.errors import HaptwinError
+from haptwin.study.disk_probe import has_room
 
 #: Each entry takes the schema from version ``i`` to ``i + 1``.
 MIGRATIONS: tuple[str, ...] = (
@@ -94,6 +95,18 @@ MIGRATIONS: tuple[str, ...] = (
         created_at REAL NOT NULL
     );
     INSERT INTO trial_numbers (id, kind, created_at) SELECT id, 'study', 0 FROM trials;
+    """,
+    # A trial's files have a state of their own (``lifecycle.FilesStatus``): its end is
+    # recorded when the control process ends it, and its stream is finalised to Parquet
+    # after that ("pending" → "ready" | "failed"). Ended trials of older files take it
+    # from the files they name; a trial without files has "".
+    """
+    ALTER TABLE trials ADD COLUMN files_status TEXT NOT NULL DEFAULT '';
+    UPDATE trials SET files_status = CASE
+        WHEN json_extract(files, '$.parquet') IS NOT NULL THEN 'ready'
+        WHEN json_extract(files, '$.stream') IS NOT NULL THEN 'failed'
+        ELSE '' END
+    WHERE files IS NOT NULL AND status IN ('completed', 'aborted');
     """,
 )
 SCHEMA_VERSION = len(MIGRATIONS)
@@ -182,6 +195,18 @@ class Database:
             if self.error and not sql.lstrip().upper().startswith(("SELECT", "BEGIN")):
                 self.error = ""
             return cur
+
+    def writable(self) -> bool:
+        """Whether the last failed write (``error``) no longer stands: when the database's
+        folder takes a probe write (``disk_probe.has_room``), ``error`` is cleared (a full
+        disk had room made; the next write succeeds)."""
+        if not self.error:
+            return True
+        if not has_room(self.path.parent):
+            return False
+        with self.lock:
+            self.error = ""
+        return True
 
     def query(self, sql: str, params: tuple | dict = ()) -> list[dict]:
         with self.lock:

@@ -164,7 +164,8 @@ function makeTrialRow() {
   const cmd = document.createElement("code"); cmd.className = "cmd";
   const copy = button("copy", "copy", () => copyCommand(copy, cmd.dataset.command));
   const abort = button("abort", "abort", () => abortTrial(tr.item));
-  files.append(links, replay, cmd, copy, abort);
+  const state = document.createElement("span");  // the files being finalised, or failed
+  files.append(links, replay, cmd, copy, abort, state);
   return tr;
 }
 
@@ -181,7 +182,11 @@ function fillTrialRow(tr, t, code, isNext) {
   setText(tr.cells[11], num(m.energy_j && m.energy_j.all));
   tr.classList.toggle("next", isNext);
   tr.title = isNext ? "the participant's next trial" : "";
-  const [links, replay, cmd, copy, abort] = tr.cells[12].children;
+  const [links, replay, cmd, copy, abort, state] = tr.cells[12].children;
+  const pending = ["pending", "failed"].includes(t.files_status);
+  state.hidden = !pending;
+  setText(state, pending ? `files ${t.files_status}` : "");
+  state.className = pending ? `files-${t.files_status}` : "";
   const kinds = Object.keys(t.files || {}).filter((k) => k !== "folder").join(",");
   if (links.dataset.kinds !== kinds) {
     links.dataset.kinds = kinds;

@@ -44,13 +44,13 @@ def person(client, study):
     return r.json()
 
 
-def wait_status(client, trial_id, statuses, timeout=120):
+def wait_status(client, trial_id, statuses, timeout=600):
     deadline = time.monotonic() + timeout
     while True:
         t = client.get(f"/api/study-trials/{trial_id}", headers=AUTH).json()
-        if t["status"] in statuses:
+        if t["status"] in statuses and t["files_status"] != "pending":  # ended, files done
             return t
-        assert time.monotonic() < deadline, t
+        assert time.monotonic() < deadline, (t["status"], t["files_status"], t["reason"])
         time.sleep(0.2)
 
 

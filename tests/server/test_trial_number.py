@@ -32,13 +32,13 @@ def client(tmp_path_factory):
     supervisor.stop()
 
 
-def wait_status(client, trial_id, statuses, timeout=180):
+def wait_status(client, trial_id, statuses, timeout=600):
     deadline = time.monotonic() + timeout
     while True:
         t = client.get(f"/api/study-trials/{trial_id}", headers=AUTH).json()
-        if t["status"] in statuses:
+        if t["status"] in statuses and t["files_status"] != "pending":  # ended, files done
             return t
-        assert time.monotonic() < deadline, t
+        assert time.monotonic() < deadline, (t["status"], t["files_status"], t["reason"])
         time.sleep(0.2)
 
 

@@ -1,9 +1,12 @@
 """How refusals reach a client, in one shape for every 4xx (``Refusal``): ``detail`` is
 the reason in words; an invalid request (422) adds ``errors``, one per field, and a
-latched stop (409) adds ``latched``, the names of what latched. Each route lists the
-refusals it can give in OpenAPI (``refusals``)."""
+latched stop (409) adds ``latched``, the names of what latched. A study database that
+cannot be read or written (a full disk) is a 503 with the reason, from whichever route.
+Each route lists the refusals it can give in OpenAPI (``refusals``)."""
 
 from __future__ import annotations
+
+import errno
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -15,6 +18,7 @@ from starlette.routing import Match
 from haptwin.control.ipc.ring import RingClosed
 from haptwin.control.latched import StopLatched
 from haptwin.errors import ConfigError
+from haptwin.study.db import StorageError
 
 
 class FieldError(BaseModel):
@@ -111,10 +115,31 @@ async def stop_latched(_: Request, exc: StopLatched) -> JSONResponse:
     return JSONResponse(status_code=409, content={"detail": str(exc), "latched": exc.latched})
 
 
+async def storage_error(_: Request, exc: StorageError) -> JSONResponse:
+    return JSONResponse(status_code=503, content={"detail": str(exc)})
+
+
+#: ``OSError`` numbers that mean the disk cannot take the write now (full, over quota).
+DISK_FULL = frozenset({errno.ENOSPC, errno.EDQUOT})
+
+
+async def disk_full(_: Request, exc: OSError) -> JSONResponse:
+    """A file the console writes (obstacles, a report) met a full disk: 503 with why;
+    any other ``OSError`` stays a server error."""
+    if exc.errno not in DISK_FULL:
+        raise exc
+    return JSONResponse(
+        status_code=503, content={"detail": f"the disk is full, make room and try again: {exc}"}
+    )
+
+
 def install_error_handlers(app: FastAPI) -> None:
-    """Register the console's answers to invalid input, bad values and latched stops."""
+    """Register the console's answers to invalid input, bad values, latched stops and a
+    study database that cannot be written."""
     app.add_exception_handler(RequestValidationError, invalid_request)
     app.add_exception_handler(StarletteHTTPException, http_error)
     app.add_exception_handler(ConfigError, config_error)
     app.add_exception_handler(StopLatched, stop_latched)
     app.add_exception_handler(RingClosed, ring_closed)  # telemetry of a stopped process
+    app.add_exception_handler(StorageError, storage_error)
+    app.add_exception_handler(OSError, disk_full)

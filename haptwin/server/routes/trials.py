@@ -22,6 +22,7 @@ router = APIRouter(prefix="/api", responses=refusals(GUARD))
 
 @router.post("/trials", status_code=201, responses=refusals(SENDS))
 def start_trial(body: s.TrialIn, c: Auth) -> dict:
+    c.refuse_unless_recorded()  # a full disk: 503, and nothing starts
     number = c.study.service.take_trial_number() if c.study is not None else None
     if number is not None and c.recorder is not None:  # its folder is named with the seed
         c.recorder.annotate(number, {"participant_seed": body.participant_seed})
