@@ -87,6 +87,7 @@ def config_keys() -> list[tuple[str, str]]:
         if not isinstance(function, ast.FunctionDef):
             continue
         where = _where(function)
+        scope = _local_names(function, namespace)
         for node in ast.walk(function):
             if not (
                 isinstance(node, ast.Call)
@@ -100,10 +101,10 @@ def config_keys() -> list[tuple[str, str]]:
             if key is None:
                 continue
             if name in _RANGE_CHECKS:
-                bounds = eval(ast.unparse(node.args[-1]), namespace)  # noqa: S307 (our source)
+                bounds = eval(ast.unparse(node.args[-1]), scope)  # noqa: S307 (our source)
             elif name in _BOUND_CHECKS:
-                low, high = (eval(ast.unparse(a), namespace) for a in node.args[-2:])  # noqa: S307
-                kw = {k.arg: eval(ast.unparse(k.value), namespace) for k in node.keywords}  # noqa: S307
+                low, high = (eval(ast.unparse(a), scope) for a in node.args[-2:])  # noqa: S307
+                kw = {k.arg: eval(ast.unparse(k.value), scope) for k in node.keywords}  # noqa: S307
                 bounds = _bounds(low, high, kw.get("low_open", False), kw.get("unit", ""))
             else:
                 continue
@@ -113,6 +114,19 @@ def config_keys() -> list[tuple[str, str]]:
                 size = f" ×{arg.value}" if isinstance(arg, ast.Constant) else ""
             rows.append((key, f"{bounds}{size}"))
     return rows
+
+
+def _local_names(function: ast.FunctionDef, namespace: dict) -> dict:
+    """``namespace`` plus the function's own plain assignments of values it can compute
+    from it (``reach = KEEP_OUT_REACH_M``), for the bounds that name them."""
+    scope = dict(namespace)
+    for node in ast.walk(function):
+        if isinstance(node, ast.Assign) and [type(t) for t in node.targets] == [ast.Name]:
+            try:
+                scope[node.targets[0].id] = eval(ast.unparse(node.value), scope)  # noqa: S307
+            except Exception:  # noqa: BLE001 (a value of the call's arguments: not a bound)
+                continue
+    return scope
 
 
 def range_constants() -> list[tuple[str, str, str]]:
