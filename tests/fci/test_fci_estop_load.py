@@ -8,11 +8,11 @@ import pytest
 from fastapi.testclient import TestClient
 
 from haptwin.control.ipc.layout import FAULT_BITS, field, unbits
-from haptwin.control.lab_config import ArmSpec, LabConfig, StartupConfig
+from haptwin.control.lab_config import StartupConfig
 from haptwin.runtime.config_file import STREAM_CLIENTS
 from haptwin.runtime.lab_supervisor import LabSupervisor
 from haptwin.server.app import create_app
-from tests.fci.lab_steps import couple
+from tests.fci.lab_steps import couple, franky_lab
 from tests.fci.test_fci import FRANKY_SIM_LOST_S, NEUTRAL_Q, franky_sim_process
 from tests.server.stream_load import first_message_from, latched, rows_past, stream_clients
 
@@ -24,9 +24,9 @@ AUTH = {"Authorization": f"Bearer {TOKEN}"}
 
 @pytest.fixture(scope="module")
 def lab(robot):
-    config = LabConfig(
-        ArmSpec("fr3", "127.0.0.1"),
-        ArmSpec("fr3", "127.0.0.2"),
+    config = franky_lab(
+        "127.0.0.1",
+        "127.0.0.2",
         startup=StartupConfig(neutral_q=NEUTRAL_Q, lost_command_s=FRANKY_SIM_LOST_S),
     )
     supervisor = LabSupervisor(franky_sim_process(), config)
