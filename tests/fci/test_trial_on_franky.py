@@ -34,7 +34,7 @@ from haptwin.runtime.process import ProcessConfig
 from haptwin.sim.scene import SceneConfig
 from haptwin.sim.world import SimConfig
 from haptwin.task.layout import HoleBlockConfig, PuckConfig, TaskLayout
-from tests.fci.lab_steps import couple, franky_lab
+from tests.fci.lab_steps import confirm_until, couple, franky_lab
 from tests.fci.test_fci import (
     FRANKY_SIM_LOST_S,
     NEUTRAL_Q,
@@ -202,7 +202,9 @@ def wait_back_in_start_hole(lab, layout: TaskLayout, timeout: float = 120.0) -> 
         x = field(row, "x_s") if row is not None else None
         return f"peg tip {x}, start hole rim {rim}, half width {layout.hole_half_width}"
 
-    assert wait_for(inside, timeout), (why(lab), where())
+    # the arms come back through their start-up motions when they have left coupling:
+    # each waits for the console's word, as on the page
+    assert confirm_until(lab, inside, timeout), (why(lab), where())
 
 
 def _finished(client, trial_id: int) -> dict:
@@ -271,7 +273,8 @@ def _study_trial_done(client, trial_id: int, timeout: float = 150.0) -> dict:
     deadline = time.monotonic() + timeout
     while True:
         t = client.get(f"/api/study-trials/{trial_id}", headers=AUTH).json()
-        if t["status"] in ("completed", "aborted"):
+        # its end, and its files finalised (the record follows the trial; the files after)
+        if t["status"] in ("completed", "aborted") and t.get("files_status") != "pending":
             return t
         assert time.monotonic() < deadline, t
         time.sleep(0.2)
