@@ -104,7 +104,10 @@ def lab_and_layout(trial_robot):
     tip = slave.ee_pose(np.array(NEUTRAL_Q))[0]
     layout = free_space_layout(tip)
     config = franky_sim_process(sim=SimConfig(scene=SceneConfig(layout=layout)))
-    os.environ[ENV] = json.dumps({"waypoints": hand_path(layout), "segment_s": 3.0})
+    # A firm hand (1.2 kN/m; the script's default is 600): the torque condition's
+    # feedback must not hold the peg on the start hole's rim when the hand brings it back.
+    hand = {"waypoints": hand_path(layout), "segment_s": 3.0, "stiffness": 1200.0}
+    os.environ[ENV] = json.dumps(hand)
     supervisor = LabSupervisor(config, lab)
     try:
         supervisor.start()
@@ -200,7 +203,11 @@ def wait_back_in_start_hole(lab, layout: TaskLayout, timeout: float = 120.0) -> 
     def where() -> str:
         row = lab.reader().latest()
         x = field(row, "x_s") if row is not None else None
-        return f"peg tip {x}, start hole rim {rim}, half width {layout.hole_half_width}"
+        held = field(row, "x_m") if row is not None else None
+        return (
+            f"peg tip {x} (master's {held}), start hole rim {rim}, "
+            f"half width {layout.hole_half_width}"
+        )
 
     # the arms come back through their start-up motions when they have left coupling:
     # each waits for the console's word, as on the page

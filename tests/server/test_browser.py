@@ -763,7 +763,7 @@ def test_the_3d_scene_follows_an_obstacle_moved_through_the_api(page, console):
         first = latest
         if idle < 60:
             break
-    _api(console, "PUT", "/obstacles/obstacle_2", {"x": 0.40, "y": 0.16, "radius": 0.04})
+    _api(console, "PUT", "/obstacles/obstacle_2", {"x": 0.40, "y": 0.22, "radius": 0.04})
     for _ in range(15):  # a loaded machine's software WebGL may take seconds to redraw
         page.wait_for_timeout(1000)
         moved = int((np.abs(_view_pixels(page) - first) > 40).sum())

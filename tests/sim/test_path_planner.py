@@ -39,8 +39,8 @@ def test_no_obstacle_in_the_way_gives_the_straight_line():
 def test_a_wall_of_obstacles_has_no_path():
     layout = TaskLayout()
     wall = tuple(
-        ObstacleConfig(f"w{i}", (x, 0.0), radius=0.03)
-        for i, x in enumerate(np.arange(0.31, 0.70, 0.05))
+        ObstacleConfig(f"w{i}", (x, 0.0), radius=0.03)  # spaced 0.06 m: touching, no gap
+        for i, x in enumerate(np.arange(0.31, 0.70, 0.06))
     )
     blocked = dataclasses.replace(layout, obstacles=wall)
     with pytest.raises(NoPath):

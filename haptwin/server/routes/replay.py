@@ -20,11 +20,15 @@ from fastapi import APIRouter, HTTPException, Request
 from fastapi.responses import FileResponse, HTMLResponse, RedirectResponse, StreamingResponse
 from starlette.concurrency import run_in_threadpool
 
+from haptwin.server import schemas as s
 from haptwin.server.auth import Auth
 from haptwin.server.replay_viewer import CSP, VIEWER, VIEWER_FILES, ReplayViewerError, chunks
+from haptwin.server.routes.errors import GUARD, INVALID, refusals
 from haptwin.study.service import NotFound
 
-router = APIRouter(prefix="/replay")
+router = APIRouter(prefix="/replay", responses=refusals({401: GUARD[401]}))
+#: What a replay route answers besides its redirect or file.
+NO_RECORDING = refusals({**INVALID, 404: "no such trial, or it has no recording (yet)"})
 
 
 def _console_recording(c, trial_id: int) -> Path:  # noqa: ANN001 - the Console
@@ -75,31 +79,39 @@ def _rrd(path: Path, name: str) -> FileResponse:
     )
 
 
-@router.get("/trials/{trial_id}")
-def replay_trial(trial_id: int, request: Request, c: Auth) -> RedirectResponse:
+@router.get("/trials/{trial_id}", responses=NO_RECORDING)
+def replay_trial(trial_id: s.RowId, request: Request, c: Auth) -> RedirectResponse:
     """Replay the trial the console numbered ``trial_id`` in Rerun's web viewer."""
     _console_recording(c, trial_id)
     return _to_viewer(request, "trial_recording")
 
 
-@router.get("/trials/{trial_id}/replay.rrd", name="trial_recording")
-def trial_recording(trial_id: int, c: Auth) -> FileResponse:
+@router.get("/trials/{trial_id}/replay.rrd", name="trial_recording", responses=NO_RECORDING)
+def trial_recording(trial_id: s.RowId, c: Auth) -> FileResponse:
     return _rrd(_console_recording(c, trial_id), f"trial{trial_id}.rrd")
 
 
-@router.get("/study-trials/{trial_id}")
-def replay_study_trial(trial_id: int, request: Request, c: Auth) -> RedirectResponse:
+@router.get("/study-trials/{trial_id}", responses=NO_RECORDING)
+def replay_study_trial(trial_id: s.RowId, request: Request, c: Auth) -> RedirectResponse:
     """Replay study trial ``trial_id`` in Rerun's web viewer."""
     _study_recording(c, trial_id)
     return _to_viewer(request, "study_trial_recording")
 
 
-@router.get("/study-trials/{trial_id}/replay.rrd", name="study_trial_recording")
-def study_trial_recording(trial_id: int, c: Auth) -> FileResponse:
+@router.get(
+    "/study-trials/{trial_id}/replay.rrd", name="study_trial_recording", responses=NO_RECORDING
+)
+def study_trial_recording(trial_id: s.RowId, c: Auth) -> FileResponse:
     return _rrd(_study_recording(c, trial_id), f"study-trial{trial_id}.rrd")
 
 
-@router.get("/viewer/{name:path}", response_model=None)
+@router.get(
+    "/viewer/{name:path}",
+    response_model=None,
+    responses=refusals(
+        {**INVALID, 404: "the viewer has no such file", 503: "the viewer is not available"}
+    ),
+)
 async def viewer_file(name: str, c: Auth) -> HTMLResponse | StreamingResponse:
     """The web viewer's files, relayed from its loopback port (``name`` "" is its page)."""
     name = name or "index.html"

@@ -14,6 +14,7 @@ import pytest
 
 from haptwin.control.ipc.layout import WIDTH, TrialState, column_names
 from haptwin.control.ipc.ring import TelemetryReader, TelemetryRing
+from haptwin.runtime.process import ProcessConfig
 from haptwin.server.app import Console
 from haptwin.study.db import DB_NAME
 from haptwin.study.measures import trial_measures
@@ -61,9 +62,8 @@ def test_a_second_console_on_a_data_folder_is_refused_naming_the_holder(tmp_path
 class _Telemetry:
     """What ``TrialRecorder`` needs of a supervisor, without a control process."""
 
-    config: dict = {}
-
     def __init__(self) -> None:
+        self.config = ProcessConfig()
         self.ring = TelemetryRing.create(capacity=16)
 
     def reader(self) -> TelemetryReader:
