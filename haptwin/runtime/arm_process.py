@@ -38,6 +38,7 @@ import numpy as np
 from haptwin.control.arm_loop import ArmLoop
 from haptwin.control.arm_state import ArmMode, ArmState
 from haptwin.control.config import CouplingConfig
+from haptwin.control.console_watch import ConsoleWatch
 from haptwin.control.drivers.errors import DriverError
 from haptwin.control.drivers.factory import make_driver
 from haptwin.control.drivers.grasp import open_hand
@@ -56,11 +57,12 @@ from haptwin.control.path_check import master_keepout
 from haptwin.control.safety import JOINT_MARGIN, Fault
 from haptwin.control.scripted_hand import ScriptedHandDriver, script_from_env
 from haptwin.control.startup import measure_at_rest
+from haptwin.control.stop_ramp import STOP_TICKS, StopRamp
 from haptwin.errors import HaptwinError
 from haptwin.runtime.arm_realtime import prepare_realtime
 from haptwin.runtime.lab_commands import LabCommands
 from haptwin.runtime.lab_telemetry import fill_record, fill_row
-from haptwin.runtime.process import STOP_TICKS, ProcessConfig
+from haptwin.runtime.process import ProcessConfig
 from haptwin.runtime.stop_signals import StopSignals
 
 #: Exit code of an arm process whose start-up checks failed.
@@ -315,6 +317,8 @@ def arm_main(
     ring.state = ProcessState.RUNNING  # pinned, SCHED_FIFO, locked: arm_realtime
     _tell(status, {"ok": True, "role": role, "pid": os.getpid(), **info})
     tick, stop_at, lost_at = 0, None, None
+    ramp: StopRamp | None = None  # once the process ends: until the arm is at rest
+    watch: ConsoleWatch | None = None  # from the first tick's check on
     state: ArmState | None = None
     window_start, window_ticks, rate = time.monotonic(), 0, 0.0
     last_now: float | None = None
@@ -378,11 +382,15 @@ def arm_main(
             if (link.shutdown or signals.requested) and stop_at is None:
                 stop_at = _ramp_down(loop, ring, tick)
             if tick % 100 == 0 and pc.server_timeout_s is not None:
-                if link.heartbeat_age() > pc.server_timeout_s and lost_at is None:
+                if watch is None:
+                    watch = ConsoleWatch(pc.server_timeout_s, pc.startup_grace_s, now)
+                if lost_at is None and watch.lost(link.heartbeat_age(), now):
                     lost_at = now
                     loop.safety.latch(Fault.SERVER_LOST)
-                if lost_at is not None and now - lost_at > pc.exit_after_s:
-                    break
+                if watch.late:
+                    ring.report_late_beats(watch.late, watch.worst_age_s)
+                if lost_at is not None and now - lost_at > pc.exit_after_s and stop_at is None:
+                    stop_at = _ramp_down(loop, ring, tick)  # the process ends, through the ramp
             if net is None:
                 peer = link.read(peer_role, out=peer_buf)
             else:
@@ -437,8 +445,11 @@ def arm_main(
             row[INDEX["compute_us"]] = (clock() - start) * 1e6
             ring.write(row)
             tick += 1
-            if stop_at is not None and tick >= stop_at:
-                break
+            if stop_at is not None:
+                ramp = ramp or StopRamp(stop_at - STOP_TICKS)
+                if ramp.done(tick, state.dq):
+                    ring.report_ramp(ramp.outcome, ramp.ticks, ramp.speed)
+                    break
     finally:
         gc.enable()
         if gripper is not None:

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 
 from haptwin.control.config import CouplingConfig
+from haptwin.control.console_watch import STARTUP_GRACE_S, ConsoleWatch
 from haptwin.control.dedicated_core import DedicatedCore
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import INDEX
@@ -50,12 +51,11 @@ from haptwin.control.pacing import (
 from haptwin.control.passivity import PassivityMode, check_torque_delay
 from haptwin.control.realtime import CpuLatencyRequest, fifo_priority, lock_memory
 from haptwin.control.safety import Fault
+from haptwin.control.stop_ramp import STOP_TICKS, StopRamp
 from haptwin.errors import ConfigError, HaptwinError
 from haptwin.runtime.stop_signals import StopSignals
 from haptwin.sim.world import SimConfig
 
-#: Ticks the arms get to ramp down to a stop before the process exits [ticks].
-STOP_TICKS = 200
 #: Commands that rebuild the simulated session (its sides, the operator, the align
 #: phase): run in steps after the ticks' rows, in the time left before each next
 #: deadline, so that no tick waits for them (``SimSession.rebuild_steps``).
@@ -79,6 +79,9 @@ class ProcessConfig:
             ``None`` to run without a console.
         exit_after_s: how long [s] after losing the console the process stays, arms
             stopped, before it exits.
+        startup_grace_s: seconds from the loop's first tick in which a late console
+            heartbeat is counted and reported (the supervisor's status), not latched: a
+            console still starting on a busy machine (``control.console_watch``).
         max_ticks: stop after this many ticks (benchmarks), or ``None``.
         spin_s: live pacing's spin window before each deadline [s]; ``None`` spins the
             whole wait (``control.pacing``). A SCHED_FIFO task that never sleeps is
@@ -111,6 +114,7 @@ class ProcessConfig:
     realtime_priority: bool = True
     server_timeout_s: float | None = 3.0
     exit_after_s: float = 2.0
+    startup_grace_s: float = STARTUP_GRACE_S
     max_ticks: int | None = None
     spin_s: float | None = 0.0003
     lock_memory: bool = True
@@ -125,6 +129,8 @@ class ProcessConfig:
         object.__setattr__(self, "passivity", PassivityMode.parse(self.passivity).value)
         if self.server_timeout_s is not None and not self.server_timeout_s > 0:
             raise ConfigError("server_timeout_s", "must be positive or None")
+        if not 0 <= self.startup_grace_s <= 120:
+            raise ConfigError("startup_grace_s", "must be in [0, 120] s")
         if self.pacing not in PACING_MODES:
             raise ConfigError("pacing", f"{self.pacing!r} is not one of {', '.join(PACING_MODES)}")
         if self.pacing == DEDICATED and not self.realtime_priority:
@@ -217,14 +223,20 @@ def control_main(
     )
     stop_at: int | None = None
     lost_at: float | None = None
+    ramp: StopRamp | None = None  # once the process ends: until the arms are at rest
+    dq_m, dq_s = (slice(INDEX[name], INDEX[name] + 7) for name in ("dq_m", "dq_s"))
+    watch: ConsoleWatch | None = None  # from the first tick's check on
     # The last e-stop a loop acted on: a press during start-up (or while a lost process
     # was being replaced) is acted on at the first tick.
     estops = ring.estops_seen
     console_gone = False
 
     def ramp_down() -> int:
-        """Latch the e-stop and end ``STOP_TICKS`` ticks from now (or as planned)."""
+        """Latch the e-stop, the hand holding still, and end ``STOP_TICKS`` ticks from
+        now at the earliest (or as planned), once the arms are at rest
+        (``control.stop_ramp``)."""
         session.teleop.estop()
+        session.hold_still()
         ring.state = ProcessState.STOPPING
         return stop_at if stop_at is not None else session.tick_count + STOP_TICKS
 
@@ -343,18 +355,26 @@ def control_main(
             row[row_health[3]] = pacer.missed_ticks
             ring.count_lateness(lateness * 1e6)
             if session.tick_count % 100 == 0 and config.server_timeout_s is not None:
-                if ring.heartbeat_age() > config.server_timeout_s and lost_at is None:
-                    lost_at = time.monotonic()
+                now = time.monotonic()
+                if watch is None:
+                    watch = ConsoleWatch(config.server_timeout_s, config.startup_grace_s, now)
+                if lost_at is None and watch.lost(ring.heartbeat_age(), now):
+                    lost_at = now
                     for side in (session.teleop.master, session.teleop.slave):
                         side.safety.latch(Fault.SERVER_LOST)
-                if lost_at is not None and time.monotonic() - lost_at > config.exit_after_s:
-                    break
+                if watch.late:
+                    ring.report_late_beats(watch.late, watch.worst_age_s)
+                if lost_at is not None and now - lost_at > config.exit_after_s and stop_at is None:
+                    stop_at = ramp_down()  # the process ends, through the ramp
             row[row_health[0]] = (clock() - start) * 1e6
             ring.write(row)
             if rebuild:  # after this tick's row: the tick keeps its deadline
                 step_rebuild()
-            if stop_at is not None and session.tick_count >= stop_at:
-                break
+            if stop_at is not None:
+                ramp = ramp or StopRamp(stop_at - STOP_TICKS)
+                if ramp.done(session.tick_count, row[dq_m], row[dq_s]):
+                    ring.report_ramp(ramp.outcome, ramp.ticks, ramp.speed)
+                    break
             if config.max_ticks is not None and session.tick_count >= config.max_ticks:
                 break
     finally:

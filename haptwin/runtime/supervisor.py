@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import itertools
+import logging
 import multiprocessing as mp
 import signal
 import threading
@@ -25,8 +26,11 @@ from haptwin.control.ipc.ring import ProcessState, TelemetryReader, TelemetryRin
 from haptwin.control.latched import StopLatched, latched_faults
 from haptwin.control.link import LinkConfig
 from haptwin.control.realtime import raise_this_thread
+from haptwin.control.stop_ramp import NOT_AT_REST, ramp_words
 from haptwin.errors import HaptwinError
 from haptwin.runtime.process import ProcessConfig, Resume, control_main
+
+log = logging.getLogger(__name__)
 
 #: How often [s] the console tells the loop it is alive.
 HEARTBEAT_S = 0.2
@@ -87,6 +91,10 @@ def loop_status(supervisor) -> dict:
         "rows_published": ring.published if ring is not None else 0,
         "realtime_priority": supervisor.info.get("realtime_priority", False),
         "lateness_histogram": ring.histogram() if ring is not None else {},
+        # a console heartbeat late while the loop started: reported, not a fault
+        "heartbeat": ring.late_beats if ring is not None and not ring.closed else {},
+        # how an ended process's damped-stop ramp ended ("" while it runs)
+        "ramp": ramp_words(*ring.ramp) if ring is not None and not ring.closed else "",
     }
 
 
@@ -124,6 +132,8 @@ class ControlSupervisor:
         self.ring: TelemetryRing | None = None
         self.process: mp.process.BaseProcess | None = None
         self.info: dict = {}
+        #: How the last process's damped-stop ramp ended, in words ("" before one ended).
+        self.last_ramp = ""
         self._ids = itertools.count(1)
         self._lock = threading.RLock()
         #: Taken only around raising the ring's e-stop word (``estop``), never while
@@ -265,20 +275,26 @@ class ControlSupervisor:
         """Latch the damped stop on both arms through the ring's e-stop word
         (``TelemetryRing.estop``), not the command pipe: no command in flight (a reset
         or a trial start waits for its reply under the command lock) and no other work
-        of the console delays it. Returns once the loop has acted on it, with the tick
-        whose telemetry row first shows the latch; ``ControlProcessDown`` when no
-        control process runs, or none acts on it within ``timeout`` [s]."""
+        of the console delays it. Returns once the loop has acted on it and published
+        the row that shows it (as ``LabSupervisor.estop`` waits for the arms' records),
+        so ``latched()`` and ``GET /api/state`` say so from then on, with that row's
+        tick; ``ControlProcessDown`` when no control process runs, or none acts on it
+        within ``timeout`` [s]."""
         ring = self.ring
         if ring is None or ring.closed or not self.alive:
             raise ControlProcessDown(self._down_reason())
         with self._estop_lock:
             count = ring.estop()
         deadline = time.monotonic() + timeout
+        reader = TelemetryReader(ring)
         while True:
             if ring.closed:
                 raise ControlProcessDown(self._down_reason())
             if ring.estops_seen >= count:
-                return cmd.Reply(0, True, data={"tick": ring.estop_tick})
+                tick = ring.estop_tick
+                row = reader.latest()
+                if row is not None and int(field(row, "tick")) >= tick:
+                    return cmd.Reply(0, True, data={"tick": tick})
             if not self.alive:
                 raise ControlProcessDown(self._down_reason())
             if time.monotonic() > deadline:
@@ -341,6 +357,9 @@ class ControlSupervisor:
                 self.process.join(1.0)
         self._beating.clear()
         if self.ring is not None:
+            self.last_ramp = ramp_words(*self.ring.ramp)
+            if self.ring.ramp[0] == NOT_AT_REST:
+                log.warning("control process: %s", self.last_ramp)
             self.ring.close()
             self.ring = None
 

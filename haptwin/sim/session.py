@@ -377,6 +377,15 @@ class SimSession:
                 self.interactive.set_target(self._pending_target, self.world.time)
                 self._pending_target = None
 
+    def hold_still(self) -> None:
+        """The process ends: nobody moves the hand's target any more (the console is
+        gone or closing), so the operator's hand holds the master where it is, as a
+        person told to stop does, and the damped stop brings the arms to rest. The
+        autopilot, if on, lets go of its task for that hold."""
+        self.autopilot = False
+        self._pending_target = None
+        self.interactive.grip(self.world.master.read())
+
     def _to_start_pose(
         self,
         teleop: Teleoperation,

@@ -9,6 +9,7 @@ import pytest
 
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import FAULT_BITS, field, unbits
+from haptwin.control.stop_ramp import REST_SPEED
 from haptwin.runtime.process import ProcessConfig
 from haptwin.runtime.supervisor import ControlProcessDown, ControlSupervisor
 from tests.server.stop_paths import assert_damped_stop_ramp
@@ -30,7 +31,7 @@ def test_a_killed_control_process_is_reported_and_commands_refused():
 
 def test_a_lost_console_stops_the_arms_and_ends_the_process():
     supervisor = ControlSupervisor(
-        ProcessConfig(overrun="report", server_timeout_s=0.5, exit_after_s=0.5)
+        ProcessConfig(overrun="report", server_timeout_s=0.5, exit_after_s=0.5, startup_grace_s=0.0)
     )
     supervisor.start()
     try:
@@ -41,6 +42,34 @@ def test_a_lost_console_stops_the_arms_and_ends_the_process():
         rows = reader.poll()
         assert "server_lost" in unbits(field(rows[-1], "faults_m"), FAULT_BITS)
         assert "server_lost" in unbits(field(rows[-1], "faults_s"), FAULT_BITS)
+    finally:
+        supervisor.stop()
+
+
+def test_supervision_under_load_a_late_heartbeat_at_startup_is_reported_not_latched():
+    """A console whose heartbeat stops while the loop starts (a busy machine's console
+    still importing): during the start-up grace the loop counts it and latches nothing;
+    once the grace is over the same silence is a lost console."""
+    supervisor = ControlSupervisor(
+        ProcessConfig(overrun="report", server_timeout_s=0.3, exit_after_s=0.3, startup_grace_s=3.0)
+    )
+    supervisor.start()
+    try:
+        reader = supervisor.reader()
+        supervisor.stop_heartbeat()
+        time.sleep(1.5)  # 1.2 s past the timeout, inside the grace
+        assert supervisor.alive
+        assert supervisor.latched() == []
+        late = supervisor.status()["heartbeat"]
+        assert late["late_at_startup"] >= 1 and late["worst_age_s"] > 0.3, late
+        supervisor.process.join(15)
+        assert not supervisor.alive and supervisor.exitcode == 0
+        rows = reader.poll()
+        assert "server_lost" in unbits(field(rows[-1], "faults_m"), FAULT_BITS)
+        # the stop latched after the grace, not at its first late check
+        t = field(rows, "t")
+        lost = np.array(["server_lost" in unbits(f, FAULT_BITS) for f in field(rows, "faults_m")])
+        assert t[np.argmax(lost)] - t[0] > 2.0
     finally:
         supervisor.stop()
 
@@ -92,13 +121,30 @@ def test_a_signal_or_a_broken_pipe_ramps_the_arms_to_the_damped_stop_before_exit
         assert "server_lost" in unbits(field(rows[-1], "faults_m"), FAULT_BITS)
 
 
+def test_ramp_ends_at_rest_when_a_signal_ends_a_process_whose_master_is_moving():
+    """The process exits once every joint of both arms is slower than 0.01 rad/s (not
+    after a fixed number of ticks), and its supervisor says how the ramp ended."""
+    supervisor, reader = _moving_supervisor()
+    try:
+        os.kill(supervisor.process.pid, signal.SIGTERM)
+        supervisor.process.join(15)
+        rows = reader.poll()
+        said = supervisor.status()["ramp"]
+    finally:
+        supervisor.stop()
+    assert_damped_stop_ramp(rows)
+    for own in ("m", "s"):
+        assert np.max(np.abs(field(rows[-1], f"dq_{own}"))) < REST_SPEED, own
+    assert "came to rest" in said and supervisor.last_ramp == said
+
+
 def test_a_lost_control_process_is_reported_and_restarted_in_the_damped_stop():
     from fastapi.testclient import TestClient
 
     from haptwin.server.app import create_app
 
     supervisor = ControlSupervisor(
-        ProcessConfig(overrun="report", server_timeout_s=0.5, exit_after_s=0.3)
+        ProcessConfig(overrun="report", server_timeout_s=0.5, exit_after_s=0.3, startup_grace_s=0.0)
     )
     supervisor.start()
     auth = {"Authorization": "Bearer tok"}

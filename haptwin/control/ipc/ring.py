@@ -33,6 +33,8 @@ _HEADER_BYTES = 8 * (_INT_HEADER + _FLOAT_HEADER)
 # int header slots
 _MAGIC, _VERSION, _WIDTH, _CAPACITY, _SEQ, _PID, _STATE = range(7)
 _ESTOPS, _ESTOPS_SEEN, _ESTOP_TICK = 7, 8, 9
+_LATE_BEATS, _WORST_BEAT_MS = 10, 11
+_RAMP_OUTCOME, _RAMP_TICKS, _RAMP_SPEED_URAD = 12, 13, 14
 # float header slots
 _HEARTBEAT = 0
 _HISTOGRAM = 1  # .. 1 + len(LATENESS_BINS_US)
@@ -200,6 +202,42 @@ class TelemetryRing:
     def estop_tick(self) -> int:
         """The tick whose row first showed the e-stop the loop last acted on."""
         return int(self._int[_ESTOP_TICK])
+
+    # -- the console's heartbeat during start-up (``control.console_watch``) ----------
+
+    def report_late_beats(self, late: int, worst_age_s: float) -> None:
+        """The loop's count of late console heartbeats during its start-up grace, and
+        the oldest [s] (called by the loop)."""
+        self._int[_WORST_BEAT_MS] = round(worst_age_s * 1e3)
+        self._int[_LATE_BEATS] = late
+
+    @property
+    def late_beats(self) -> dict[str, float]:
+        """Late console heartbeats during the loop's start-up grace: how many checks
+        found one late and the oldest age [s] (reported, not a fault)."""
+        return {
+            "late_at_startup": int(self._int[_LATE_BEATS]),
+            "worst_age_s": int(self._int[_WORST_BEAT_MS]) / 1e3,
+        }
+
+    # -- how the process's damped-stop ramp ended (``control.stop_ramp``) -------------
+
+    def report_ramp(self, outcome: int, ticks: int, speed: float) -> None:
+        """The loop's last word: its ramp's outcome code, length [ticks] and the
+        fastest joint at its end [rad/s] (called by the loop as it exits)."""
+        self._int[_RAMP_TICKS] = ticks
+        self._int[_RAMP_SPEED_URAD] = round(min(speed, 1e6) * 1e6)
+        self._int[_RAMP_OUTCOME] = outcome
+
+    @property
+    def ramp(self) -> tuple[int, int, float]:
+        """(outcome code, ticks, fastest joint [rad/s]) of the ramp the loop ended with;
+        outcome 0 while it has not ended."""
+        return (
+            int(self._int[_RAMP_OUTCOME]),
+            int(self._int[_RAMP_TICKS]),
+            int(self._int[_RAMP_SPEED_URAD]) / 1e6,
+        )
 
     def histogram(self) -> dict[str, int]:
         """Lateness histogram: bin label → ticks."""
