@@ -30,7 +30,9 @@ def rng() -> np.random.Generator:
 # Tests that need the machine's real time or a fixed resource (franky-sim serves at fixed
 # loopback addresses, the network-namespace test names its namespaces, the browser tests
 # drive Chromium against a live control process) run in one xdist group: one worker runs
-# them one after another while the other worker takes the simulation tests.
+# them one after another while the other worker takes the simulation tests. Every other
+# module is a group of its own: its tests run in order on one worker, and its
+# module-scoped fixtures (worlds, live control processes) are built once.
 SERIAL_MARKERS = ("fci", "netns", "browser")
 
 
@@ -38,3 +40,5 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         if any(item.get_closest_marker(name) for name in SERIAL_MARKERS):
             item.add_marker(pytest.mark.xdist_group("realtime"))
+        else:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))

@@ -178,6 +178,17 @@ def main(args: argparse.Namespace) -> int:
         scene = dataclasses.replace(config.sim.scene, layout=layout)
         config = dataclasses.replace(config, sim=dataclasses.replace(config.sim, scene=scene))
         print(f"haptwin: the task layout registered in {args.data} replaces the file's", flush=True)
+    if lab is not None:
+        registered = "start_hole" in layout_store.registered_points(args.data)
+        lab = dataclasses.replace(lab, registered=registered)
+        if not registered:
+            print(
+                "haptwin: the start hole is not registered on this table: the arms stop "
+                "at the approach height above it and couple there. Guide the peg into it, "
+                "register it (the console's layout panel, POST /api/layout/register "
+                '{"point": "start_hole"}) and start again to descend into it',
+                flush=True,
+            )
     if getattr(args, "pacing", None) is not None:
         if lab is not None:
             raise ConfigError("--pacing", "real arms are paced by their driver (libfranka)")

@@ -91,6 +91,7 @@ from haptwin.control.startup import (
     VerticalDescent,
     handle_speed_duration,
     hold_torque,
+    start_hole_descent,
 )
 from haptwin.control.torque_filter import TorqueKalmanFilter
 from haptwin.task.layout import TaskLayout
@@ -137,6 +138,11 @@ class ArmLoop:
             travels in the record (``energy_out``) to the other arm's port.
         keepout: what the master's move to the neutral pose keeps clear of (its table,
             its base, the person's side: ``Keepout.of_master``); ``None``: unchecked.
+        registered: whether ``layout``'s start hole was registered on this table
+            (``task.registration``). Unregistered, a slave whose neutral pose is in the
+            start hole stops at the approach pose above it (its neutral pose then) and
+            never descends; the lab's processes give the master that pose too
+            (``unregistered_neutral``), so that the arms couple above the board.
     """
 
     def __init__(
@@ -152,6 +158,7 @@ class ArmLoop:
         noise: KalmanNoise | None = None,
         passivity: PassivityMode | str = PassivityMode.OFF,
         keepout: Keepout | None = None,
+        registered: bool = True,
     ) -> None:
         self.role = role
         #: This arm's calibrated sensor noise (``None``: not calibrated).
@@ -193,25 +200,14 @@ class ArmLoop:
             self._push = PushWatch(startup.push_torque)
         if layout is not None and role == "slave":
             self._keepout = Keepout.of(layout, startup.clearance)
-            tip = driver.model.ee_pose(self.neutral_q)[0]
-            hole = layout.start_hole
-            top = layout.table_height + hole.height + startup.approach_height
-            off_axis = float(np.hypot(tip[0] - hole.xy[0], tip[1] - hole.xy[1]))
-            in_hole = off_axis < layout.hole_half_width and tip[2] < top
             # a neutral pose elsewhere (a lab file's own) is reached by the approach alone
-            self._descent = (
-                None
-                if not in_hole
-                else VerticalDescent(
-                    driver.model,
-                    self.neutral_q,
-                    top - tip[2],
-                    startup.descent_step,
-                    startup.descent_speed,
-                    self.joint_limits,
-                    JOINT_MARGIN,
-                )
+            self._descent = start_hole_descent(
+                driver.model, self.neutral_q, layout, startup, self.joint_limits, JOINT_MARGIN
             )
+            if self._descent is not None and not registered:
+                # an unregistered start hole is not descended into: the approach pose
+                # above it is this arm's neutral pose (``unregistered_neutral``)
+                self.neutral_q, self._descent = self._descent.q_top, None
         self._kp = np.asarray(startup.hold_kp, dtype=float)
         self._kd = np.asarray(startup.hold_kd, dtype=float)
         self._align_kp = np.asarray(coupling.slave.kp, dtype=float)

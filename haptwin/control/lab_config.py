@@ -343,6 +343,11 @@ class LabConfig:
             missing ``SCHED_FIFO``, governor or kernel, and the console says so in red.
             Never with a person at the master. ``[realtime] allow_no_rt`` or
             ``--allow-no-rt``.
+        registered: whether the task layout's start hole was registered on this table
+            (``haptwin up`` sets it from the data folder's layout file,
+            ``layout_store.registered_points``). Until it is, both arms stop at the
+            approach height above the start hole and couple there; nothing descends
+            into a hole whose place was never measured.
     """
 
     master: ArmSpec
@@ -352,8 +357,11 @@ class LabConfig:
     payload: Payload | None = None
     link: NetLinkConfig | None = None
     allow_no_rt: bool = False
+    registered: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.registered, bool):
+            raise ConfigError("registered", "must be true or false")
         if (self.master.robot, self.master.address) == (self.slave.robot, self.slave.address):
             raise ConfigError("slave.address", "master and slave must be two different robots")
         if self.master.cpu is not None and self.master.cpu == self.slave.cpu:

@@ -274,6 +274,41 @@ CALIBRATION_S = 0.5
 REST_SPEED = 0.02
 
 
+def start_hole_descent(model, neutral_q, layout, startup, limits, margin: float):
+    """The slave's descent into the start hole (``VerticalDescent``) from
+    ``startup.approach_height`` above the start block, when ``neutral_q`` has the peg tip
+    in that hole (within its half width, below that height); ``None`` for a neutral
+    pose elsewhere (a lab file's own, reached by the approach alone). ``model``: the
+    slave's; ``layout``: the task's (``TaskLayout``); ``limits``: the robot's joint
+    limits, kept ``margin`` [rad] from."""
+    neutral_q = np.asarray(neutral_q, dtype=float)
+    tip = model.ee_pose(neutral_q)[0]
+    hole = layout.start_hole
+    top = layout.table_height + hole.height + startup.approach_height
+    off_axis = float(np.hypot(tip[0] - hole.xy[0], tip[1] - hole.xy[1]))
+    if not (off_axis < layout.hole_half_width and tip[2] < top):
+        return None
+    return VerticalDescent(
+        model,
+        neutral_q,
+        top - tip[2],
+        startup.descent_step,
+        startup.descent_speed,
+        limits,
+        margin,
+    )
+
+
+def unregistered_neutral(model, neutral_q, layout, startup, limits, margin: float):
+    """The neutral pose [rad], (7,), of both arms of a lab whose layout is not registered
+    on its table: the approach pose above the start hole when ``neutral_q`` has the peg
+    in it (``start_hole_descent``), else ``neutral_q``. The arms then couple above the
+    board, and the experimenter guides the peg to register the layout; only a
+    registered start hole is descended into."""
+    descent = start_hole_descent(model, neutral_q, layout, startup, limits, margin)
+    return np.asarray(neutral_q, dtype=float) if descent is None else descent.q_top
+
+
 def measure_at_rest(driver, seconds: float = CALIBRATION_S, dt: float = 0.001):
     """The torque filter's noise (``KalmanNoise``) and the torque sensor's offset [N·m],
     (7,), from ``seconds`` of one arm's sensor at rest: τ_J − g(q) of consecutive states

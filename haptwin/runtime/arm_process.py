@@ -56,7 +56,7 @@ from haptwin.control.model import ArmModel
 from haptwin.control.path_check import master_keepout
 from haptwin.control.safety import JOINT_MARGIN, Fault
 from haptwin.control.scripted_hand import ScriptedHandDriver, script_from_env
-from haptwin.control.startup import measure_at_rest
+from haptwin.control.startup import measure_at_rest, unregistered_neutral
 from haptwin.control.stop_ramp import STOP_TICKS, StopRamp
 from haptwin.errors import HaptwinError
 from haptwin.runtime.arm_realtime import prepare_realtime
@@ -108,12 +108,23 @@ def lab_models(config: ArmProcessConfig) -> dict[str, ArmModel]:
 
 
 def neutral_pose(config: ArmProcessConfig, slave_model: ArmModel) -> np.ndarray:
-    """The lab's neutral pose [rad], (7,): configured, or the task layout's."""
+    """The lab's neutral pose [rad], (7,), the same for both arms: configured, or the
+    task layout's; while the layout's start hole is not registered on the table
+    (``LabConfig.registered``), the approach pose above it instead when that pose has
+    the peg in it (``startup.unregistered_neutral``)."""
+    layout = config.process.sim.scene.layout
     if config.lab.startup.neutral_q is not None:
-        return np.asarray(config.lab.startup.neutral_q, dtype=float)
-    from haptwin.control.neutral import neutral_q
+        neutral = np.asarray(config.lab.startup.neutral_q, dtype=float)
+    else:
+        from haptwin.control.neutral import neutral_q
 
-    return neutral_q(config.process.sim.scene.layout, slave_model)
+        neutral = neutral_q(layout, slave_model)
+    if config.lab.registered:
+        return neutral
+    limits = JointLimits.of(config.lab.slave.robot)
+    return unregistered_neutral(
+        slave_model, neutral, layout, config.lab.startup, limits, JOINT_MARGIN
+    )
 
 
 def check_ready(name: str, state: ArmState) -> None:
@@ -170,6 +181,7 @@ def _connect(config: ArmProcessConfig):
     driver.start()
     info = {**driver.info(), **realtime, "gravity_diff_nm": round(diff, 3)}
     info["realtime_enforced"] = not config.lab.allow_no_rt
+    info["layout_registered"] = config.lab.registered
     info["noise_std_nm"] = [round(float(v) ** 0.5, 4) for v in noise.measurement]
     info["tau_offset_nm"] = [round(float(v), 4) for v in offset]
     if gripper is not None:
@@ -272,6 +284,7 @@ def arm_main(
                 if role == "master"
                 else None
             ),
+            registered=config.lab.registered,
         )
     except Exception as exc:  # haptwin's refusals and the robot library's own errors
         if not isinstance(exc, HaptwinError):

@@ -10,9 +10,11 @@ from pathlib import Path
 
 from haptwin.errors import ConfigError
 from haptwin.task.layout import TaskLayout
-from haptwin.task.registration import points_of, with_points
+from haptwin.task.registration import POINTS, points_of, with_points
 
 FILE_NAME = "layout.json"
+#: The file's list of the parts registered on the table (``registered_points``).
+REGISTERED_KEY = "points_registered"
 log = logging.getLogger(__name__)
 
 
@@ -29,10 +31,27 @@ def load(folder: Path | None, layout: TaskLayout) -> TaskLayout:
         return layout
 
 
-def save(folder: Path, layout: TaskLayout) -> Path:
-    """Write ``layout``'s registered points to ``folder`` atomically."""
+def registered_points(folder: Path | None) -> tuple[str, ...]:
+    """The parts of the task (``registration.POINTS``) registered on the table in
+    ``folder``'s layout file, in order; none without a readable one. A real lab descends
+    into its start hole only once ``"start_hole"`` is among them (``LabConfig.registered``)."""
+    path = Path(folder) / FILE_NAME if folder is not None else None
+    if path is None or not path.is_file():
+        return ()
+    try:
+        named = json.loads(path.read_text()).get(REGISTERED_KEY, [])
+    except (OSError, ValueError, AttributeError):
+        return ()
+    return tuple(p for p in POINTS if isinstance(named, list) and p in named)
+
+
+def save(folder: Path, layout: TaskLayout, point: str | None = None) -> Path:
+    """Write ``layout``'s registered points to ``folder`` atomically, with the names of
+    the parts registered so far (those already in the file, and ``point``)."""
     path = Path(folder) / FILE_NAME
+    done = set(registered_points(folder)) | ({point} if point else set())
+    body = {**points_of(layout), REGISTERED_KEY: [p for p in POINTS if p in done]}
     tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(points_of(layout), indent=1))
+    tmp.write_text(json.dumps(body, indent=1))
     os.replace(tmp, path)
     return path

@@ -189,3 +189,49 @@ def test_the_start_up_motion_settings_are_checked(name, value):
 
     with pytest.raises(ConfigError, match=f"startup.{name}"):
         StartupConfig(**{name: value})
+
+
+def test_unregistered_layout_stops_at_approach_height_and_a_registered_one_descends(
+    slave_model, neutral
+):
+    from haptwin.control.safety import JOINT_MARGIN
+    from haptwin.control.startup import unregistered_neutral
+    from haptwin.task.registration import registered
+
+    loop = ArmLoop(
+        "slave",
+        FakeDriver(slave_model),
+        CouplingConfig(),
+        StartupConfig(),
+        neutral,
+        layout=LAYOUT,
+        registered=False,
+    )
+    every = (Motion.APPROACH, Motion.DESCEND)
+    q, t, awaited = run(loop, READY_Q, neutral, Phase.TO_NEUTRAL, 12000, every)
+    # one motion only: the approach; the arm is at its neutral pose above the block
+    assert awaited == [Motion.APPROACH] and loop.phase is Phase.AT_NEUTRAL
+    assert loop._descent is None and not loop.safety.faults
+    tip = slave_model.ee_pose(q)[0]
+    block_top = LAYOUT.table_height + LAYOUT.start_hole.height
+    np.testing.assert_allclose(tip, [*LAYOUT.start_hole.xy, block_top + 0.03], atol=2e-3)
+    # the master's process takes the same pose, so that the arms couple above the board
+    master_neutral = unregistered_neutral(
+        slave_model, neutral, LAYOUT, StartupConfig(), PANDA, JOINT_MARGIN
+    )
+    np.testing.assert_allclose(master_neutral, loop.neutral_q, atol=1e-9)
+    # the peg guided into the hole and registered there: the next start descends
+    bottom = slave_model.ee_pose(neutral)[0]
+    measured = registered(LAYOUT, "start_hole", bottom)
+    again = ArmLoop(
+        "slave",
+        FakeDriver(slave_model),
+        CouplingConfig(),
+        StartupConfig(),
+        neutral,
+        layout=measured,
+        registered=True,
+    )
+    q, t, awaited = run(again, READY_Q, neutral, Phase.TO_NEUTRAL, 24000, every)
+    assert awaited == [Motion.APPROACH, Motion.DESCEND] and again.phase is Phase.AT_NEUTRAL
+    np.testing.assert_allclose(q, neutral, atol=2e-3)

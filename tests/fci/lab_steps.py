@@ -14,12 +14,14 @@ def franky_lab(master: str, slave: str, **kwargs) -> LabConfig:
     """A lab of two franky-sim FR3s at ``master`` and ``slave``: without real time
     (``allow_no_rt``, as ``--allow-no-rt``: franky-sim is no real-time robot on a shared
     machine), with haptwin's gravity named (franky-sim's model answers zeros, which
-    the start-up's gravity check refuses); ``kwargs`` as ``LabConfig``'s."""
+    the start-up's gravity check refuses), its layout registered unless ``kwargs`` say
+    ``registered=False`` (franky-sim has no table: the tests' layouts are placed around
+    its arm); ``kwargs`` as ``LabConfig``'s."""
     return LabConfig(
         ArmSpec("fr3", master, gravity="haptwin"),
         ArmSpec("fr3", slave, gravity="haptwin"),
         allow_no_rt=True,
-        **kwargs,
+        **{"registered": True, **kwargs},
     )
 
 

@@ -59,7 +59,9 @@ def test_the_start_hole_registered_where_the_peg_stands_in_it(client):
     row = client.supervisor.reader().latest()
     assert np.allclose(field(row, "x_s"), tip, atol=0.002)  # the slave's measured tip
     saved = json.loads((client.data_dir / layout_store.FILE_NAME).read_text())
+    assert saved.pop(layout_store.REGISTERED_KEY) == ["start_hole"]
     assert saved == body["registered"]
+    assert layout_store.registered_points(client.data_dir) == ("start_hole",)
     # The running layout is unchanged until the next start; that start loads it.
     assert client.get("/api/layout", headers=AUTH).json()["points"]["start_hole"]["xy"] == [
         0.5,

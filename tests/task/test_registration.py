@@ -51,7 +51,12 @@ def test_registered_points_survive_the_data_folder(tmp_path):
     layout = registered(TaskLayout(), "start_hole", np.array([0.47, -0.28, -0.06]))
     path = layout_store.save(tmp_path, layout)
     back = layout_store.load(tmp_path, TaskLayout())
-    assert back == layout and points_of(back) == json.loads(path.read_text())
+    saved = json.loads(path.read_text())
+    assert saved.pop(layout_store.REGISTERED_KEY) == []  # no part named as registered
+    assert back == layout and points_of(back) == saved
+    layout_store.save(tmp_path, layout, "table")
+    layout_store.save(tmp_path, layout, "start_hole")  # the earlier part is kept
+    assert layout_store.registered_points(tmp_path) == ("table", "start_hole")
     # Nothing registered, or an unreadable file: the configuration's layout stands.
     assert layout_store.load(tmp_path / "none", TaskLayout()) == TaskLayout()
     path.write_text("{not json")

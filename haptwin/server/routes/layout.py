@@ -54,7 +54,7 @@ def register(body: s.RegisterIn, c: Auth) -> dict:
         raise HTTPException(409, detail="a trial is armed or running: stop it first")
     tip = field(row, "x_s")
     new = registered(c.registered or c.layout, body.point, tip)  # ConfigError: 422
-    layout_store.save(c.data_dir, new)
+    layout_store.save(c.data_dir, new, body.point)
     c.registered = new
     return {
         "point": body.point,
