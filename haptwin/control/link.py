@@ -164,6 +164,7 @@ class DelayedChannel(Generic[P]):
         self._latest: P | None = None
         self._latest_seq = -1
         self._cut = False
+        self._out_until = -1  # the last tick of an outage (``outage``)
         self.stats = LinkStats()
 
     def _draw(self) -> tuple[int, bool]:
@@ -183,7 +184,7 @@ class DelayedChannel(Generic[P]):
         self._tick += 1
         self._seq += 1
         delay, lost = self._draw()
-        if not (lost or self._cut):
+        if not (lost or self._cut or self._tick <= self._out_until):
             heapq.heappush(self._in_flight, (self._tick + delay, self._seq, self._tick, packet))
         flight = self._in_flight
         while flight and flight[0][0] <= self._tick:
@@ -205,6 +206,12 @@ class DelayedChannel(Generic[P]):
         """Lose everything in flight and stop delivering (a broken cable)."""
         self._in_flight.clear()
         self._cut = True
+
+    def outage(self, ticks: int) -> None:
+        """Lose everything in flight and every packet sent in the next ``ticks`` ticks,
+        then deliver again (a cable pulled and plugged back in)."""
+        self._in_flight.clear()
+        self._out_until = self._tick + ticks
 
 
 def link_watchdog(watchdog_s: float, link: LinkConfig) -> float:

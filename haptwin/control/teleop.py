@@ -68,6 +68,13 @@ class Teleoperation:
         self.to_slave: DelayedChannel[MasterPacket] = link.channel(dt, 0)
         self.to_master: DelayedChannel[SlavePacket] = link.channel(dt, 1)
 
+    def link_outage(self, seconds: float) -> None:
+        """Both directions deliver nothing for ``seconds`` [s], then carry on: the
+        sides' watchdogs latch ``stale_packet`` (a fault drill, ``cmd.LinkOutage``)."""
+        ticks = round(seconds / self.to_slave.dt)
+        self.to_slave.outage(ticks)
+        self.to_master.outage(ticks)
+
     def tick(self, master_state: ArmState, slave_state: ArmState, now: float) -> TickResult:
         """Exchange packets and compute both commands for time ``now`` [s]."""
         self.to_slave.send(self.master.packet(master_state))

@@ -32,15 +32,14 @@ from haptwin.control.ipc.lab_link import RECORD, ROLES, LabLink, Motion, Phase
 from haptwin.control.ipc.layout import FAULT_BITS, unbits
 from haptwin.control.ipc.ring import TelemetryReader, TelemetryRing
 from haptwin.control.lab_config import LabConfig
-from haptwin.control.realtime import raise_this_thread
 from haptwin.runtime.arm_process import ArmProcessConfig, arm_main
+from haptwin.runtime.heartbeat import ConsoleHeartbeat
 from haptwin.runtime.link_key import link_key
 from haptwin.runtime.process import ProcessConfig
 from haptwin.runtime.supervisor import (
     ESTOP_POLL_S,
     HEARTBEAT_FIFO,
     HEARTBEAT_NICE,
-    HEARTBEAT_S,
     ControlProcessDown,
     StillRunning,
     children_ignore_sigint,
@@ -80,9 +79,9 @@ class LabSupervisor:
         self.arm_info: dict[str, dict] = {}
         self._ids = itertools.count(1)
         self._lock = threading.Lock()
-        self._beating = threading.Event()
         self._commands = self._replies = None
-        self._beat_thread: threading.Thread | None = None
+        #: The console's heartbeat (``runtime.heartbeat``), once started.
+        self._heartbeat: ConsoleHeartbeat | None = None
         self._statuses: dict = {}
         #: Why each arm last stopped (the arm process's words), empty while all is well.
         self.reasons: dict[str, str] = {role: "" for role in ROLES}
@@ -123,11 +122,16 @@ class LabSupervisor:
                 end.close()
             self.processes[role] = proc
             statuses[role] = status_recv
-        self._beating.set()
-        self._beat_thread = threading.Thread(
-            target=self._beat, name="haptwin-heartbeat", daemon=True
-        )
-        self._beat_thread.start()
+        link, rings = self.link, list(self.rings.values())
+
+        def beat_here() -> None:  # without a heartbeat process
+            link.beat()
+            for ring in rings:
+                ring.beat()
+
+        words = [link.heartbeat_word, *(ring.heartbeat_word for ring in rings)]
+        self._heartbeat = ConsoleHeartbeat(words, beat_here, (HEARTBEAT_FIFO, HEARTBEAT_NICE))
+        self._heartbeat.start()
         deadline = time.monotonic() + timeout
         errors = []
         for role, pipe in statuses.items():
@@ -154,17 +158,10 @@ class LabSupervisor:
             "realtime_priority": all(a["realtime_priority"] for a in self.arm_info.values()),
         }
 
-    def _beat(self) -> None:
-        raise_this_thread(HEARTBEAT_FIFO, HEARTBEAT_NICE)
-        while self._beating.is_set() and self.link is not None:
-            self.link.beat()
-            for ring in list(self.rings.values()):
-                ring.beat()
-            time.sleep(HEARTBEAT_S)
-
     def stop_heartbeat(self) -> None:
         """Stop telling the arms the console lives (what a crashed console does)."""
-        self._beating.clear()
+        if self._heartbeat is not None:
+            self._heartbeat.stop()
 
     @property
     def ring(self) -> TelemetryRing | None:
@@ -402,9 +399,7 @@ class LabSupervisor:
             if proc.is_alive():
                 proc.terminate()
                 proc.join(1.0)
-        self._beating.clear()
-        if self._beat_thread is not None:
-            self._beat_thread.join(2 * HEARTBEAT_S + 1.0)
+        self.stop_heartbeat()
         for ring in self.rings.values():
             ring.close()
         self.rings = {}

@@ -25,15 +25,15 @@ from haptwin.control.ipc.layout import FAULT_BITS, field, unbits
 from haptwin.control.ipc.ring import ProcessState, TelemetryReader, TelemetryRing
 from haptwin.control.latched import StopLatched, latched_faults
 from haptwin.control.link import LinkConfig
-from haptwin.control.realtime import raise_this_thread
 from haptwin.control.stop_ramp import NOT_AT_REST, ramp_words
 from haptwin.errors import HaptwinError
+from haptwin.runtime.heartbeat import BEAT_S, ConsoleHeartbeat
 from haptwin.runtime.process import ProcessConfig, Resume, control_main
 
 log = logging.getLogger(__name__)
 
-#: How often [s] the console tells the loop it is alive.
-HEARTBEAT_S = 0.2
+#: How often [s] the console tells the loop it is alive (``runtime.heartbeat``).
+HEARTBEAT_S = BEAT_S
 #: The heartbeat thread's SCHED_FIFO priority (below the loop's 50) and fallback nice
 #: value: a console starved by a loaded machine must not look dead to its loop.
 HEARTBEAT_FIFO, HEARTBEAT_NICE = 5, -5
@@ -139,8 +139,8 @@ class ControlSupervisor:
         #: Taken only around raising the ring's e-stop word (``estop``), never while
         #: waiting: no command, reader or stream holds it.
         self._estop_lock = threading.Lock()
-        self._beating = threading.Event()
-        self._beat_thread: threading.Thread | None = None
+        #: The console's heartbeat (``runtime.heartbeat``), from the first start.
+        self._heartbeat: ConsoleHeartbeat | None = None
         self._commands = self._replies = None
 
     # -- lifecycle -------------------------------------------------------------------
@@ -191,12 +191,14 @@ class ControlSupervisor:
             self.process.start()
         cmd_recv.close()
         reply_send.close()
-        self._beating.set()
-        if self._beat_thread is None or not self._beat_thread.is_alive():
-            self._beat_thread = threading.Thread(
-                target=self._beat, name="haptwin-heartbeat", daemon=True
+        if self._heartbeat is None or self._heartbeat.words != [self.ring.heartbeat_word]:
+            if self._heartbeat is not None:
+                self._heartbeat.stop()
+            ring = self.ring
+            self._heartbeat = ConsoleHeartbeat(
+                [ring.heartbeat_word], ring.beat, (HEARTBEAT_FIFO, HEARTBEAT_NICE)
             )
-            self._beat_thread.start()
+        self._heartbeat.start()
         deadline = time.monotonic() + timeout
         while not self._replies.poll(0.05):
             if not self.process.is_alive():
@@ -215,15 +217,10 @@ class ControlSupervisor:
                 f"the control process exited during start-up (code {self.exitcode})"
             ) from None
 
-    def _beat(self) -> None:
-        raise_this_thread(HEARTBEAT_FIFO, HEARTBEAT_NICE)
-        while self._beating.is_set() and self.ring is not None:
-            self.ring.beat()
-            time.sleep(HEARTBEAT_S)
-
     def stop_heartbeat(self) -> None:
         """Stop telling the loop the console lives (what a crashed console does)."""
-        self._beating.clear()
+        if self._heartbeat is not None:
+            self._heartbeat.stop()
 
     @property
     def alive(self) -> bool:
@@ -355,7 +352,7 @@ class ControlSupervisor:
             if self.process.is_alive():
                 self.process.terminate()
                 self.process.join(1.0)
-        self._beating.clear()
+        self.stop_heartbeat()
         if self.ring is not None:
             self.last_ramp = ramp_words(*self.ring.ramp)
             if self.ring.ramp[0] == NOT_AT_REST:

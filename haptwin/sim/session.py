@@ -490,6 +490,8 @@ class SimSession:
             case cmd.EStop():
                 self.teleop.estop()
                 self.trial.abort(self.world.time, "e-stop")
+            case cmd.LinkOutage(seconds=seconds):
+                self.teleop.link_outage(seconds)
             case _:
                 raise CommandRefused(f"unknown command {type(command).__name__}")
         return {}

@@ -92,3 +92,25 @@ def test_the_watchdog_counts_from_the_worst_delay():
     link = LinkConfig(delay_s=0.1, jitter_s=0.02)
     assert link_watchdog(0.02, link) == pytest.approx(0.02 + 0.1 + 3 * 0.02)
     assert link_watchdog(0.02, LinkConfig()) == 0.02
+
+
+def test_an_outage_delivers_nothing_for_its_ticks_then_delivers_again():
+    channel = DelayedChannel(delay_ticks=2)
+    for k in range(5):
+        channel.send(k)
+    assert channel.latest() == 2
+    channel.outage(10)  # what was in flight (3, 4) is lost too
+    for k in range(5, 15):
+        channel.send(k)
+        assert channel.latest() == 2
+    for k in range(15, 18):
+        channel.send(k)
+    assert channel.latest() == 15  # sent after the outage, 2 ticks late
+
+
+@pytest.mark.parametrize("seconds", [0, -1, 10.5, float("nan"), True, "2"])
+def test_a_link_outage_command_outside_0_to_10_s_is_refused(seconds):
+    from haptwin.control.ipc.commands import LinkOutage
+
+    with pytest.raises(ConfigError, match="seconds"):
+        LinkOutage(seconds)

@@ -185,6 +185,7 @@ def test_a_message_signed_with_another_key_or_from_the_same_role_is_refused():
     assert not master.outgoing(record(0.0))[1:]  # no answer to either: nobody heard
 
 
+@pytest.mark.chaos
 def test_replayed_link_an_earlier_master_sessions_messages_are_refused_and_the_real_ones_taken():
     slave = LinkEnd("slave", KEY)
     earlier = LinkEnd("master", KEY)  # an earlier master process; its session is recorded
@@ -204,6 +205,7 @@ def test_replayed_link_an_earlier_master_sessions_messages_are_refused_and_the_r
     assert slave.latest()[TICK] == 64.0 and slave.sessions == 2
 
 
+@pytest.mark.chaos
 def test_replayed_link_a_stream_played_to_a_freshly_started_receiver_is_refused():
     earlier_master, earlier_slave = LinkEnd("master", KEY), LinkEnd("slave", KEY)
     stream = []  # all the earlier master sent, its hello included
@@ -232,6 +234,7 @@ def test_replayed_link_a_stream_played_to_a_freshly_started_receiver_is_refused(
     assert fresh.refused["other_session"] == 2 * records
 
 
+@pytest.mark.chaos
 def test_replayed_link_this_sessions_own_messages_played_again_are_refused(pair):
     (ends, _) = pair
     master, slave = ends["master"], ends["slave"]
@@ -269,6 +272,7 @@ def model():
     return ArmModel()
 
 
+@pytest.mark.chaos
 def test_replayed_link_a_restarted_master_handshakes_again_and_the_slave_holds_meanwhile(model):
     loop = ArmLoop("slave", FakeDriver(model), CouplingConfig(), StartupConfig(), NEUTRAL)
     t = run_to(loop, NEUTRAL, Phase.COUPLED, Phase.ALIGN)

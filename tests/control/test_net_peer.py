@@ -78,6 +78,7 @@ def _tick_until(ends: list[NetPeer], done, seconds: float = 10.0, each=None) -> 
     return False
 
 
+@pytest.mark.chaos
 def test_replayed_link_over_zenoh_a_recorded_master_stream_moves_nothing():
     import zenoh
 

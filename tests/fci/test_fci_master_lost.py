@@ -21,7 +21,7 @@ from tests.fci.test_fci import (
     why,
 )
 
-pytestmark = pytest.mark.fci
+pytestmark = [pytest.mark.fci, pytest.mark.chaos]
 
 
 def test_killing_the_master_process_stops_the_slave_safely(robot):

@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import queue
 import threading
+import time
 
 import pytest
 from fastapi.testclient import TestClient
@@ -94,8 +95,9 @@ def test_the_17th_stream_client_is_refused_while_16_are_connected(client):
     hub = client.app.state.console.stream
     with stream_clients(client, TOKEN, 16) as sockets:
         assert hub.count == 16
-        with client.websocket_connect(f"/api/stream?token={TOKEN}") as extra:
-            with pytest.raises(WebSocketDisconnect) as refused:
+        # refused before or at its first message (the close may come with the handshake)
+        with pytest.raises(WebSocketDisconnect) as refused:
+            with client.websocket_connect(f"/api/stream?token={TOKEN}") as extra:
                 extra.receive_json()
         assert refused.value.code == FULL
         assert refused.value.reason.startswith("stream full: 16 of 16 clients connected")
@@ -103,6 +105,10 @@ def test_the_17th_stream_client_is_refused_while_16_are_connected(client):
         for ws in sockets:  # the connected clients are served on
             assert "tick" in ws.receive_json()
         sockets[0].close()
+        deadline = time.monotonic() + 10  # the server frees its place once it sees it
+        while hub.count > 15:
+            assert time.monotonic() < deadline, hub.count
+            time.sleep(0.01)
         # one place free: the next client is served
         with client.websocket_connect(f"/api/stream?token={TOKEN}") as again:
             assert "tick" in again.receive_json()

@@ -61,6 +61,7 @@ def check_after_restart(
     up.ok("POST", f"/api/study-trials/{nxt['id']}/abort", {"reason": "test over"})
 
 
+@pytest.mark.chaos
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["sigkill", "sigterm"])
 def test_a_console_stopped_mid_trial_is_reconciled_at_the_next_start(tmp_path, sig):
     up = UpProcess(tmp_path)
@@ -151,6 +152,7 @@ needs_unshare = pytest.mark.skipif(
 )
 
 
+@pytest.mark.chaos
 @needs_unshare
 def test_a_full_disk_mid_trial_is_reported_and_the_trial_ends_in_the_database(tmp_path):
     with small_disk(tmp_path) as (data, inside, prefix):
@@ -186,6 +188,7 @@ def test_a_full_disk_mid_trial_is_reported_and_the_trial_ends_in_the_database(tm
             again.close()
 
 
+@pytest.mark.chaos
 @needs_unshare
 def test_full_disk_recovers_without_a_restart_once_room_is_made(tmp_path):
     """While the disk is full every write is a 503 and changes nothing; once room is

@@ -147,6 +147,21 @@ class SetLink:
 
 
 @dataclass(frozen=True)
+class LinkOutage:
+    """A fault drill, simulation only: the link between the sides delivers nothing for
+    ``seconds`` (0 < seconds ≤ 10), as a cable pulled and plugged back in. The sides'
+    watchdogs stop the arms (``stale_packet``) and the live trial aborts; a reset
+    couples them again. It can stop the arms, never move them."""
+
+    seconds: float
+
+    def __post_init__(self) -> None:
+        _finite("seconds", self.seconds)
+        if not 0 < self.seconds <= 10:
+            raise ConfigError("seconds", f"must be in (0, 10] s, got {self.seconds!r}")
+
+
+@dataclass(frozen=True)
 class Reset:
     """Back to the neutral pose, faults cleared, trial idle."""
 
@@ -190,6 +205,7 @@ Command = (
     | StopTrial
     | GetTrial
     | SetLink
+    | LinkOutage
     | Reset
     | EStop
     | ConfirmMotion

@@ -250,6 +250,12 @@ class LabLink:
         """The console is alive."""
         self._float[_HEARTBEAT] = time.monotonic()
 
+    @property
+    def heartbeat_word(self) -> tuple[str, int]:
+        """(segment name, byte offset) of the heartbeat float64, for the console's
+        heartbeat process (``runtime.heartbeat``)."""
+        return self.shm.name, 8 * (_INTS + _HEARTBEAT)
+
     def heartbeat_age(self) -> float:
         """Seconds since the console's last heartbeat (inf before the first)."""
         beat = float(self._float[_HEARTBEAT])

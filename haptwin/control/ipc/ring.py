@@ -169,6 +169,12 @@ class TelemetryRing:
         """The console is alive (called by the console)."""
         self._float[_HEARTBEAT] = time.monotonic()
 
+    @property
+    def heartbeat_word(self) -> tuple[str, int]:
+        """(segment name, byte offset) of the heartbeat float64, for the console's
+        heartbeat process (``runtime.heartbeat``)."""
+        return self.shm.name, 8 * (_INT_HEADER + _HEARTBEAT)
+
     def heartbeat_age(self) -> float:
         """Seconds since the console's last heartbeat (inf before the first)."""
         beat = float(self._float[_HEARTBEAT])
