@@ -9,6 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from haptwin.control.config import FIXTURE_DISTANCE_M, FIXTURE_GAIN_N, WEIGHT, Condition
 from haptwin.control.ipc.commands import TRIAL_TIME_S
+from haptwin.control.ipc.lab_link import Motion
 from haptwin.control.link import LINK_DELAY_MS, LINK_JITTER_MS, LINK_LOSS
 from haptwin.control.passivity import PassivityMode
 from haptwin.task.layout import OBSTACLE_COORDINATE_M, OBSTACLE_HEIGHT_M, OBSTACLE_RADIUS_M
@@ -30,6 +31,9 @@ class Strict(BaseModel):
 
 #: SQLite's largest integer (int64): an id above it names no row of the study database.
 ID_MAX = 2**63 - 1
+#: A start-up motion's name in a path (``lab_link.Motion``, its waiting word ``none`` not).
+MotionName = Literal[tuple(m.label for m in Motion if m is not Motion.NONE)]  # type: ignore[valid-type]
+
 #: A row id in a path (a study, participant or trial): 1 … 2⁶³ − 1, else a 422.
 RowId = Annotated[int, Path(ge=1, le=ID_MAX, description="an id, 1 … 2⁶³ − 1")]
 #: The same, as an optional query parameter.

@@ -115,7 +115,7 @@ def reset(c: Auth) -> s.Ack:
 
 
 @router.post("/confirm/{phase}", responses=refusals(SENDS))
-def confirm_motion(phase: str, c: Auth) -> s.Ack:
+def confirm_motion(phase: s.MotionName, c: Auth) -> s.Ack:
     """Real arms: start the start-up motion ``phase`` an arm waits for (see /health,
     ``control.arms.<role>.awaiting``); the operator's hands are off the master."""
     return s.Ack(data=c.send(cmd.ConfirmMotion(phase)))

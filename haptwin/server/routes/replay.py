@@ -29,6 +29,17 @@ from haptwin.study.service import NotFound
 router = APIRouter(prefix="/replay", responses=refusals({401: GUARD[401]}))
 #: What a replay route answers besides its redirect or file.
 NO_RECORDING = refusals({**INVALID, 404: "no such trial, or it has no recording (yet)"})
+#: A replay page's answer: a redirect to the viewer, opening the trial's recording.
+TO_VIEWER = {303: {"description": "to the web viewer, opening the trial's replay.rrd"}}
+#: A recording's answer: the ``.rrd`` file.
+RRD_FILE = {200: {"description": "the recording", "content": {"application/octet-stream": {}}}}
+#: The viewer's files: its page, its script and its WebAssembly.
+VIEWER_FILE = {
+    200: {
+        "description": "a file of the viewer",
+        "content": {t: {} for t in ("text/html", "text/javascript", "application/wasm")},
+    }
+}
 
 
 def _console_recording(c, trial_id: int) -> Path:  # noqa: ANN001 - the Console
@@ -79,19 +90,34 @@ def _rrd(path: Path, name: str) -> FileResponse:
     )
 
 
-@router.get("/trials/{trial_id}", responses=NO_RECORDING)
+@router.get(
+    "/trials/{trial_id}",
+    status_code=303,
+    response_class=RedirectResponse,
+    responses={**TO_VIEWER, **NO_RECORDING},
+)
 def replay_trial(trial_id: s.RowId, request: Request, c: Auth) -> RedirectResponse:
     """Replay the trial the console numbered ``trial_id`` in Rerun's web viewer."""
     _console_recording(c, trial_id)
     return _to_viewer(request, "trial_recording")
 
 
-@router.get("/trials/{trial_id}/replay.rrd", name="trial_recording", responses=NO_RECORDING)
+@router.get(
+    "/trials/{trial_id}/replay.rrd",
+    name="trial_recording",
+    response_class=FileResponse,
+    responses={**RRD_FILE, **NO_RECORDING},
+)
 def trial_recording(trial_id: s.RowId, c: Auth) -> FileResponse:
     return _rrd(_console_recording(c, trial_id), f"trial{trial_id}.rrd")
 
 
-@router.get("/study-trials/{trial_id}", responses=NO_RECORDING)
+@router.get(
+    "/study-trials/{trial_id}",
+    status_code=303,
+    response_class=RedirectResponse,
+    responses={**TO_VIEWER, **NO_RECORDING},
+)
 def replay_study_trial(trial_id: s.RowId, request: Request, c: Auth) -> RedirectResponse:
     """Replay study trial ``trial_id`` in Rerun's web viewer."""
     _study_recording(c, trial_id)
@@ -99,7 +125,10 @@ def replay_study_trial(trial_id: s.RowId, request: Request, c: Auth) -> Redirect
 
 
 @router.get(
-    "/study-trials/{trial_id}/replay.rrd", name="study_trial_recording", responses=NO_RECORDING
+    "/study-trials/{trial_id}/replay.rrd",
+    name="study_trial_recording",
+    response_class=FileResponse,
+    responses={**RRD_FILE, **NO_RECORDING},
 )
 def study_trial_recording(trial_id: s.RowId, c: Auth) -> FileResponse:
     return _rrd(_study_recording(c, trial_id), f"study-trial{trial_id}.rrd")
@@ -108,9 +137,12 @@ def study_trial_recording(trial_id: s.RowId, c: Auth) -> FileResponse:
 @router.get(
     "/viewer/{name:path}",
     response_model=None,
-    responses=refusals(
-        {**INVALID, 404: "the viewer has no such file", 503: "the viewer is not available"}
-    ),
+    responses={
+        **VIEWER_FILE,
+        **refusals(
+            {**INVALID, 404: "the viewer has no such file", 503: "the viewer is not available"}
+        ),
+    },
 )
 async def viewer_file(name: str, c: Auth) -> HTMLResponse | StreamingResponse:
     """The web viewer's files, relayed from its loopback port (``name`` "" is its page)."""

@@ -14,7 +14,7 @@ from fastapi.responses import FileResponse, HTMLResponse
 from haptwin.control.ipc import commands as cmd
 from haptwin.server import schemas as s
 from haptwin.server.auth import Auth
-from haptwin.server.routes.errors import GUARD, INVALID, SENDS, refusals
+from haptwin.server.routes.errors import GUARD, HTML_PAGE, INVALID, SENDS, refusals
 from haptwin.study.recording.finalize import FinishedTrial
 
 router = APIRouter(prefix="/api", responses=refusals(GUARD))
@@ -98,8 +98,8 @@ def _folder_of(c: Auth, trial_id: int) -> Path:
 
 @router.get(
     "/trials/{trial_id}/folder",
-    response_class=HTMLResponse,
-    responses=refusals({**INVALID, 404: "no finished recording"}),
+    response_model=None,
+    responses={**HTML_PAGE, **refusals({**INVALID, 404: "no finished recording"})},
 )
 def trial_folder(trial_id: s.RowId, c: Auth) -> HTMLResponse:
     """The trial's folder: where it is on disk, and a link to each of its files."""
