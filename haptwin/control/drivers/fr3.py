@@ -29,26 +29,20 @@ libfranka enforces real-time scheduling unless the lab allows running without it
 
 from __future__ import annotations
 
-import time
 from dataclasses import replace as _replace
 from typing import Any
 
 import numpy as np
 
 from haptwin.control.arm_state import ArmMode, ArmState
-from haptwin.control.drivers.coriolis import CoriolisFeed
-from haptwin.control.drivers.errors import DriverError, connect_message
-from haptwin.control.drivers.libfranka_state import CLOCK_STOPPED, to_arm_state
-from haptwin.control.drivers.load import flange_load
-from haptwin.control.drivers.load_check import load_mismatch, mismatch_message
-from haptwin.control.drivers.realtime_mode import announce, connect_hint, require_fifo
-from haptwin.control.drivers.robot_gravity import ReportedGravity, choose_gravity
-from haptwin.control.lab_config import CollisionConfig
+from haptwin.control.drivers.errors import DriverError
+from haptwin.control.drivers.libfranka_arm import LibfrankaArm
+from haptwin.control.drivers.libfranka_arm import words as _words
+from haptwin.control.drivers.libfranka_state import CLOCK_STOPPED
 from haptwin.control.model import ArmModel
-from haptwin.control.payload import Payload
 
 
-class Fr3Driver:
+class Fr3Driver(LibfrankaArm):
     """One FR3; implements ``control.drivers.ArmDriver`` plus the lab's start-up calls.
 
     Args:
@@ -59,8 +53,7 @@ class Fr3Driver:
     """
 
     robot_type = "fr3"
-    #: Its states' ``tau_J_d`` is the command the robot last received.
-    echoes_commands = True
+    robot_label = "FR3"
 
     def __init__(self, name: str, address: str, model: ArmModel, allow_no_rt: bool = False) -> None:
         try:
@@ -70,93 +63,27 @@ class Fr3Driver:
                 f"{name}: the FR3 driver needs pylibfranka: pip install -e '.[fr3]'"
             ) from exc
         self._lib = pylibfranka
-        self.name = name
-        self.address = address
-        self.model = ReportedGravity(model)
-        #: The robot's own clock [s] at the last state read.
-        self.robot_time = 0.0
-        #: Robot time [s] between the last two states read (readOnce's duration).
-        self.elapsed = 0.0
         self._control: Any = None
-        self._last_state: Any = None
-        self._armed = False
         self._last_tau = [0.0] * 7
-        self._robot_model: Any = None
-        #: The torque sensor's offset at rest [N·m], (7,), removed from every τ_J
-        #: (``startup.measure_at_rest``, set by the arm process before control starts).
-        self.tau_offset = np.zeros(7)
-        #: Adds the robot model's Coriolis torque to each command (once its model is loaded).
-        self.coriolis = CoriolisFeed()
-        self._control_error = ""
-        rt = pylibfranka.RealtimeConfig
-        config = rt.kIgnore if allow_no_rt else rt.kEnforce
-        try:
-            self._robot = pylibfranka.Robot(address, config)
-        except Exception as exc:  # pylibfranka raises several unrelated types
-            message = connect_message(name, "fr3", address, exc)
-            raise DriverError(message + connect_hint(str(exc))) from exc
-        self._realtime = announce(name, allow_no_rt)
-        self.allow_no_rt = allow_no_rt
+        self._connect(name, address, model, allow_no_rt)
+
+    def _open(self, address: str, realtime_config: Any) -> None:
+        self._robot = self._lib.Robot(address, realtime_config)
+
+    def _load_model(self) -> Any:
+        return self._robot.load_model()
+
+    def _library(self) -> str:
+        return f"pylibfranka {getattr(self._lib, '__version__', '?')}"
 
     # -- start-up --------------------------------------------------------------------
-
-    def info(self) -> dict[str, Any]:
-        """What the driver knows of the robot and the library (for the console and logs)."""
-        return {
-            "robot": self.robot_type,
-            "address": self.address,
-            "library": f"pylibfranka {getattr(self._lib, '__version__', '?')}",
-            "gravity": "robot" if self.model.use_robot else "haptwin",
-            "coriolis": "robot" if self._has_coriolis else "none",
-            "realtime": self._realtime,
-        }
-
-    def first_state(self) -> ArmState:
-        """One state outside torque control (``read_once``)."""
-        return self._convert(self._robot.read_once())
-
-    def configure(
-        self, collision: CollisionConfig, payload: Payload | None, gravity: str = "check"
-    ) -> float:
-        """Collision thresholds and payload to the robot; load its model and decide whose
-        gravity to use (``gravity``: the lab file's ``ArmSpec.gravity``). Returns max
-        |g_robot − g_ours| [N·m] at the current pose.
-
-        Raises ``DriverError`` naming what differs when the robot's end effector or load
-        (``m_ee``, ``F_x_Cee``, ``m_load``) is not haptwin's model's (``load_check``), or
-        the joint whose gravity disagrees (``robot_gravity.choose_gravity``)."""
-        try:
-            self._robot.set_collision_behavior(
-                list(collision.torque_lower),
-                list(collision.torque_upper),
-                list(collision.force_lower),
-                list(collision.force_upper),
-            )
-            if payload is not None:
-                mass, com, inertia = flange_load(payload)
-                self._robot.set_load(mass, com, inertia)
-            self._robot_model = self._robot.load_model()
-            state = self._robot.read_once()
-        except Exception as exc:
-            raise DriverError(
-                f"{self.name}: the FR3 at {self.address} refused set-up: {exc}"
-            ) from exc
-        found = load_mismatch(state, payload.mass if payload is not None else 0.0)
-        if found:
-            raise DriverError(mismatch_message(self.name, found))
-        robot_g = np.array(self._robot_model.gravity(state), dtype=float)
-        ours = self.model._model.gravity(np.array(state.q, dtype=float))
-        self.model.use_robot = choose_gravity(self.name, gravity, robot_g, ours)
-        return float(np.max(np.abs(robot_g - ours)))
 
     def start(self) -> None:
         """Arm torque control: libfranka's begins at the next ``read()``.
 
         Raises ``DriverError`` under enforced real time in a process not at
         ``SCHED_FIFO`` (``realtime_mode.require_fifo``)."""
-        require_fifo(self.name, self.allow_no_rt)
-        self._control_error = ""
-        self._armed = True
+        self._arm()
 
     def _begin(self) -> None:
         self._armed = False
@@ -231,49 +158,18 @@ class Fr3Driver:
         except Exception as exc:
             self._retire(exc)
 
-    def recover(self) -> None:
-        """libfranka's ``automaticErrorRecovery``, then torque control again (from the
-        next ``read()``)."""
-        self.stop()
-        try:
-            self._robot.automatic_error_recovery()
-        except Exception as exc:
-            raise DriverError(f"{self.name}: error recovery failed: {_words(exc)}") from exc
-        self.start()
-
     # -- helpers -----------------------------------------------------------------------
-
-    @property
-    def control_error(self) -> str:
-        """Why libfranka's torque control ended, empty while it runs."""
-        return self._control_error
-
-    @property
-    def _has_coriolis(self) -> bool:
-        """The robot's model gives c(q, q̇) and is trusted (its gravity agreed with ours)."""
-        model = self._robot_model
-        return model is not None and self.model.use_robot and hasattr(model, "coriolis")
 
     def _convert(self, state: Any) -> ArmState:
         self._last_state = state
         robot_time = state.time.to_sec()
         self.elapsed = max(robot_time - self.robot_time, 0.0) if self.robot_time else 0.0
         self.robot_time = robot_time
-        arm = to_arm_state(state, self.model._model, time.monotonic(), self.tau_offset)
-        if self.model.use_robot and self._robot_model is not None:
-            self.model.update(arm.q, np.array(self._robot_model.gravity(state), dtype=float))
-        if self._has_coriolis:  # tau_J_d in haptwin's terms, the Coriolis torque kept
-            ours = self.coriolis.observe(self._robot_model.coriolis(state), arm.tau_J_d)
-            arm = _replace(arm, tau_J_d=ours)
+        arm = self._arm_state(state)
         if self._control is None and self._control_error and arm.mode is ArmMode.MOVE:
             # libfranka ended our control although the robot still reports Move.
             return _with_error(arm, "other_error")
         return arm
-
-
-def _words(exc: BaseException) -> str:
-    """libfranka's own text of ``exc`` (its type's name when it has none)."""
-    return str(exc) or type(exc).__name__
 
 
 def _with_error(state: ArmState, error: str) -> ArmState:

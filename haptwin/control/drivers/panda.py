@@ -39,7 +39,6 @@ fake with panda-python's API and behaviour.
 
 from __future__ import annotations
 
-import time
 from dataclasses import replace
 from typing import Any
 
@@ -47,16 +46,10 @@ import numpy as np
 
 from haptwin.control.arm_state import ArmState
 from haptwin.control.drivers.callback_loop import TIMEOUT_S, CallbackLoop
-from haptwin.control.drivers.coriolis import CoriolisFeed
-from haptwin.control.drivers.errors import DriverError, connect_message
-from haptwin.control.drivers.libfranka_state import CLOCK_STOPPED, to_arm_state
-from haptwin.control.drivers.load import flange_load
-from haptwin.control.drivers.load_check import load_mismatch, mismatch_message
-from haptwin.control.drivers.realtime_mode import announce, connect_hint, require_fifo
-from haptwin.control.drivers.robot_gravity import ReportedGravity, choose_gravity
-from haptwin.control.lab_config import CollisionConfig
+from haptwin.control.drivers.errors import DriverError
+from haptwin.control.drivers.libfranka_arm import LibfrankaArm
+from haptwin.control.drivers.libfranka_state import CLOCK_STOPPED
 from haptwin.control.model import ArmModel
-from haptwin.control.payload import Payload
 
 #: libfranka's low-pass cutoff [Hz] at which its filter is off (``kMaxCutoffFrequency``).
 CUTOFF_OFF_HZ = 1000.0
@@ -70,7 +63,7 @@ STATE_LATE_S = 0.005
 STATE_LATE = "state_late"
 
 
-class PandaDriver:
+class PandaDriver(LibfrankaArm):
     """One Panda; implements ``control.drivers.ArmDriver`` plus the lab's start-up calls.
 
     Args:
@@ -83,8 +76,7 @@ class PandaDriver:
     """
 
     robot_type = "panda"
-    #: Its states' ``tau_J_d`` is the command the robot last received.
-    echoes_commands = True
+    robot_label = "Panda"
 
     def __init__(
         self,
@@ -104,83 +96,26 @@ class PandaDriver:
             ) from exc
         self._py = panda_py
         self._lib = panda_py.libfranka
-        self.name = name
-        self.address = address
-        self.model = ReportedGravity(model)
+        self._panda: Any = None
         self.tick_timeout_s = tick_timeout_s
         self.state_wait_s = state_wait_s
-        #: The robot's own clock [s] at the last state read.
-        self.robot_time = 0.0
-        #: Robot time [s] between the last two states read (the callback's duration).
-        self.elapsed = 0.0
-        self._robot_model: Any = None
-        #: The torque sensor's offset at rest [N·m], (7,), removed from every τ_J
-        #: (``startup.measure_at_rest``, set by the arm process before control starts).
-        self.tau_offset = np.zeros(7)
-        #: Adds the robot model's Coriolis torque to each command (once its model is loaded).
-        self.coriolis = CoriolisFeed()
         self._loop: CallbackLoop | None = None
         #: States read under the current torque control.
         self._control_reads = 0
-        self._armed = False
-        self._control_error = ""
         self._last_time: float | None = None
-        self._last_state: Any = None
-        rt = panda_py.libfranka.RealtimeConfig
-        config = rt.kIgnore if allow_no_rt else rt.kEnforce
-        try:
-            self._panda = panda_py.Panda(address, realtime_config=config)
-            self._robot = self._panda.get_robot()
-        except Exception as exc:
-            message = connect_message(name, "panda", address, exc)
-            raise DriverError(message + connect_hint(str(exc))) from exc
-        self._realtime = announce(name, allow_no_rt)
-        self.allow_no_rt = allow_no_rt
+        self._connect(name, address, model, allow_no_rt)
+
+    def _open(self, address: str, realtime_config: Any) -> None:
+        self._panda = self._py.Panda(address, realtime_config=realtime_config)
+        self._robot = self._panda.get_robot()
+
+    def _load_model(self) -> Any:
+        return self._panda.get_model()
+
+    def _library(self) -> str:
+        return f"panda-python {getattr(self._py, '__version__', '?')} (libfranka 0.9.2)"
 
     # -- start-up --------------------------------------------------------------------
-
-    def info(self) -> dict[str, Any]:
-        """What the driver knows of the robot and the library."""
-        return {
-            "robot": self.robot_type,
-            "address": self.address,
-            "library": f"panda-python {getattr(self._py, '__version__', '?')} (libfranka 0.9.2)",
-            "gravity": "robot" if self.model.use_robot else "haptwin",
-            "coriolis": "robot" if self._has_coriolis else "none",
-            "realtime": self._realtime,
-        }
-
-    def first_state(self) -> ArmState:
-        """One state outside torque control."""
-        return self._convert(self._robot.read_once())
-
-    def configure(
-        self, collision: CollisionConfig, payload: Payload | None, gravity: str = "check"
-    ) -> float:
-        """Collision thresholds, payload, load check and gravity source, as
-        ``Fr3Driver.configure``."""
-        try:
-            self._robot.set_collision_behavior(
-                list(collision.torque_lower),
-                list(collision.torque_upper),
-                list(collision.force_lower),
-                list(collision.force_upper),
-            )
-            if payload is not None:
-                self._robot.set_load(*flange_load(payload))
-            self._robot_model = self._panda.get_model()
-            state = self._robot.read_once()
-        except Exception as exc:
-            raise DriverError(
-                f"{self.name}: the Panda at {self.address} refused set-up: {exc}"
-            ) from exc
-        found = load_mismatch(state, payload.mass if payload is not None else 0.0)
-        if found:
-            raise DriverError(mismatch_message(self.name, found))
-        robot_g = np.array(self._robot_model.gravity(state), dtype=float)
-        ours = self.model._model.gravity(np.array(state.q, dtype=float))
-        self.model.use_robot = choose_gravity(self.name, gravity, robot_g, ours)
-        return float(np.max(np.abs(robot_g - ours)))
 
     def start(self) -> None:
         """Arm torque control: it begins at the next ``read()``.
@@ -189,13 +124,11 @@ class PandaDriver:
         thread (``raise_error``), which must be cleared first, or under enforced real
         time in a process not at ``SCHED_FIFO`` (``realtime_mode.require_fifo``).
         """
-        require_fifo(self.name, self.allow_no_rt)
         try:
             self._panda.raise_error()
         except Exception as exc:
             raise DriverError(f"{self.name}: torque control did not start: {exc}") from exc
-        self._control_error = ""
-        self._armed = True
+        self._arm()
 
     def stop(self) -> None:
         """End torque control with ``motion_finished`` (the robot then holds still)."""
@@ -234,21 +167,7 @@ class PandaDriver:
         if self._loop is not None and self._loop.running:
             self._loop.send(self.coriolis.command(tau) if self._has_coriolis else tau)
 
-    def recover(self) -> None:
-        """libfranka's ``automaticErrorRecovery``, then torque control again."""
-        self.stop()
-        try:
-            self._robot.automatic_error_recovery()
-        except Exception as exc:
-            raise DriverError(f"{self.name}: error recovery failed: {exc}") from exc
-        self.start()
-
     # -- helpers -----------------------------------------------------------------------
-
-    @property
-    def control_error(self) -> str:
-        """Why libfranka's torque control ended, empty while it runs."""
-        return self._control_error
 
     def _begin(self) -> None:
         self.coriolis.reset()
@@ -290,12 +209,6 @@ class PandaDriver:
         torques.motion_finished = finished
         return torques
 
-    @property
-    def _has_coriolis(self) -> bool:
-        """The robot's model gives c(q, q̇) and is trusted (its gravity agreed with ours)."""
-        model = self._robot_model
-        return model is not None and self.model.use_robot and hasattr(model, "coriolis")
-
     def _convert(self, state: Any) -> ArmState:
         robot_time = state.time.to_sec()
         stalled = self._last_time is not None and robot_time <= self._last_time
@@ -303,12 +216,7 @@ class PandaDriver:
         self._last_time = robot_time
         self._last_state = state
         self.robot_time = robot_time
-        arm = to_arm_state(state, self.model._model, time.monotonic(), self.tau_offset)
-        if self.model.use_robot and self._robot_model is not None:
-            self.model.update(arm.q, np.array(self._robot_model.gravity(state), dtype=float))
-        if self._has_coriolis:  # tau_J_d in haptwin's terms, the Coriolis torque kept
-            ours = self.coriolis.observe(self._robot_model.coriolis(state), arm.tau_J_d)
-            arm = replace(arm, tau_J_d=ours)
+        arm = self._arm_state(state)
         errors = arm.errors
         if stalled:
             errors = (*errors, CLOCK_STOPPED)
