@@ -21,11 +21,11 @@ not moving), see ``control.arm_loop``.
 from __future__ import annotations
 
 import enum
-import time
 from multiprocessing import shared_memory
 
 import numpy as np
 
+from haptwin.control.ipc.segment import HeaderedSegment
 from haptwin.errors import HaptwinError
 
 MAGIC = 0x4C41424C  # "LABL"
@@ -83,8 +83,7 @@ _SEQ = {"master": 5, "slave": 6}
 _PID = {"master": 7, "slave": 8}
 _CONFIRMS, _CONFIRMED = 9, 10
 _INTS = 16
-_FLOATS = 4  # heartbeat, spare
-_HEARTBEAT = 0
+_FLOATS = 4  # heartbeat (segment.HEARTBEAT_SLOT), spare
 
 
 class Phase(enum.IntEnum):
@@ -131,14 +130,11 @@ class LinkError(HaptwinError):
     """The shared-memory link is missing or of another version."""
 
 
-class LabLink:
+class LabLink(HeaderedSegment):
     """A mapped link; ``create`` it (console side) or ``attach`` to it (arm processes)."""
 
     def __init__(self, shm: shared_memory.SharedMemory, owner: bool) -> None:
-        self.shm = shm
-        self.owner = owner
-        self._int = np.ndarray((_INTS,), dtype=np.int64, buffer=shm.buf)
-        self._float = np.ndarray((_FLOATS,), dtype=np.float64, buffer=shm.buf, offset=8 * _INTS)
+        super().__init__(shm, owner, _INTS, _FLOATS)
         if self._int[_MAGIC] != MAGIC or self._int[_VERSION] != VERSION:
             raise LinkError(f"shared memory {shm.name} is not a haptwin lab link v{VERSION}")
         offset = 8 * (_INTS + _FLOATS)
@@ -170,10 +166,6 @@ class LabLink:
         except FileNotFoundError as exc:
             raise LinkError(f"no lab link named {name}") from exc
         return cls(shm, owner=False)
-
-    @property
-    def name(self) -> str:
-        return self.shm.name
 
     # -- records ---------------------------------------------------------------------
 
@@ -246,28 +238,7 @@ class LabLink:
     def shutdown(self) -> bool:
         return bool(self._int[_SHUTDOWN])
 
-    def beat(self) -> None:
-        """The console is alive."""
-        self._float[_HEARTBEAT] = time.monotonic()
-
-    @property
-    def heartbeat_word(self) -> tuple[str, int]:
-        """(segment name, byte offset) of the heartbeat float64, for the console's
-        heartbeat process (``runtime.heartbeat``)."""
-        return self.shm.name, 8 * (_INTS + _HEARTBEAT)
-
-    def heartbeat_age(self) -> float:
-        """Seconds since the console's last heartbeat (inf before the first)."""
-        beat = float(self._float[_HEARTBEAT])
-        return time.monotonic() - beat if beat > 0 else float("inf")
-
     def close(self) -> None:
         """Unmap; the owner also removes the segment."""
-        self._int = self._float = None
         self._records = {}
-        self.shm.close()
-        if self.owner:
-            try:
-                self.shm.unlink()
-            except FileNotFoundError:
-                pass
+        self._release()

@@ -17,12 +17,12 @@ the lab link's e-stop count (``lab_link``).
 
 from __future__ import annotations
 
-import time
 from multiprocessing import shared_memory
 
 import numpy as np
 
 from haptwin.control.ipc.layout import WIDTH
+from haptwin.control.ipc.segment import HeaderedSegment
 from haptwin.errors import HaptwinError
 
 MAGIC = 0x48415054  # "HAPT"
@@ -35,8 +35,7 @@ _MAGIC, _VERSION, _WIDTH, _CAPACITY, _SEQ, _PID, _STATE = range(7)
 _ESTOPS, _ESTOPS_SEEN, _ESTOP_TICK = 7, 8, 9
 _LATE_BEATS, _WORST_BEAT_MS = 10, 11
 _RAMP_OUTCOME, _RAMP_TICKS, _RAMP_SPEED_URAD = 12, 13, 14
-# float header slots
-_HEARTBEAT = 0
+# float header slots (0: the heartbeat, segment.HEARTBEAT_SLOT)
 _HISTOGRAM = 1  # .. 1 + len(LATENESS_BINS_US)
 
 #: Rows a ring holds by default: 32,768 ticks, about 33 s at 1 kHz (41 MB). The console's
@@ -63,17 +62,12 @@ class ProcessState:
     NAMES = ("starting", "running", "stopping", "exited")
 
 
-class TelemetryRing:
+class TelemetryRing(HeaderedSegment):
     """A mapped ring; ``create`` it (console side) or ``attach`` to it (control side)."""
 
     def __init__(self, shm: shared_memory.SharedMemory, owner: bool) -> None:
-        self.shm = shm
-        self.owner = owner
+        super().__init__(shm, owner, _INT_HEADER, _FLOAT_HEADER)
         buf = shm.buf
-        self._int = np.ndarray((_INT_HEADER,), dtype=np.int64, buffer=buf, offset=0)
-        self._float = np.ndarray(
-            (_FLOAT_HEADER,), dtype=np.float64, buffer=buf, offset=8 * _INT_HEADER
-        )
         if self._int[_MAGIC] != MAGIC or self._int[_VERSION] != VERSION:
             raise RingError(f"shared memory {shm.name} is not a haptwin telemetry ring v{VERSION}")
         if self._int[_WIDTH] != WIDTH:
@@ -112,10 +106,6 @@ class TelemetryRing:
         # Processes spawned from the console share its resource tracker, where the
         # segment is registered once; only the creator unlinks it (``close``).
         return cls(shm, owner=False)
-
-    @property
-    def name(self) -> str:
-        return self.shm.name
 
     # -- writer ----------------------------------------------------------------------
 
@@ -164,21 +154,6 @@ class TelemetryRing:
     @state.setter
     def state(self, value: int) -> None:
         self._int[_STATE] = value
-
-    def beat(self) -> None:
-        """The console is alive (called by the console)."""
-        self._float[_HEARTBEAT] = time.monotonic()
-
-    @property
-    def heartbeat_word(self) -> tuple[str, int]:
-        """(segment name, byte offset) of the heartbeat float64, for the console's
-        heartbeat process (``runtime.heartbeat``)."""
-        return self.shm.name, 8 * (_INT_HEADER + _HEARTBEAT)
-
-    def heartbeat_age(self) -> float:
-        """Seconds since the console's last heartbeat (inf before the first)."""
-        beat = float(self._float[_HEARTBEAT])
-        return time.monotonic() - beat if beat > 0 else float("inf")
 
     # -- the console's e-stop word ---------------------------------------------------
 
@@ -252,13 +227,8 @@ class TelemetryRing:
 
     def close(self) -> None:
         """Unmap; the owner also removes the segment."""
-        self.rows = self._int = self._float = self._histogram = None  # release buffer views
-        self.shm.close()
-        if self.owner:
-            try:
-                self.shm.unlink()
-            except FileNotFoundError:
-                pass
+        self.rows = self._histogram = None  # release buffer views
+        self._release()
 
 
 class TelemetryReader:
