@@ -13,15 +13,18 @@ equation; the loop runs that converged gain (``TorqueKalmanFilter``), and filter
 from __future__ import annotations
 
 import functools
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg
-from filterpy.kalman import KalmanFilter
 
 from haptwin.control import kernels
 from haptwin.control.config import KalmanNoise
 from haptwin.control.finite import all_finite
 from haptwin.errors import ConfigError
+
+if TYPE_CHECKING:  # filterpy imports scipy.stats (about 1 s): only the reference needs it
+    from filterpy.kalman import KalmanFilter
 
 N_JOINTS = 7
 
@@ -93,6 +96,8 @@ def reference_filter(
     ``covariance`` is the initial P (default: the converged posterior, so it matches
     ``TorqueKalmanFilter`` from the first tick).
     """
+    from filterpy.kalman import KalmanFilter
+
     kf = KalmanFilter(dim_x=2 * N_JOINTS, dim_z=N_JOINTS)
     kf.F = transition(dt)
     kf.H = observation()
