@@ -23,6 +23,8 @@ pytestmark = pytest.mark.browser
 
 TOKEN = "browser-test-token"
 OUT = Path(__file__).resolve().parents[2] / "test-output" / "browser"
+#: The screenshots the docs show (the console tour, running a study), made anew each run.
+DOCS_IMG = Path(__file__).resolve().parents[2] / "docs" / "img"
 
 
 @pytest.fixture(scope="module")
@@ -451,7 +453,9 @@ def test_the_favicon_is_served(console):
         assert b"<svg" in response.read()
 
 
-def test_the_tlx_form_after_a_condition_block(bare, console, data_dir):
+def test_the_tlx_form_after_a_condition_block_and_its_refusal_cleared_by_a_save(
+    bare, console, data_dir
+):
     page = bare.open()
     study = _api(console, "POST", "/studies", {"name": "browser", "trials_per_condition": 1})
     person = _api(console, "POST", f"/studies/{study['id']}/participants", {"code": "B01"})
@@ -490,8 +494,13 @@ def test_the_tlx_form_after_a_condition_block(bare, console, data_dir):
         )
     assert study_page.locator("#tlx_form output").nth(1).inner_text() == "100"
     study_page.screenshot(path=str(OUT / "tlx_form.png"), full_page=True, timeout=SHOT_MS)
+    study_page.screenshot(path=str(DOCS_IMG / "study-tlx-form.png"), timeout=SHOT_MS)
     study_page.click("#tlx_submit")
     study_page.wait_for_selector("#tlx_panel[hidden]", state="attached", timeout=30_000)
+    # The save succeeded: its earlier refusal is out of date and gone, and the save is
+    # confirmed in its place.
+    study_page.wait_for_selector("#messages .msg.info:has-text('TLX saved for B01')")
+    assert "TLX form not saved" not in study_page.inner_text("#messages")
     stored = _api(console, "GET", f"/participants/{person['id']}/tlx")
     assert stored["due"] == []
     (answer,) = stored["answered"]

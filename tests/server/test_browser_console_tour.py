@@ -23,11 +23,19 @@ import numpy as np
 import pytest
 
 from tests.ports import free_port
-from tests.server.test_browser import ARGS, OUT, SHOT_MS, TOKEN, _api, _clear_stop, chromium
+from tests.server.test_browser import (
+    ARGS,
+    DOCS_IMG,
+    OUT,
+    SHOT_MS,
+    TOKEN,
+    _api,
+    _clear_stop,
+    chromium,
+)
 
 __all__ = ["chromium"]  # the module-scoped fixture, shared with tests/server/test_browser.py
 
-DOCS_IMG = Path(__file__).resolve().parents[2] / "docs" / "img"
 LARGE = {"width": 1440, "height": 900}
 SMALL = {"width": 1280, "height": 720}
 CONSOLE_LINE = "haptwin console: http://"
@@ -307,6 +315,8 @@ def test_message_in_viewport_for_a_refused_obstacle(open_page, size):
     assert page.locator("#messages .msg.error", has_text="Add obstacle refused").count() == 1
     assert page.evaluate("document.documentElement.scrollWidth") <= size["width"]
     page.screenshot(path=str(OUT / f"message_{size['width']}.png"), timeout=SHOT_MS)
+    if size == LARGE:
+        page.screenshot(path=str(DOCS_IMG / "refusal.png"), timeout=SHOT_MS)
     page.click("#messages_clear")
 
 

@@ -13,6 +13,7 @@ from urllib.parse import urlsplit
 import pytest
 
 from tests.server.test_browser import (  # noqa: F401 (fixtures)
+    DOCS_IMG,
     OUT,
     SHOT_MS,
     TOKEN,
@@ -83,6 +84,10 @@ def _shots(page, name) -> None:
         page.wait_for_timeout(300)
         assert _page_width(page) <= viewport["width"], (size, _page_width(page))
         page.screenshot(path=str(OUT / f"{name}_{size}.png"), full_page=True, timeout=SHOT_MS)
+    # the docs' copy, at the larger size (``docs/running-a-study.md``)
+    page.set_viewport_size(SIZES["1440x900"])
+    page.wait_for_timeout(300)
+    page.screenshot(path=str(DOCS_IMG / f"{name.replace('_', '-')}.png"), timeout=SHOT_MS)
 
 
 def test_participant_fields_cleared_after_a_save_and_not_given_is_explicit(console, study_page):
@@ -283,5 +288,7 @@ def test_replay_in_page_opens_a_finished_trial_in_the_viewer(console, study_page
         page.set_viewport_size(SIZES[size])
         try:
             page.screenshot(path=str(OUT / f"study_replay_{size}.png"), timeout=SHOT_MS)
+            if size == "1440x900":
+                page.screenshot(path=str(DOCS_IMG / "study-replay.png"), timeout=SHOT_MS)
         except PlaywrightTimeout:
             print(f"no screenshot of the replay at {size}: no frame in time")
