@@ -15,3 +15,14 @@ class ConfigError(HaptwinError, ValueError):
 
 class AssetError(HaptwinError, FileNotFoundError):
     """A robot description file (URDF, mesh) could not be found."""
+
+
+class StateConflict(HaptwinError):
+    """A request refused because of the state it meets, not for its form: a trial is armed
+    or none runs, a name is taken, a block's TLX is not due, the autopilot holds the hand.
+    The API answers 409; nothing changed. Subclasses say which part refused."""
+
+
+class ConfigConflict(ConfigError, StateConflict):
+    """A value refused for the state it meets rather than for itself (a study's name that
+    is taken, a TLX whose block is not done); the message names the parameter."""

@@ -57,7 +57,7 @@ from typing import Protocol
 import numpy as np
 
 from haptwin.control.passivity_tank import TankPort
-from haptwin.errors import ConfigError
+from haptwin.errors import ConfigError, StateConflict
 
 
 class PassivityMode(enum.Enum):
@@ -178,15 +178,22 @@ MASTER_HARVEST_DAMPING = 5.0
 TORQUE_DELAY_LIMIT_S = 0.020
 
 
+class PassivityRequired(ConfigError, StateConflict):
+    """Joint torque coupling over a link slower than ``TORQUE_DELAY_LIMIT_S`` with
+    passivity off: in a configuration, an invalid one; as a change of the condition or
+    the link, a conflict with the other (the API's 409)."""
+
+
 def check_torque_delay(condition: str, delay_s: float, mode: PassivityMode | str) -> None:
     """Refuse joint torque coupling over a link of one-way ``delay_s`` [s] above
-    ``TORQUE_DELAY_LIMIT_S`` with passivity off: ``ConfigError`` naming ``passivity``."""
+    ``TORQUE_DELAY_LIMIT_S`` with passivity off: ``PassivityRequired`` (a ``ConfigError``)
+    naming ``passivity``."""
     if (
         str(condition) == "torque"
         and delay_s > TORQUE_DELAY_LIMIT_S
         and PassivityMode.parse(mode) is PassivityMode.OFF
     ):
-        raise ConfigError(
+        raise PassivityRequired(
             "passivity",
             f"joint torque coupling over a link of {delay_s * 1000:g} ms one way (above "
             f"{TORQUE_DELAY_LIMIT_S * 1000:g} ms) needs a passivity mode: set passivity = "

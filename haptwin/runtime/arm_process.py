@@ -48,9 +48,9 @@ from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH, LabLink, Phase
 from haptwin.control.ipc.layout import FAULT_BITS, INDEX, WIDTH, unbits
 from haptwin.control.ipc.net_peer import NetPeer
+from haptwin.control.ipc.refusal import refusal
 from haptwin.control.ipc.ring import ProcessState, TelemetryRing
 from haptwin.control.lab_config import LabConfig
-from haptwin.control.latched import StopLatched
 from haptwin.control.limits import JointLimits
 from haptwin.control.model import ArmModel
 from haptwin.control.path_check import master_keepout
@@ -367,12 +367,8 @@ def arm_main(
                         try:
                             data = lab_commands.apply(envelope.command)
                             reply = cmd.Reply(envelope.id, True, data={**data, "tick": tick})
-                        except StopLatched as exc:
-                            reply = cmd.Reply(
-                                envelope.id, False, str(exc), {"latched": exc.latched}
-                            )
                         except HaptwinError as exc:
-                            reply = cmd.Reply(envelope.id, False, error=str(exc))
+                            reply = refusal(envelope.id, exc)
                     if replies is not None:
                         _tell(replies, reply)
             if link.confirms != confirms:  # the console's word for a start-up motion

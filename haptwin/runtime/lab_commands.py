@@ -27,7 +27,7 @@ from haptwin.control.ipc.layout import ERROR_BITS, FAULT_BITS, TrialState, unbit
 from haptwin.control.latched import latched_faults, moves_an_arm, refuse_while_latched
 from haptwin.control.master_side import MasterSide
 from haptwin.control.model import ArmModel
-from haptwin.errors import HaptwinError
+from haptwin.errors import HaptwinError, StateConflict
 from haptwin.task.layout import TaskLayout
 from haptwin.task.layout_edit import edited_layout
 from haptwin.task.trial import Trial
@@ -35,6 +35,10 @@ from haptwin.task.trial import Trial
 
 class LabCommandRefused(HaptwinError):
     """A command that real arms do not take, or that the layout refuses; nothing changed."""
+
+
+class LabStateRefused(LabCommandRefused, StateConflict):
+    """A command the arms' state does not allow yet (not coupled); nothing changed."""
 
 
 class LabCommands:
@@ -101,9 +105,9 @@ class LabCommands:
                 if self.slave_model is None:
                     raise LabCommandRefused("no model of the slave: its peg tip is unknown")
                 if not self.coupled():
-                    raise LabCommandRefused("the arms are not coupled yet; wait for coupling")
+                    raise LabStateRefused("the arms are not coupled yet; wait for coupling")
                 if not np.all(np.isfinite(self.peg_tip)):
-                    raise LabCommandRefused("no record from the slave yet: its peg is unknown")
+                    raise LabStateRefused("no record from the slave yet: its peg is unknown")
                 trial_id = self.trial.arm(self.now, limit, armed, command.trial_id)
                 return {"trial_id": trial_id, "autopilot": False}
             case cmd.StopTrial(reason=reason):

@@ -36,8 +36,8 @@ from haptwin.control.console_watch import STARTUP_GRACE_S, ConsoleWatch
 from haptwin.control.dedicated_core import DedicatedCore
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import INDEX
+from haptwin.control.ipc.refusal import refusal
 from haptwin.control.ipc.ring import ProcessState, TelemetryRing
-from haptwin.control.latched import StopLatched
 from haptwin.control.link import LinkConfig
 from haptwin.control.pacing import (
     DEDICATED,
@@ -247,10 +247,8 @@ def control_main(
                 pacer.forget_late()  # a reset clears a latched overrun: it must not relatch
             # The command acts from this tick on: telemetry rows from it show it.
             return cmd.Reply(envelope.id, True, data={**data, "tick": session.tick_count})
-        except StopLatched as exc:
-            return cmd.Reply(envelope.id, False, str(exc), {"latched": exc.latched})
         except HaptwinError as exc:
-            return cmd.Reply(envelope.id, False, error=str(exc))
+            return refusal(envelope.id, exc)
 
     # The commands in order. A Reset or StartTrial runs in steps, one in each tick's slack
     # after its row (SimSession.rebuild_steps), while the commands behind it wait; an

@@ -26,17 +26,15 @@ from haptwin.control.ipc.ring import ProcessState, TelemetryReader, TelemetryRin
 from haptwin.control.latched import StopLatched, latched_faults
 from haptwin.control.link import LinkConfig
 from haptwin.control.stop_ramp import NOT_AT_REST, ramp_words
-from haptwin.errors import HaptwinError
-from haptwin.runtime.heartbeat import BEAT_S, ConsoleHeartbeat
+from haptwin.errors import HaptwinError, StateConflict
+from haptwin.runtime.heartbeat import BEAT_S
 from haptwin.runtime.process import ProcessConfig, Resume, control_main
+from haptwin.runtime.supervisor_base import SupervisorBase
 
 log = logging.getLogger(__name__)
 
 #: How often [s] the console tells the loop it is alive (``runtime.heartbeat``).
 HEARTBEAT_S = BEAT_S
-#: The heartbeat thread's SCHED_FIFO priority (below the loop's 50) and fallback nice
-#: value: a console starved by a loaded machine must not look dead to its loop.
-HEARTBEAT_FIFO, HEARTBEAT_NICE = 5, -5
 #: How often [s] an e-stop looks whether the loop has acted on it (a tick is 1 ms).
 ESTOP_POLL_S = 0.0002
 
@@ -47,6 +45,11 @@ class ControlProcessDown(HaptwinError):
 
 class CommandRejected(HaptwinError):
     """The control process refused a command; nothing changed."""
+
+
+class CommandConflict(CommandRejected, StateConflict):
+    """The control process refused a command for the state it met (a trial armed, the
+    autopilot driving); nothing changed (the API's 409)."""
 
 
 class StillRunning(HaptwinError):
@@ -105,6 +108,8 @@ def rejected(reply: cmd.Reply) -> HaptwinError:
         exc = StopLatched(latched)
         exc.args = (reply.error,)  # the control process's own words name the arms
         return exc
+    if reply.data and reply.data.get("conflict"):
+        return CommandConflict(reply.error)
     return CommandRejected(reply.error)
 
 
@@ -124,7 +129,7 @@ def children_ignore_sigint() -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
 
 
-class ControlSupervisor:
+class ControlSupervisor(SupervisorBase):
     """Owns the telemetry ring and the command pipes of one control process."""
 
     def __init__(self, config: ProcessConfig | None = None) -> None:
@@ -139,8 +144,6 @@ class ControlSupervisor:
         #: Taken only around raising the ring's e-stop word (``estop``), never while
         #: waiting: no command, reader or stream holds it.
         self._estop_lock = threading.Lock()
-        #: The console's heartbeat (``runtime.heartbeat``), from the first start.
-        self._heartbeat: ConsoleHeartbeat | None = None
         self._commands = self._replies = None
 
     # -- lifecycle -------------------------------------------------------------------
@@ -191,14 +194,7 @@ class ControlSupervisor:
             self.process.start()
         cmd_recv.close()
         reply_send.close()
-        if self._heartbeat is None or self._heartbeat.words != [self.ring.heartbeat_word]:
-            if self._heartbeat is not None:
-                self._heartbeat.stop()
-            ring = self.ring
-            self._heartbeat = ConsoleHeartbeat(
-                [ring.heartbeat_word], ring.beat, (HEARTBEAT_FIFO, HEARTBEAT_NICE)
-            )
-        self._heartbeat.start()
+        self._beat_into([self.ring.heartbeat_word], self.ring.beat)
         deadline = time.monotonic() + timeout
         while not self._replies.poll(0.05):
             if not self.process.is_alive():
@@ -216,11 +212,6 @@ class ControlSupervisor:
             raise ControlProcessDown(
                 f"the control process exited during start-up (code {self.exitcode})"
             ) from None
-
-    def stop_heartbeat(self) -> None:
-        """Stop telling the loop the console lives (what a crashed console does)."""
-        if self._heartbeat is not None:
-            self._heartbeat.stop()
 
     @property
     def alive(self) -> bool:
@@ -348,10 +339,7 @@ class ControlSupervisor:
                 self.send(cmd.Shutdown(), timeout=timeout)
             except HaptwinError:
                 pass
-            self.process.join(timeout)
-            if self.process.is_alive():
-                self.process.terminate()
-                self.process.join(1.0)
+            self._end(self.process, timeout)
         self.stop_heartbeat()
         if self.ring is not None:
             self.last_ramp = ramp_words(*self.ring.ramp)
@@ -359,10 +347,3 @@ class ControlSupervisor:
                 log.warning("control process: %s", self.last_ramp)
             self.ring.close()
             self.ring = None
-
-    def __enter__(self) -> ControlSupervisor:
-        self.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()

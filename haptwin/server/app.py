@@ -7,8 +7,10 @@ they answer 401 before any body is read, and writes from another origin are refu
 port with a per-run secret viser's own port demands (``server.scene_view``); it needs
 the token or the view key derived from it (``GET /api/view`` gives it), because the page
 frames the view from its partner loopback name, where the cookie does not go. Invalid
-input is a 422 with a message, and a command the control process refuses is a 422 too;
-in both cases nothing changed. While a stop is latched, what could move an arm (a
+input is a 422 with a message, and so is a command the control process refuses for its
+content (an obstacle off the table); a request refused for the state it meets (a trial
+armed or none running, a name taken, a TLX not due: ``errors.StateConflict``) is a 409;
+in every case nothing changed. While a stop is latched, what could move an arm (a
 trial's start, the autopilot, the hand) is a 409 naming what latched (``{"detail": ...,
 "latched": [...]}``): reset first. When the control process is down, commands are a 503;
 ``POST /api/control/restart`` starts a new one in the damped stop.

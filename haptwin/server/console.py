@@ -16,6 +16,7 @@ from haptwin.control.ipc.layout import TrialState, field
 from haptwin.errors import HaptwinError
 from haptwin.runtime.config_file import STREAM_CLIENTS
 from haptwin.runtime.supervisor import (
+    CommandConflict,
     CommandRejected,
     ControlProcessDown,
     ControlSupervisor,
@@ -281,6 +282,8 @@ class Console:
     def send(self, command: object) -> dict:
         try:
             return self.supervisor.send(command).data
+        except CommandConflict as exc:
+            raise HTTPException(409, detail=str(exc)) from None
         except CommandRejected as exc:
             raise HTTPException(422, detail=str(exc)) from None
         except ControlProcessDown as exc:

@@ -34,7 +34,7 @@ from haptwin.control.path_check import CHECKS_PER_TICK
 from haptwin.control.slave_side import SlaveOutput
 from haptwin.control.teleop import Teleoperation, TickResult
 from haptwin.control.torque_filter import calibrate
-from haptwin.errors import ConfigError, HaptwinError
+from haptwin.errors import ConfigError, HaptwinError, StateConflict
 from haptwin.sim.hand import ELBOW_FRAME, Hand, InteractiveHand
 from haptwin.sim.lifecycle import PreparedAlign, SimLifecycle
 from haptwin.sim.normal_blocks import NormalBlocks
@@ -134,7 +134,11 @@ def _run_steps(steps: Generator[None, None, dict]) -> dict:
 
 
 class CommandRefused(HaptwinError):
-    """A command that the session's state does not allow (nothing was changed)."""
+    """A command that the session does not take (nothing was changed)."""
+
+
+class StateRefused(CommandRefused, StateConflict):
+    """A command that the session's state does not allow now (nothing was changed)."""
 
 
 def calibrated_coupling(world: TwinWorld, coupling: CouplingConfig) -> CouplingConfig:
@@ -314,7 +318,7 @@ class SimSession:
             self._refuse_while_latched()
             self.trial.refuse_while_live()
             if command.trial_id is not None and command.trial_id == self.trial.id:
-                raise CommandRefused(f"trial {self.trial.id} has run already")
+                raise StateRefused(f"trial {self.trial.id} has run already")
             seed, autopilot = command.participant_seed, bool(command.autopilot)
         else:
             m, s = self.world.master.read(), self.world.slave.read()
@@ -508,7 +512,7 @@ class SimSession:
 
     def _set_hand_target(self, target: np.ndarray) -> None:
         if self.autopilot:
-            raise CommandRefused("the autopilot is driving the master; switch it off first")
+            raise StateRefused("the autopilot is driving the master; switch it off first")
         reach = float(np.hypot(target[0], target[1]))
         if reach > HAND_REACH_M or not -0.3 <= target[2] <= 0.9:
             raise ConfigError(

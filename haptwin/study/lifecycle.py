@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import enum
 
-from haptwin.errors import HaptwinError
+from haptwin.errors import StateConflict
 
 
 class TrialStatus(enum.StrEnum):
@@ -54,8 +54,8 @@ def files_status_after(old: str, new: str) -> str:
     return FilesStatus(new).value
 
 
-class LifecycleError(HaptwinError):
-    """A status change the lifecycle does not allow."""
+class LifecycleError(StateConflict):
+    """A status change the lifecycle does not allow (the API's 409)."""
 
 
 def check_transition(old: str, new: str, reason: str = "") -> TrialStatus:

@@ -16,7 +16,7 @@ import time
 from typing import Any
 
 from haptwin.control.config import Condition
-from haptwin.errors import ConfigError, HaptwinError
+from haptwin.errors import ConfigConflict, ConfigError, HaptwinError
 from haptwin.study import tlx
 from haptwin.study.db import Database
 from haptwin.study.latin_square import condition_order
@@ -80,7 +80,7 @@ class StudyService:
         if len(set(conditions)) != len(conditions) or not conditions:
             raise ConfigError("conditions", f"must be distinct, got {list(conditions)}")
         if self.db.query("SELECT id FROM studies WHERE name = ?", (name,)):
-            raise ConfigError("name", f"a study named {name!r} exists already")
+            raise ConfigConflict("name", f"a study named {name!r} exists already")
         cur = self.db.execute(
             "INSERT INTO studies (name, created_at, seed, trials_per_condition, conditions, "
             "simulated, notes) VALUES (?, ?, ?, ?, ?, ?, ?)",
@@ -127,7 +127,7 @@ class StudyService:
         if self.db.query(
             "SELECT id FROM participants WHERE study_id = ? AND code = ?", (study_id, code)
         ):
-            raise ConfigError("code", f"participant {code!r} exists already in this study")
+            raise ConfigConflict("code", f"participant {code!r} exists already in this study")
         with self.db.lock:
             k = self.db.query(
                 "SELECT COUNT(*) AS n FROM participants WHERE study_id = ?", (study_id,)
@@ -408,11 +408,11 @@ class StudyService:
                 (participant_id, condition),
             )
             if answered:
-                raise ConfigError(
+                raise ConfigConflict(
                     "condition",
                     f"the {condition} block's TLX is stored already; it is not replaced",
                 )
-            raise ConfigError(
+            raise ConfigConflict(
                 "condition", f"the {condition} block is not done yet: its TLX is not due"
             )
         self.db.execute(

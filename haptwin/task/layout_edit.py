@@ -8,7 +8,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from haptwin.errors import ConfigError, HaptwinError
+from haptwin.errors import ConfigError, HaptwinError, StateConflict
 from haptwin.task.layout import ObstacleConfig, TaskLayout
 
 
@@ -58,6 +58,10 @@ class ObstacleEditRefused(HaptwinError):
     """An obstacle command that the current layout does not allow (nothing changed)."""
 
 
+class ObstacleNameTaken(ObstacleEditRefused, StateConflict):
+    """An obstacle added under a name the layout has already (nothing changed)."""
+
+
 def edited_layout(layout: TaskLayout, command: object) -> TaskLayout:
     """``layout`` with an obstacle added, moved (optionally resized) or removed; the new
     layout validates itself (``TaskLayout``: overlaps, reach, count)."""
@@ -65,7 +69,7 @@ def edited_layout(layout: TaskLayout, command: object) -> TaskLayout:
     names = [o.name for o in obstacles]
     if isinstance(command, AddObstacle):
         if command.name in names:
-            raise ObstacleEditRefused(f"an obstacle named {command.name!r} exists already")
+            raise ObstacleNameTaken(f"an obstacle named {command.name!r} exists already")
         obstacles.append(
             ObstacleConfig(command.name, (command.x, command.y), command.radius, command.height)
         )

@@ -22,7 +22,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from haptwin.errors import ConfigError, HaptwinError
+from haptwin.errors import ConfigError, StateConflict
 from haptwin.task.layout import TaskLayout
 from haptwin.task.plan import BOTTOM_TOLERANCE, TaskGeometry, TaskView, horizontal_distance
 from haptwin.task.trial_state import TrialState
@@ -35,7 +35,7 @@ MAX_LIMIT_S = 3600.0
 _LIVE = (TrialState.ARMED, TrialState.RUNNING)
 
 
-class TrialRefused(HaptwinError):
+class TrialRefused(StateConflict):
     """A trial command the trial's state does not allow; nothing was changed."""
 
 

@@ -185,7 +185,7 @@ def test_trial_start_stop_and_list(client):
     assert client.get(f"/api/trials/{trial['id']}", headers=AUTH).json()["participant_seed"] == 2
     assert settle(client)["trial_state"] == "aborted"
     again = client.post("/api/trials/current/stop", headers=AUTH)
-    assert again.status_code == 422 and "no trial" in again.json()["detail"]
+    assert again.status_code == 409 and "no trial" in again.json()["detail"]
     assert any(t["id"] == trial["id"] for t in client.get("/api/trials", headers=AUTH).json())
     assert client.get("/api/trials/999", headers=AUTH).status_code == 404
     client.post("/api/reset", headers=AUTH)
@@ -236,7 +236,7 @@ def test_hand_target_moves_the_master_and_is_refused_under_autopilot(client):
     assert far.status_code == 422
     client.put("/api/autopilot", json={"on": True}, headers=AUTH)
     busy = client.put("/api/hand", json=target, headers=AUTH)
-    assert busy.status_code == 422 and "autopilot" in busy.json()["detail"]
+    assert busy.status_code == 409 and "autopilot" in busy.json()["detail"]
     client.put("/api/autopilot", json={"on": False}, headers=AUTH)
     client.post("/api/reset", headers=AUTH)
 

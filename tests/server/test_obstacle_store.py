@@ -41,7 +41,7 @@ def test_obstacles_survive_a_restart_of_the_console(tmp_path):
         # The new control process has them too: it refuses to add one that exists, and
         # accepts obstacle_3's name again since it was removed there as well.
         again = client.post("/api/obstacles", json=added, headers=AUTH)
-        assert again.status_code == 422 and "kept" in again.text
+        assert again.status_code == 409 and "kept" in again.text
         back = {"name": "obstacle_3", "x": 0.40, "y": 0.20}
         assert client.post("/api/obstacles", json=back, headers=AUTH).status_code == 201
     client.app.state.console.close()

@@ -103,7 +103,7 @@ def test_a_study_trial_runs_is_recorded_and_then_its_tlx_is_due(client, study, p
     assert state["condition"] == trial["condition"]
     # A second start while it runs is refused, and the next slot stays pending.
     again = client.post(f"/api/participants/{person['id']}/next-trial", headers=AUTH, json={})
-    assert again.status_code == 422 and "stop it first" in again.json()["detail"]
+    assert again.status_code == 409 and "stop it first" in again.json()["detail"]
     # The design holds while it runs: condition, weights, fixture and obstacles.
     other = next(c for c in ("none", "position", "torque") if c != trial["condition"])
     obstacles = client.get("/api/obstacles", headers=AUTH).json()

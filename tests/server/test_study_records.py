@@ -197,7 +197,7 @@ def test_study_record_follows_trial_stop_abort_and_next_trial_agree_after_its_en
         poll(lambda: telemetry_state(client) == "completed", "the trial completes", every=0.2)
         assert study_trial(client, trial["id"])["status"] in ("armed", "running")  # held
         stop = client.post("/api/trials/current/stop", headers=AUTH, json={"reason": "late"})
-        assert stop.status_code == 422 and "no trial is running" in stop.json()["detail"]
+        assert stop.status_code == 409 and "no trial is running" in stop.json()["detail"]
         r = client.post(
             f"/api/study-trials/{trial['id']}/abort",
             headers=AUTH,

@@ -17,7 +17,7 @@ from starlette.routing import Match
 
 from haptwin.control.ipc.ring import RingClosed
 from haptwin.control.latched import StopLatched
-from haptwin.errors import ConfigError
+from haptwin.errors import ConfigError, StateConflict
 from haptwin.study.db import StorageError
 
 
@@ -54,7 +54,8 @@ GUARD = {
 INVALID = {422: "invalid input (see errors); nothing changed"}
 #: What a command to the control process can meet (``Console.send``).
 SENDS = {
-    409: "a stop is latched (see latched): reset first; nothing changed",
+    409: "a stop is latched (see latched), or the state refuses the command now (a trial "
+    "armed or none running, a name taken, the autopilot driving): nothing changed",
     422: "invalid input, or the control process refused the command; nothing changed",
     503: "the control process is down",
 }
@@ -104,7 +105,12 @@ async def http_error(request: Request, exc: StarletteHTTPException) -> JSONRespo
 
 
 async def config_error(_: Request, exc: ConfigError) -> JSONResponse:
-    return JSONResponse(status_code=422, content={"detail": str(exc)})
+    status = 409 if isinstance(exc, StateConflict) else 422
+    return JSONResponse(status_code=status, content={"detail": str(exc)})
+
+
+async def state_conflict(_: Request, exc: StateConflict) -> JSONResponse:
+    return JSONResponse(status_code=409, content={"detail": str(exc)})
 
 
 async def ring_closed(_: Request, exc: RingClosed) -> JSONResponse:
@@ -139,6 +145,7 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(RequestValidationError, invalid_request)
     app.add_exception_handler(StarletteHTTPException, http_error)
     app.add_exception_handler(ConfigError, config_error)
+    app.add_exception_handler(StateConflict, state_conflict)
     app.add_exception_handler(StopLatched, stop_latched)
     app.add_exception_handler(RingClosed, ring_closed)  # telemetry of a stopped process
     app.add_exception_handler(StorageError, storage_error)

@@ -19,7 +19,7 @@ from fastapi.responses import FileResponse
 
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.latched import StopLatched
-from haptwin.errors import ConfigError
+from haptwin.errors import ConfigError, StateConflict
 from haptwin.server import schemas as s
 from haptwin.server.auth import Auth
 from haptwin.server.console import Console
@@ -36,6 +36,8 @@ NO_DB = {503: "no study database here, or it cannot be read or written"}
 #: A route that names a study, participant or trial: ``_guard``'s refusals.
 NAMED = {
     404: "no study, participant or trial of that id",
+    409: "the study's state refuses it now: a name taken, a TLX not due, a trial that "
+    "cannot go to that status, a trial still armed or running; nothing changed",
     422: "invalid input (see errors), or a change the study's rules refuse",
     **NO_DB,
 }
@@ -48,6 +50,8 @@ def _guard(fn, *args, **kwargs):
         return fn(*args, **kwargs)
     except NotFound as exc:
         raise HTTPException(404, detail=str(exc)) from None
+    except StateConflict as exc:
+        raise HTTPException(409, detail=str(exc)) from None
     except (ConfigError, LifecycleError) as exc:
         raise HTTPException(422, detail=str(exc)) from None
     except StorageError as exc:
@@ -148,17 +152,17 @@ def _study_router() -> APIRouter:
                 settled = _guard(d.settle, trial["id"], current, c.recorder)
                 if settled["status"] in LIVE and current["trial_id"] == trial["control_trial_id"]:
                     raise HTTPException(
-                        422, detail=f"trial {trial['id']} is {current['state']}; stop it first"
+                        409, detail=f"trial {trial['id']} is {current['state']}; stop it first"
                     )
                 if settled["status"] in LIVE:  # a control process started since
                     raise HTTPException(
-                        422,
+                        409,
                         detail=f"trial {trial['id']} is {trial['status']} in the study but not "
                         "in the control process; abort it (with a reason) first",
                     )
                 trial = _guard(d.service.next_trial, participant_id)
             if trial is None:
-                raise HTTPException(422, detail=f"participant {person['code']} has run every trial")
+                raise HTTPException(409, detail=f"participant {person['code']} has run every trial")
             if body.position is not None and trial["position"] != body.position:
                 raise HTTPException(
                     409,
@@ -167,7 +171,7 @@ def _study_router() -> APIRouter:
                 )
             if current["state"] in LIVE:
                 raise HTTPException(
-                    422, detail=f"trial {current['trial_id']} is {current['state']}; stop it first"
+                    409, detail=f"trial {current['trial_id']} is {current['state']}; stop it first"
                 )
             if current.get("latched"):  # a 409 before anything changes; reset first
                 raise StopLatched(current["latched"])
