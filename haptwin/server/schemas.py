@@ -119,8 +119,11 @@ class HandTargetIn(Strict):
     z: float
 
 
-#: A free-text reason: 1 … 200 characters, at least one of them not a space.
-REASON_PATTERN = r"\S"
+#: A free-text reason: 1 … 200 characters, at least one of them not a space. Spelt as a
+#: class, not ``\S``: Python's and JSON Schema's (ECMA-262's) whitespace differ (U+001C–
+#: U+001F and U+0085 are whitespace to Python only, U+FEFF to ECMA only), so a client
+#: validating by the schema would send a reason of only those that the server refuses.
+REASON_PATTERN = r"[^\s\x1c-\x1f\x85\ufeff]"
 
 
 class TrialIn(Strict):
