@@ -315,7 +315,14 @@ class TrialRecorder:
         if o is not None:
             self._flush(o)
             if self._open is not None and not self.supervisor.alive:
-                self._close("aborted", o.abort_reason or "the control process stopped")
+                self._close("aborted", o.abort_reason or self._why_down())
+
+    def _why_down(self) -> str:
+        """Why the loop's processes stopped, in their supervisor's words (which process,
+        its exit code; on real arms, which arm process)."""
+        reason = getattr(self.supervisor, "reason", None)
+        said = reason() if callable(reason) else ""
+        return said or "the control process stopped"
 
     def _done(self, ids: np.ndarray) -> np.ndarray:
         return np.isin(ids, list(self._done_ids))

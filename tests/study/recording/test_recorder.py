@@ -172,7 +172,9 @@ def test_sigkill_of_the_control_process_mid_trial_keeps_the_log(tmp_path):
         os.kill(sup.process.pid, signal.SIGKILL)
         done = rec.wait_finished(trial_id)
         rec.stop()
-    assert done.status == "aborted" and "control process stopped" in done.reason
+    # the supervisor's words: which process, and how it ended
+    assert done.status == "aborted", done
+    assert "control process is not running (exit code -9)" in done.reason, done.reason
     columns, _ = read_log(done.files["parquet"])
     assert len(columns["t"]) == done.rows >= 2000
     assert_one_trial_without_gaps(columns, trial_id)
