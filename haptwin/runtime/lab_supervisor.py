@@ -33,13 +33,10 @@ from haptwin.control.ipc.layout import FAULT_BITS, unbits
 from haptwin.control.ipc.ring import TelemetryReader, TelemetryRing
 from haptwin.control.lab_config import LabConfig
 from haptwin.runtime.arm_process import ArmProcessConfig, arm_main
-from haptwin.runtime.heartbeat import ConsoleHeartbeat
 from haptwin.runtime.link_key import link_key
 from haptwin.runtime.process import ProcessConfig
 from haptwin.runtime.supervisor import (
     ESTOP_POLL_S,
-    HEARTBEAT_FIFO,
-    HEARTBEAT_NICE,
     ControlProcessDown,
     StillRunning,
     children_ignore_sigint,
@@ -47,6 +44,7 @@ from haptwin.runtime.supervisor import (
     rejected,
     ring_latched,
 )
+from haptwin.runtime.supervisor_base import SupervisorBase
 
 ARM_MODES = tuple(ArmMode)
 #: The other host's arm counts as alive while its record moved this recently [s].
@@ -58,7 +56,7 @@ _MASTERS_CONSOLE = (
 )
 
 
-class LabSupervisor:
+class LabSupervisor(SupervisorBase):
     """Owns the lab link, both telemetry rings and both arm processes.
 
     Args:
@@ -80,8 +78,6 @@ class LabSupervisor:
         self._ids = itertools.count(1)
         self._lock = threading.Lock()
         self._commands = self._replies = None
-        #: The console's heartbeat (``runtime.heartbeat``), once started.
-        self._heartbeat: ConsoleHeartbeat | None = None
         self._statuses: dict = {}
         #: Why each arm last stopped (the arm process's words), empty while all is well.
         self.reasons: dict[str, str] = {role: "" for role in ROLES}
@@ -129,9 +125,7 @@ class LabSupervisor:
             for ring in rings:
                 ring.beat()
 
-        words = [link.heartbeat_word, *(ring.heartbeat_word for ring in rings)]
-        self._heartbeat = ConsoleHeartbeat(words, beat_here, (HEARTBEAT_FIFO, HEARTBEAT_NICE))
-        self._heartbeat.start()
+        self._beat_into([link.heartbeat_word, *(ring.heartbeat_word for ring in rings)], beat_here)
         deadline = time.monotonic() + timeout
         errors = []
         for role, pipe in statuses.items():
@@ -157,11 +151,6 @@ class LabSupervisor:
             "pid": self.arm_info[self.roles[0]]["pid"],
             "realtime_priority": all(a["realtime_priority"] for a in self.arm_info.values()),
         }
-
-    def stop_heartbeat(self) -> None:
-        """Stop telling the arms the console lives (what a crashed console does)."""
-        if self._heartbeat is not None:
-            self._heartbeat.stop()
 
     @property
     def ring(self) -> TelemetryRing | None:
@@ -395,10 +384,7 @@ class LabSupervisor:
             self.link.request_shutdown()
             self.link.beat()  # an orderly stop, not a lost console
         for proc in self.processes.values():
-            proc.join(timeout)
-            if proc.is_alive():
-                proc.terminate()
-                proc.join(1.0)
+            self._end(proc, timeout)
         self.stop_heartbeat()
         for ring in self.rings.values():
             ring.close()
@@ -406,10 +392,3 @@ class LabSupervisor:
         if self.link is not None:
             self.link.close()
             self.link = None
-
-    def __enter__(self) -> LabSupervisor:
-        self.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
