@@ -18,7 +18,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from haptwin.cli.study import add_backend_arguments, run_simulated_study
+from haptwin.cli.study import add_run_arguments, run_simulated_study
 from haptwin.errors import ConfigError
 from haptwin.serialize import to_jsonable
 from haptwin.study.backends import check_backend
@@ -47,13 +47,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--out", type=Path, default=DEFAULT_OUT, help="run folder; the same folder resumes"
     )
-    p.add_argument("--jobs", type=int, default=2, help="parallel trials (local backend)")
-    p.add_argument("--trials", type=int, default=3, help="trials per condition")
-    p.add_argument(
-        "--max-time", type=float, default=90.0, help="simulated time limit per trial [s]"
-    )
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    add_backend_arguments(p)
+    add_run_arguments(p, 2, "parallel trials (local backend)")
     p.set_defaults(func=main)
 
 

@@ -265,18 +265,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="study folder (default data/studies/simulated-<time>)",
     )
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel trials")
+    add_run_arguments(p, os.cpu_count() or 1, "parallel trials")
+    p.set_defaults(func=main)
+
+
+def add_run_arguments(p: argparse.ArgumentParser, jobs: int, jobs_help: str) -> None:
+    """How simulated trials run, shared with ``haptwin power``: ``--jobs`` (default
+    ``jobs``), ``--trials``, ``--max-time``, ``--json``, ``--backend`` and ``--address``
+    (``study.backends``)."""
+    p.add_argument("--jobs", type=int, default=jobs, help=jobs_help)
     p.add_argument("--trials", type=int, default=3, help="trials per condition")
     p.add_argument(
         "--max-time", type=float, default=90.0, help="simulated time limit per trial [s]"
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    add_backend_arguments(p)
-    p.set_defaults(func=main)
-
-
-def add_backend_arguments(p: argparse.ArgumentParser) -> None:
-    """``--backend`` and ``--address`` (``study.backends``), shared with ``haptwin power``."""
     p.add_argument(
         "--backend",
         choices=BACKENDS,

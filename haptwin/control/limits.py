@@ -20,6 +20,13 @@ def _franka_tau_max() -> tuple[float, ...]:
     return (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
 
 
+def _frozen(values) -> np.ndarray:
+    """``values`` as a read-only float64 array (a cached bound no caller may change)."""
+    out = np.array(values, dtype=float)
+    out.setflags(write=False)
+    return out
+
+
 @dataclass(frozen=True)
 class TorqueLimits:
     """Per-joint torque bound and torque rate bound.
@@ -47,16 +54,12 @@ class TorqueLimits:
     @functools.cached_property
     def tau_max_array(self) -> np.ndarray:
         """``tau_max`` as a read-only float64 array [N·m], (7,)."""
-        out = np.asarray(self.tau_max, dtype=float)
-        out.setflags(write=False)
-        return out
+        return _frozen(self.tau_max)
 
     @functools.cached_property
     def tau_min_array(self) -> np.ndarray:
         """``-tau_max`` as a read-only float64 array [N·m], (7,) (the clamp's lower bound)."""
-        out = -self.tau_max_array
-        out.setflags(write=False)
-        return out
+        return _frozen(-self.tau_max_array)
 
     def max_step(self, dt: float) -> float:
         """Largest torque change [N·m] allowed in one tick of ``dt`` [s]."""
@@ -166,15 +169,11 @@ class JointLimits:
 
     @functools.cached_property
     def lower_array(self) -> np.ndarray:
-        out = np.asarray(self.lower, dtype=float)
-        out.setflags(write=False)
-        return out
+        return _frozen(self.lower)
 
     @functools.cached_property
     def upper_array(self) -> np.ndarray:
-        out = np.asarray(self.upper, dtype=float)
-        out.setflags(write=False)
-        return out
+        return _frozen(self.upper)
 
     def outside(self, q: np.ndarray, margin: float = 0.0) -> str:
         """Why ``q`` [rad], (7,), is not at least ``margin`` [rad] inside the limits, naming
