@@ -31,9 +31,10 @@ from haptwin.control.ipc.ring import TelemetryReader, TelemetryRing
 from haptwin.runtime.supervisor import row_latched
 
 TOKEN = "bench-estop-token"
-#: Stream clients of each run, and presses per run.
+#: Stream clients of each run, and presses per run (``--quick``: enough to show that each
+#: run works, not its percentiles; a p99 needs the 30).
 CLIENTS = (0, 16, 50)
-PRESSES, QUICK_PRESSES = 30, 8
+PRESSES, QUICK_PRESSES = 30, 4
 
 
 def _free_port() -> int:

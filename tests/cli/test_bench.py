@@ -2,6 +2,8 @@ import json
 import subprocess
 import sys
 
+from haptwin.cli.bench_estop import QUICK_PRESSES
+
 
 def test_bench_quick_prints_every_figure_as_json():
     proc = subprocess.run(
@@ -48,7 +50,7 @@ def test_bench_estop_section_alone_gives_the_latency_with_0_16_and_50_stream_cli
     result = json.loads(proc.stdout)
     assert set(result) == {"quick", "estop_latency_ms", "estop"}  # that section only
     run = result["estop"]
-    assert run["presses"] == 8 and len(run["load_average_before"]) == 3
+    assert run["presses"] == QUICK_PRESSES and len(run["load_average_before"]) == 3
     for n in ("0", "16", "50"):
         latency = result["estop_latency_ms"][n]
         assert set(latency) == {"p50", "p99", "max"} and latency["p50"] > 0
