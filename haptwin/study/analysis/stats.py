@@ -129,6 +129,11 @@ def bonferroni(long: pd.DataFrame, dv: str) -> list[dict[str, Any]]:
     return rows
 
 
+#: Fewest values of a cell whose normality is tested (pingouin's Shapiro-Wilk needs more
+#: than 3; a study of 3 simulated participants with 1 trial each has 3 per cell).
+NORMALITY_MIN = 4
+
+
 def assumption_notes(long: pd.DataFrame, dv: str) -> list[str]:
     """Where the tests' assumptions are not met, in words."""
     notes = [
@@ -147,10 +152,12 @@ def assumption_notes(long: pd.DataFrame, dv: str) -> list[str]:
         p = _num(levene["pval"].iloc[0])
         if p is not None and p < ALPHA:
             notes.append(f"Variances differ between conditions (Levene p = {p:.3g}).")
-        bad = []
+        bad, few = [], []
         for (c, m), values in groups:
             v = values.to_numpy(dtype=float)
-            if len(v) >= 3 and np.ptp(v) > 0:
+            if len(v) < NORMALITY_MIN:
+                few.append(f"{c}/{m}")
+            elif np.ptp(v) > 0:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     w = pg.normality(v)
@@ -159,6 +166,12 @@ def assumption_notes(long: pd.DataFrame, dv: str) -> list[str]:
                     bad.append(f"{c}/{m} (p = {pv:.3g})")
         if bad:
             notes.append("Not normally distributed (Shapiro-Wilk): " + ", ".join(bad) + ".")
+        if few:
+            notes.append(
+                f"Normality not checked with fewer than {NORMALITY_MIN} trials in a cell: "
+                + ", ".join(few)
+                + "."
+            )
     else:
         notes.append("Too few trials per cell (< 3) to check normality and variances.")
     return notes

@@ -191,3 +191,23 @@ def test_the_report_shows_every_figure_and_table(study, tmp_path):
     assert again["measures"]["energy"]["anova"]["condition"]["F"] == pytest.approx(
         result["measures"]["energy"]["anova"]["condition"]["F"]
     )
+
+
+def test_cells_of_three_trials_are_analysed_with_normality_not_checked_and_said():
+    """A study of 3 participants × 1 trial per condition has 3 values per cell, which
+    pingouin's Shapiro-Wilk refuses (it needs more than 3): the notes say so, no crash."""
+    from haptwin.study.analysis.stats import NORMALITY_MIN, assumption_notes
+
+    rng = np.random.default_rng(1)
+    long = pd.DataFrame(
+        [
+            {"condition": c, "manipulation": m, "time": float(rng.normal(20.0, 2.0))}
+            for c in ("none", "position", "torque")
+            for m in ("fine", "gross")
+            for _ in range(3)
+        ]
+    )
+    notes = assumption_notes(long, "time")
+    (few,) = [n for n in notes if n.startswith("Normality not checked")]
+    assert f"fewer than {NORMALITY_MIN}" in few and "none/fine" in few and "torque/gross" in few
+    assert not any(n.startswith("Not normally distributed") for n in notes)
