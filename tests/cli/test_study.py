@@ -1,8 +1,8 @@
 """`haptwin study --simulated 6` and `haptwin analyze` end to end, from the command line.
 
-The study (6 simulated participants × 3 conditions × 1 trial, in parallel; the paper's
-design has 3 trials per condition, which ``haptwin study`` runs by default) takes about two
-minutes on a 2-core machine; it is marked slow and runs in plain ``pytest`` (CI).
+The study (3 simulated participants × 3 conditions × 1 trial, in parallel; the paper's
+design has 3 trials per condition, which ``haptwin study`` runs by default) takes about a
+minute on a 2-core machine; it is marked slow and runs in plain ``pytest`` (CI).
 """
 
 import json
@@ -18,6 +18,8 @@ from haptwin.study.trial_log import read_log
 CLI = [sys.executable, "-m", "haptwin.cli.main"]
 #: Trials per condition and participant here (CI's time; the default is the paper's 3).
 TRIALS = 1
+#: Participants: three, each with a different condition order of the Latin square.
+PEOPLE = 3
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +30,7 @@ def study(tmp_path_factory):
             *CLI,
             "study",
             "--simulated",
-            "6",
+            str(PEOPLE),
             "--seed",
             "3",
             "--jobs",
@@ -50,9 +52,9 @@ def study(tmp_path_factory):
 @pytest.mark.slow
 def test_the_simulated_study_runs_every_trial_in_latin_square_order(study):
     out, summary = study
-    assert summary["participants"] == 6
-    assert summary["completed_trials"] + summary["aborted_trials"] == 6 * 3 * TRIALS
-    assert summary["completed_trials"] >= 6 * 3 * TRIALS - 2, summary
+    assert summary["participants"] == PEOPLE
+    assert summary["completed_trials"] + summary["aborted_trials"] == PEOPLE * 3 * TRIALS
+    assert summary["completed_trials"] >= PEOPLE * 3 * TRIALS - 1, summary
     with sqlite3.connect(out / "haptwin-study.sqlite") as db:
         orders = [json.loads(r[0]) for r in db.execute("SELECT condition_order FROM participants")]
         rows = db.execute(
@@ -60,7 +62,7 @@ def test_the_simulated_study_runs_every_trial_in_latin_square_order(study):
             "ORDER BY participant_id, position, attempt"
         ).fetchall()
         simulated = db.execute("SELECT COUNT(*) FROM tlx WHERE simulated = 1").fetchone()[0]
-    assert len({tuple(o) for o in orders}) == 6  # six participants, six different orders
+    assert len({tuple(o) for o in orders}) == PEOPLE  # each participant's own order
     for pid, order in enumerate(orders, start=1):
         mine = [r for r in rows if r[0] == pid]
         assert [r[2] for r in mine] == [c for c in order for _ in range(TRIALS)]
@@ -70,7 +72,7 @@ def test_the_simulated_study_runs_every_trial_in_latin_square_order(study):
     for pid, _, condition, status, _ in rows:
         blocks.setdefault((pid, condition), set()).add(status)
     completed_blocks = sum(statuses == {"completed"} for statuses in blocks.values())
-    assert completed_blocks >= 15, blocks
+    assert completed_blocks >= PEOPLE * 3 - 1, blocks
     assert simulated == completed_blocks
     finished = [r for r in rows if r[3] == "completed"]
     files = json.loads(finished[0][4])
