@@ -314,7 +314,10 @@ class TrialRecorder:
         o = self._open
         if o is not None:
             self._flush(o)
-            if self._open is not None and not self.supervisor.alive:
+            # A loop process ended: the trial ends with what was recorded once its ring
+            # stops (on real arms the other arm's process may still write its rows, up
+            # to the trial's end on its latched stop).
+            if self._open is not None and not self.supervisor.alive and not len(rows):
                 self._close("aborted", o.abort_reason or self._why_down())
 
     def _why_down(self) -> str:
