@@ -17,8 +17,10 @@ transpose of the Jacobian as the paper maps its fixture forces (eq. 1):
 each joint clamped to ``max_tau`` and changed by at most ``slew`` per tick. When a trial
 is armed the target ``x_d`` follows a minimum-jerk path from the end effector's position
 through ``waypoints`` (slave base frame [m]), ``segment_s`` per segment; when the trial
-ends it goes back the same way and holds there. While the arm is not coupled, or holds
-a latched stop, the hand lets go (its torque slews to zero).
+ends it goes back the same way and holds there, or at ``home`` when the script names one
+(so that a hand held short of its start by the arm does not start the next trial higher).
+While the arm is not coupled, or holds a latched stop, the hand lets go (its torque slews
+to zero).
 """
 
 from __future__ import annotations
@@ -57,6 +59,7 @@ class HandScript:
         joint_damping: damping on every joint [N·m·s/rad] (the redundant motion).
         max_tau: largest hand torque on any joint [N·m].
         slew: largest change of the hand torque per tick [N·m].
+        home: where the way back ends [m], (3,); ``None``: where the trial's path began.
     """
 
     waypoints: tuple[tuple[float, float, float], ...]
@@ -68,14 +71,20 @@ class HandScript:
     joint_damping: float = 0.5
     max_tau: float = 10.0
     slew: float = 0.2
+    home: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         points = tuple(tuple(float(v) for v in p) for p in self.waypoints)
         if not points or any(len(p) != 3 or not all(map(math.isfinite, p)) for p in points):
             raise ConfigError(f"{ENV}.waypoints", "must be one or more finite (x, y, z) [m]")
         object.__setattr__(self, "waypoints", points)
+        if self.home is not None:
+            home = tuple(float(v) for v in self.home)
+            if len(home) != 3 or not all(map(math.isfinite, home)):
+                raise ConfigError(f"{ENV}.home", "must be one finite (x, y, z) [m]")
+            object.__setattr__(self, "home", home)
         for f in dataclasses.fields(self):
-            if f.name == "waypoints":
+            if f.name in ("waypoints", "home"):
                 continue
             value = float(getattr(self, f.name))
             if not (math.isfinite(value) and value >= 0.0) or (
@@ -162,6 +171,8 @@ class ScriptedHandDriver:
             self._rotation = state.ee_rotation.copy()
         elif self._live and not live and self._path:  # ended: back the same way
             back = [self._target.copy(), *reversed(self._path[:-1])]
+            if s.home is not None:
+                back[-1] = np.array(s.home)
             self._begin(state, back)
         self._live = live
         wanted = np.zeros(7)

@@ -132,3 +132,31 @@ def test_a_command_that_arrives_a_state_late_shows_the_loops_command_before():
         hand.write(loop_tau)
         sent.append(loop_tau)
     assert np.any(np.abs(robot.last - sent[-1]) > 0.5)  # the hand does push
+
+
+def test_after_a_trial_the_way_back_ends_at_home_when_the_script_names_one():
+    model = ArmModel()
+    x0 = model.ee_pose(Q)[0]
+    up = tuple(x0 + [0.0, 0.0, 0.05])
+    home = tuple(x0 - [0.0, 0.0, 0.02])
+    targets = {}
+    for name, script in (
+        ("start", HandScript((up,), 0.1)),
+        ("home", HandScript((up,), 0.1, home=home)),
+    ):
+        robot = Robot(model)  # never moves: the hand's target is what its path says
+        hand = ScriptedHandDriver(robot, script)
+        trial = [TrialState.ARMED]
+        hand.trial, hand.enabled = (lambda t=trial: t[0]), (lambda: True)
+        for _ in range(200):  # 0.2 s: at the waypoint
+            hand.read()
+            hand.write(np.zeros(7))
+        trial[0] = TrialState.COMPLETED  # ended: back
+        for _ in range(300):
+            hand.read()
+            hand.write(np.zeros(7))
+        targets[name] = hand._target.copy()
+    np.testing.assert_allclose(targets["start"], x0, atol=1e-9)  # where its path began
+    np.testing.assert_allclose(targets["home"], home, atol=1e-9)
+    with pytest.raises(ConfigError, match="home"):
+        HandScript((up,), home=(0.0, float("nan"), 0.0))

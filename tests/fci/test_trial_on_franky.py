@@ -80,6 +80,21 @@ def hand_path(layout: TaskLayout) -> list[list[float]]:
     return [[*s.xy, travel], [*f.xy, travel], [*f.xy, below]]
 
 
+def hand_script(layout: TaskLayout, tip: np.ndarray) -> dict:
+    """The scripted hand of this module's master: along ``hand_path``, and after each
+    trial back to the peg tip's place at the neutral pose (``home``), 2 cm below the start
+    hole's rim; a firm hand (1.2 kN/m; the script's default is 600). Without the home the
+    way back ended where the trial began: a hand held a few mm short of it by the arm
+    (the torque condition's feedback, the master's friction) began the next trial that
+    much higher, until a study's third trial began on the rim."""
+    return {
+        "waypoints": hand_path(layout),
+        "home": [float(v) for v in tip],
+        "segment_s": 3.0,
+        "stiffness": 1200.0,
+    }
+
+
 #: This module's own robot addresses, so that it does not meet another fci run's robot.
 TRIAL_HOSTS = ("127.0.0.13", "127.0.0.14")
 
@@ -104,10 +119,7 @@ def lab_and_layout(trial_robot):
     tip = slave.ee_pose(np.array(NEUTRAL_Q))[0]
     layout = free_space_layout(tip)
     config = franky_sim_process(sim=SimConfig(scene=SceneConfig(layout=layout)))
-    # A firm hand (1.2 kN/m; the script's default is 600): the torque condition's
-    # feedback must not hold the peg on the start hole's rim when the hand brings it back.
-    hand = {"waypoints": hand_path(layout), "segment_s": 3.0, "stiffness": 1200.0}
-    os.environ[ENV] = json.dumps(hand)
+    os.environ[ENV] = json.dumps(hand_script(layout, tip))
     supervisor = LabSupervisor(config, lab)
     try:
         supervisor.start()
@@ -285,3 +297,113 @@ def _study_trial_done(client, trial_id: int, timeout: float = 150.0) -> dict:
             return t
         assert time.monotonic() < deadline, t
         time.sleep(0.2)
+
+
+#: Picks the killed arm and the phase (``HAPTWIN_CHAOS_SEED``, as ``tests/chaos``).
+CHAOS_SEED = int(os.environ.get("HAPTWIN_CHAOS_SEED", "0"))
+
+
+@pytest.mark.chaos
+def test_chaos_an_arm_process_killed_at_a_random_phase_of_a_study_trial_loses_nothing(
+    lab_and_layout, app, lab_data
+):
+    """An arm process SIGKILLed while a study trial is armed or running (the arm and the
+    moment from ``HAPTWIN_CHAOS_SEED``): the other arm latches its stop and holds, the
+    trial ends aborted in the database with every row up to the kill in its Parquet and
+    no tick missing, and after haptwin starts again on the same robots the participant's
+    next attempt is armed. This module's last test: its arms are not given back."""
+    import signal
+
+    from fastapi.testclient import TestClient
+
+    from haptwin.control.ipc.layout import field
+    from haptwin.study.trial_log import read_log
+    from tests.fci.test_fci import TAU_MAX, faults
+
+    rng = np.random.default_rng([CHAOS_SEED, 30])
+    victim = str(rng.choice(["master", "slave"]))
+    running_s = float(rng.choice([0.0, rng.uniform(0.3, 2.5)]))  # 0: while armed
+    print(f"chaos seed {CHAOS_SEED}: the {victim}'s process killed {running_s:.2f} s into it")
+    lab, layout = lab_and_layout
+    survivor = "slave" if victim == "master" else "master"
+    with TestClient(app) as client:
+        study = client.post(
+            "/api/studies", headers=AUTH, json={"name": "chaos", "trials_per_condition": 1}
+        ).json()
+        person = client.post(
+            f"/api/studies/{study['id']}/participants", headers=AUTH, json={"code": "K01"}
+        ).json()
+        wait_back_in_start_hole(lab, layout)
+        r = client.post(f"/api/participants/{person['id']}/next-trial", headers=AUTH, json={})
+        assert r.status_code == 201, r.text
+        trial = r.json()
+        if running_s:
+            assert wait_for(
+                lambda: (
+                    client.get(f"/api/study-trials/{trial['id']}", headers=AUTH).json()["status"]
+                    == "running"
+                ),
+                60,
+                0.02,
+            ), why(lab)
+            time.sleep(running_s)
+        watch = lab.reader(survivor)
+        os.kill(lab.processes[victim].pid, signal.SIGKILL)
+        lab.processes[victim].join(5)
+        # the console records the master's ring: a killed master's last row is final
+        last = lab.reader("master").latest() if victim == "master" else None
+        # the other arm's watchdog latches its stop; it holds in the damped stop
+        assert wait_for(lambda: "stale_packet" in faults(lab)[survivor], 2.0), why(lab)
+        time.sleep(1.0)
+        rows = watch.poll()
+        side = "s" if survivor == "slave" else "m"
+        tau = field(rows, f"tau_cmd_{side}")
+        assert np.all(np.abs(tau) <= TAU_MAX + 1e-9)
+        assert np.max(np.abs(np.diff(tau, axis=0))) <= 1.0 + 1e-9
+        if survivor == "slave":  # nobody holds it: at rest (the master has the hand on it)
+            assert np.max(np.abs(field(rows[-1], "dq_s"))) < 0.05
+        done = _study_trial_done(client, trial["id"], timeout=60)
+    assert done["status"] == "aborted", done
+    assert [e["to_status"] for e in done["events"]][-1] == "aborted"
+    assert done["reason"], done
+    columns, meta = read_log(Path(done["files"]["parquet"]))
+    assert meta["annotation"]["study_trial_id"] == trial["id"]
+    assert set(np.unique(columns["trial_id"])) == {done["control_trial_id"]}
+    np.testing.assert_array_equal(np.diff(columns["tick"]), 1)  # no tick missing
+    if last is not None and field(last, "trial_id") == done["control_trial_id"]:
+        assert columns["tick"][-1] == field(last, "tick")  # up to the master's last row
+    else:  # the master ended the trial on its latched stop: its ending row is the last
+        assert columns["trial_state"][-1] == TrialState.ABORTED
+    # haptwin started again on the same robots (real arms are not restarted from the
+    # console): the participant's next attempt of the same slot is armed, then aborted
+    app.state.console.close()
+    lab.stop()
+    from haptwin.server.app import create_app
+
+    slave = lab_models(ArmProcessConfig("slave", lab.lab, ProcessConfig()))["slave"]
+    os.environ[ENV] = json.dumps(hand_script(layout, slave.ee_pose(np.array(NEUTRAL_Q))[0]))
+    again = LabSupervisor(lab.config, lab.lab)
+    try:
+        again.start()
+    finally:
+        del os.environ[ENV]
+    try:
+        assert couple(again, 120), why(again)
+        wait_back_in_start_hole(again, layout)
+        console = create_app(again, TOKEN, data_dir=lab_data)
+        try:
+            with TestClient(console) as client:
+                url = f"/api/participants/{person['id']}/next-trial"
+                r = client.post(url, headers=AUTH, json={})
+                assert r.status_code == 201, r.text
+                nxt = r.json()
+                assert nxt["status"] == "armed" and nxt["attempt"] == done["attempt"] + 1, nxt
+                assert nxt["position"] == done["position"]
+                r = client.post(
+                    f"/api/study-trials/{nxt['id']}/abort", headers=AUTH, json={"reason": "over"}
+                )
+                assert r.status_code == 200, r.text
+        finally:
+            console.state.console.close()
+    finally:
+        again.stop()
