@@ -369,12 +369,13 @@ class LabSupervisor(SupervisorBase):
                 f"the {there} arm waits for {motion.label}: confirm it at the console of "
                 "its own host, where someone stands by that arm"
             )
-            raise rejected(cmd.Reply(0, False, error))
+            raise rejected(cmd.Reply(0, False, error, {"conflict": True}))
         if motion not in waiting.values():
             now = ", ".join(
                 f"the {role} waits for {m.label if m else 'nothing'}" for role, m in waiting.items()
             )
-            raise rejected(cmd.Reply(0, False, f"no arm waits for {motion.label}: {now}"))
+            error = f"no arm waits for {motion.label}: {now}"
+            raise rejected(cmd.Reply(0, False, error, {"conflict": True}))
         self.link.confirm(motion)
         return cmd.Reply(0, True, data={"confirmed": motion.label})
 

@@ -494,6 +494,11 @@ class SimSession:
             case cmd.EStop():
                 self.teleop.estop()
                 self.trial.abort(self.world.time, "e-stop")
+            case cmd.ConfirmMotion(phase=phase):
+                raise StateRefused(
+                    f"no arm waits for {phase}: the simulated arms run their start-up "
+                    "motions without a confirmation"
+                )
             case cmd.LinkOutage(seconds=seconds):
                 self.teleop.link_outage(seconds)
             case _:
