@@ -292,24 +292,13 @@ class LabSupervisor(SupervisorBase):
             master = self.processes.get("master")
             if master is None or not master.is_alive():
                 raise ControlProcessDown("the master arm's process is not running")
-            envelope = cmd.Envelope(next(self._ids), command)
-            try:
-                self._commands.send(envelope)
-            except (BrokenPipeError, OSError) as exc:
-                raise ControlProcessDown("the master arm's process is not running") from exc
-            deadline = time.monotonic() + timeout
-            while True:
-                if self._replies.poll(0.01):
-                    try:
-                        reply = self._replies.recv()
-                    except EOFError:
-                        raise ControlProcessDown("the master arm's process ended") from None
-                    if reply.id == envelope.id:
-                        break
-                elif not master.is_alive():
-                    raise ControlProcessDown("the master arm's process ended")
-                elif time.monotonic() > deadline:
-                    raise ControlProcessDown("the master arm's process did not answer in time")
+            reply = self._round_trip(
+                command,
+                timeout,
+                alive=master.is_alive,
+                down=lambda: "the master arm's process ended",
+                late="the master arm's process did not answer in time",
+            )
         if not reply.ok:
             raise rejected(reply)
         return reply

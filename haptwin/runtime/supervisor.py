@@ -29,7 +29,7 @@ from haptwin.control.stop_ramp import NOT_AT_REST, ramp_words
 from haptwin.errors import HaptwinError, StateConflict
 from haptwin.runtime.heartbeat import BEAT_S
 from haptwin.runtime.process import ProcessConfig, Resume, control_main
-from haptwin.runtime.supervisor_base import SupervisorBase
+from haptwin.runtime.supervisor_base import ControlProcessDown, SupervisorBase
 
 log = logging.getLogger(__name__)
 
@@ -37,10 +37,6 @@ log = logging.getLogger(__name__)
 HEARTBEAT_S = BEAT_S
 #: How often [s] an e-stop looks whether the loop has acted on it (a tick is 1 ms).
 ESTOP_POLL_S = 0.0002
-
-
-class ControlProcessDown(HaptwinError):
-    """The control process is not running; commands are refused."""
 
 
 class CommandRejected(HaptwinError):
@@ -297,24 +293,13 @@ class ControlSupervisor(SupervisorBase):
         with self._lock:
             if not self.alive:
                 raise ControlProcessDown(self._down_reason())
-            envelope = cmd.Envelope(next(self._ids), command)
-            try:
-                self._commands.send(envelope)
-            except (BrokenPipeError, OSError) as exc:
-                raise ControlProcessDown(self._down_reason()) from exc
-            deadline = time.monotonic() + timeout
-            while True:
-                if self._replies.poll(0.01):
-                    try:
-                        reply = self._replies.recv()
-                    except EOFError:
-                        raise ControlProcessDown(self._down_reason()) from None
-                    if reply.id == envelope.id:
-                        break
-                elif not self.alive:
-                    raise ControlProcessDown(self._down_reason())
-                elif time.monotonic() > deadline:
-                    raise ControlProcessDown("the control process did not answer in time")
+            reply = self._round_trip(
+                command,
+                timeout,
+                alive=lambda: self.alive,
+                down=self._down_reason,
+                late="the control process did not answer in time",
+            )
         if not reply.ok:
             raise rejected(reply)
         if isinstance(command, cmd.SetLink):  # a restarted process keeps the link

@@ -6,8 +6,11 @@ context manager that always ends through ``stop`` (the loops' damped-stop ramp).
 from __future__ import annotations
 
 import multiprocessing as mp
+import time
 from collections.abc import Callable, Sequence
 
+from haptwin.control.ipc import commands as cmd
+from haptwin.errors import HaptwinError
 from haptwin.runtime.heartbeat import ConsoleHeartbeat
 
 #: The heartbeat's SCHED_FIFO priority (below the loops' 50) and fallback nice value: a
@@ -15,8 +18,16 @@ from haptwin.runtime.heartbeat import ConsoleHeartbeat
 HEARTBEAT_FIFO, HEARTBEAT_NICE = 5, -5
 
 
+class ControlProcessDown(HaptwinError):
+    """The control process (or the arm process commands go to) is not running; commands
+    are refused."""
+
+
 class SupervisorBase:
-    """The console's side of the processes that run the arms' loops."""
+    """The console's side of the processes that run the arms' loops.
+
+    A subclass that takes commands sets ``_ids`` (an ``itertools.count``) and the pipe
+    ends ``_commands`` (to its process) and ``_replies`` (from it)."""
 
     _heartbeat: ConsoleHeartbeat | None = None
 
@@ -35,6 +46,37 @@ class SupervisorBase:
                 self._heartbeat.stop()
             self._heartbeat = ConsoleHeartbeat(words, beat_here, (HEARTBEAT_FIFO, HEARTBEAT_NICE))
         self._heartbeat.start()
+
+    def _round_trip(
+        self,
+        command: object,
+        timeout: float,
+        alive: Callable[[], bool],
+        down: Callable[[], str],
+        late: str,
+    ) -> cmd.Reply:
+        """Send ``command`` down the command pipe and wait at most ``timeout`` [s] for
+        the reply with its id; ``ControlProcessDown`` with ``down()`` if the pipe breaks
+        or the process ends (``alive``), with ``late`` if no reply came in time. The
+        caller holds its lock: one command in flight at a time."""
+        envelope = cmd.Envelope(next(self._ids), command)
+        try:
+            self._commands.send(envelope)
+        except (BrokenPipeError, OSError) as exc:
+            raise ControlProcessDown(down()) from exc
+        deadline = time.monotonic() + timeout
+        while True:
+            if self._replies.poll(0.01):
+                try:
+                    reply = self._replies.recv()
+                except EOFError:
+                    raise ControlProcessDown(down()) from None
+                if reply.id == envelope.id:
+                    return reply
+            elif not alive():
+                raise ControlProcessDown(down())
+            elif time.monotonic() > deadline:
+                raise ControlProcessDown(late)
 
     def stop_heartbeat(self) -> None:
         """Stop telling the loops the console lives (what a crashed console does)."""
