@@ -12,13 +12,12 @@ the variable is refused: the arm process does not start.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-from haptwin.control.scripted_hand import TEST_MARKER
+from haptwin.control.scripted_hand import from_test_env
 from haptwin.errors import ConfigError
 
 #: The environment variable that says which arm loses which commands (JSON).
@@ -44,16 +43,8 @@ class Drops:
 def drops_from_env(environ: Mapping[str, str], role: str) -> Drops | None:
     """The drops for ``role`` in ``environ``, None if none; ``ConfigError`` if set outside
     a test run or unparsable."""
-    raw = environ.get(ENV, "")
-    if not raw:
-        return None
-    if not environ.get(TEST_MARKER):
-        raise ConfigError(ENV, "is for tests only (no test runner present); unset it")
-    try:
-        drops = Drops(**json.loads(raw))
-    except (ValueError, TypeError) as exc:
-        raise ConfigError(ENV, f"does not parse as drops: {exc}") from None
-    return drops if drops.role == role else None
+    drops = from_test_env(environ, ENV, "drops", Drops)
+    return drops if drops is not None and drops.role == role else None
 
 
 class DroppingDriver:

@@ -30,6 +30,7 @@ import json
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 
@@ -38,6 +39,8 @@ from haptwin.control.arm_watch import ECHO_TOLERANCE_NM
 from haptwin.control.ipc.layout import TrialState
 from haptwin.control.min_jerk import min_jerk_progress
 from haptwin.errors import ConfigError
+
+T = TypeVar("T")
 
 #: The environment variable that carries the script (JSON).
 ENV = "HAPTWIN_TEST_SCRIPTED_HAND"
@@ -95,19 +98,27 @@ class HandScript:
             raise ConfigError(f"{ENV}", "a test hand pushes at most 12 N·m, 0.5 N·m per tick")
 
 
-def script_from_env(environ: Mapping[str, str]) -> HandScript | None:
-    """The hand script in ``environ``, None if there is none; ``ConfigError`` if one is
-    set outside a test run or does not parse."""
-    raw = environ.get(ENV, "")
+def from_test_env(
+    environ: Mapping[str, str], name: str, what: str, build: Callable[..., T]
+) -> T | None:
+    """``build(**json)`` of the JSON object in ``environ[name]``, None if it is unset;
+    ``ConfigError`` if it is set outside a test run (``TEST_MARKER``) or does not parse
+    as ``what``."""
+    raw = environ.get(name, "")
     if not raw:
         return None
     if not environ.get(TEST_MARKER):
-        raise ConfigError(ENV, "is for tests only (no test runner present); unset it")
+        raise ConfigError(name, "is for tests only (no test runner present); unset it")
     try:
-        body = json.loads(raw)
-        return HandScript(**body)
+        return build(**json.loads(raw))
     except (ValueError, TypeError) as exc:
-        raise ConfigError(ENV, f"does not parse as a hand script: {exc}") from None
+        raise ConfigError(name, f"does not parse as {what}: {exc}") from None
+
+
+def script_from_env(environ: Mapping[str, str]) -> HandScript | None:
+    """The hand script in ``environ``, None if there is none; ``ConfigError`` if one is
+    set outside a test run or does not parse."""
+    return from_test_env(environ, ENV, "a hand script", HandScript)
 
 
 class ScriptedHandDriver:

@@ -44,13 +44,7 @@ from haptwin.control.model import ArmModel
 
 class Fr3Driver(LibfrankaArm):
     """One FR3; implements ``control.drivers.ArmDriver`` plus the lab's start-up calls.
-
-    Args:
-        name: ``"master"`` or ``"slave"``.
-        address: the robot's FCI address.
-        model: our model of the arm (end-effector pose, Jacobian, fallback gravity).
-        allow_no_rt: connect with libfranka's ``kIgnore`` (``drivers.realtime_mode``).
-    """
+    Its arguments are ``LibfrankaArm``'s."""
 
     robot_type = "fr3"
     robot_label = "FR3"

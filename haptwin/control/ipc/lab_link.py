@@ -133,6 +133,8 @@ class LinkError(HaptwinError):
 class LabLink(HeaderedSegment):
     """A mapped link; ``create`` it (console side) or ``attach`` to it (arm processes)."""
 
+    KIND, MISSING = "lab link", LinkError
+
     def __init__(self, shm: shared_memory.SharedMemory, owner: bool) -> None:
         super().__init__(shm, owner, _INTS, _FLOATS)
         if self._int[_MAGIC] != MAGIC or self._int[_VERSION] != VERSION:
@@ -157,15 +159,6 @@ class LabLink(HeaderedSegment):
         header = np.ndarray((_INTS,), dtype=np.int64, buffer=shm.buf)
         header[_MAGIC], header[_VERSION] = MAGIC, VERSION
         return cls(shm, owner=True)
-
-    @classmethod
-    def attach(cls, name: str) -> LabLink:
-        """Map an existing link without owning it."""
-        try:
-            shm = shared_memory.SharedMemory(name=name)
-        except FileNotFoundError as exc:
-            raise LinkError(f"no lab link named {name}") from exc
-        return cls(shm, owner=False)
 
     # -- records ---------------------------------------------------------------------
 

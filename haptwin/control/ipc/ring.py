@@ -65,6 +65,8 @@ class ProcessState:
 class TelemetryRing(HeaderedSegment):
     """A mapped ring; ``create`` it (console side) or ``attach`` to it (control side)."""
 
+    KIND, MISSING = "telemetry ring", RingError
+
     def __init__(self, shm: shared_memory.SharedMemory, owner: bool) -> None:
         super().__init__(shm, owner, _INT_HEADER, _FLOAT_HEADER)
         buf = shm.buf
@@ -95,17 +97,6 @@ class TelemetryRing(HeaderedSegment):
             capacity,
         )
         return cls(shm, owner=True)
-
-    @classmethod
-    def attach(cls, name: str) -> TelemetryRing:
-        """Map an existing ring without taking ownership (it is not unlinked on exit)."""
-        try:
-            shm = shared_memory.SharedMemory(name=name)
-        except FileNotFoundError as exc:
-            raise RingError(f"no telemetry ring named {name}") from exc
-        # Processes spawned from the console share its resource tracker, where the
-        # segment is registered once; only the creator unlinks it (``close``).
-        return cls(shm, owner=False)
 
     # -- writer ----------------------------------------------------------------------
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import time
 from multiprocessing import shared_memory
+from typing import ClassVar
 
 import numpy as np
 
@@ -16,7 +17,13 @@ HEARTBEAT_SLOT = 0
 
 
 class HeaderedSegment:
-    """A mapped segment with ``ints`` int64 words, then ``floats`` float64 words."""
+    """A mapped segment with ``ints`` int64 words, then ``floats`` float64 words.
+
+    A subclass names what it is (``KIND``, for messages) and the error a missing segment
+    raises (``MISSING``), and takes ``(shm, owner)`` in its constructor."""
+
+    KIND: ClassVar[str] = "segment"
+    MISSING: ClassVar[type[Exception]] = FileNotFoundError
 
     def __init__(
         self, shm: shared_memory.SharedMemory, owner: bool, ints: int, floats: int
@@ -28,6 +35,17 @@ class HeaderedSegment:
         self._float: np.ndarray | None = np.ndarray(
             (floats,), dtype=np.float64, buffer=shm.buf, offset=8 * ints
         )
+
+    @classmethod
+    def attach(cls, name: str):
+        """Map an existing segment without owning it (it is not unlinked on exit).
+        Processes spawned from the console share its resource tracker, where the
+        segment is registered once; only the creator unlinks it."""
+        try:
+            shm = shared_memory.SharedMemory(name=name)
+        except FileNotFoundError as exc:
+            raise cls.MISSING(f"no {cls.KIND} named {name}") from exc
+        return cls(shm, owner=False)
 
     @property
     def name(self) -> str:
