@@ -3,11 +3,10 @@ ending with nothing lost (every row up to the fault in the trial's Parquet, no t
 missing, the trial's end in the database) and the arms stopped (the damped stop latched,
 the slave at rest), and the next trial running after a reset or a restart.
 
-Here: a 2 s link outage mid-trial; 50 stream clients for 30 s, then the e-stop; random
-kills of the console and of the control process at random phases of a study trial
-(``HAPTWIN_CHAOS_SEED``, default 0, picks the phases; the seed is printed). Elsewhere in
-the suite, marked ``chaos`` too: a full disk mid-trial, then freed
-(``tests/server/test_study_restart.py``); a replayed link stream
+Here: a 2 s link outage mid-trial; 50 stream clients for 30 s, then the e-stop. In
+``test_chaos_kills.py``: random kills of the console and of the control process at random
+phases of a study trial. Elsewhere in the suite, marked ``chaos`` too: a full disk
+mid-trial, then freed (``tests/server/test_study_restart.py``); a replayed link stream
 (``tests/control/test_link_session.py``, ``test_net_peer.py``); an arm process killed on
 franky-sim (``tests/fci/test_fci_master_lost.py``).
 """
@@ -16,7 +15,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import signal
 import time
 from pathlib import Path
 
@@ -34,8 +32,6 @@ from haptwin.runtime.supervisor import ControlSupervisor
 from haptwin.server.app import create_app
 from haptwin.server.routes.stream import FULL
 from haptwin.study.trial_log import read_log
-from tests.server.console_proc import UpProcess
-from tests.server.test_study_restart import check_after_restart, study_with_participant
 
 pytestmark = [pytest.mark.chaos, pytest.mark.slow]
 
@@ -173,57 +169,3 @@ def test_chaos_50_stream_clients_for_30_s_then_the_estop_stops_the_arms_and_keep
     _ended_with_every_row(client, trial["id"], "e-stop", may_complete=True)
     _arms_stopped(client, "estop")
     assert client.post("/api/reset", headers=AUTH).status_code == 200
-
-
-@pytest.mark.parametrize("victim", ["console", "control process"])
-def test_chaos_a_kill_at_a_random_phase_of_a_study_trial_loses_nothing(tmp_path, victim):
-    rng = np.random.default_rng([SEED, victim == "console"])
-    rows = int(rng.choice([0, int(rng.integers(1200, 3000))]))  # 0: while armed
-    print(f"chaos seed {SEED}: {victim} killed after {rows} recorded rows")
-    up = UpProcess(tmp_path)
-    try:
-        participant = study_with_participant(up)
-        trial = up.ok("POST", f"/api/participants/{participant}/next-trial", {"autopilot": True})
-        if rows:
-            up.wait(lambda: up.ok("GET", "/api/recorder")["synced_rows"] >= rows, "rows")
-        control = up.ok("GET", "/api/health")["control"]["pid"]
-        if victim == "console":
-            up.stop(signal.SIGKILL)
-        else:
-            os.kill(control, signal.SIGKILL)
-            up.wait(lambda: not up.ok("GET", "/api/health")["control"]["alive"], "control lost")
-            ended = up.wait(
-                lambda: (
-                    (t := up.ok("GET", f"/api/study-trials/{trial['id']}"))["status"] == "aborted"
-                    and t
-                ),
-                "the trial's end in the database",
-            )
-            assert "control process" in ended["reason"], ended
-            up.stop(signal.SIGTERM)
-    finally:
-        up.close()
-
-    def gone() -> bool:
-        try:
-            os.kill(control, 0)
-        except ProcessLookupError:
-            return True
-        with contextlib.suppress(ChildProcessError, OSError):
-            os.waitpid(control, os.WNOHANG)
-        return False
-
-    poll(gone, "the control process ends (through its ramp)", bound=60)
-    again = UpProcess(tmp_path)
-    try:
-        reason = "console stopped" if victim == "console" else "control process"
-        if rows:
-            check_after_restart(again, trial["id"], participant, reason)
-        else:  # killed while armed: aborted, and the participant's next trial runs
-            record = again.ok("GET", f"/api/study-trials/{trial['id']}")
-            assert record["status"] == "aborted" and reason in record["reason"], record
-            nxt = again.ok("POST", f"/api/participants/{participant}/next-trial", {})
-            assert nxt["status"] == "armed" and nxt["attempt"] == record["attempt"] + 1
-            again.ok("POST", f"/api/study-trials/{nxt['id']}/abort", {"reason": "test over"})
-    finally:
-        again.close()
