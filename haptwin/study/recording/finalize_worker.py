@@ -10,11 +10,18 @@ recorder of the console, finalises instead; the recorder's finishing thread only
 for it. It is started when the first recorder starts, so its imports are paid while the
 first trial runs. If the worker cannot run (it died, or the machine refuses a process),
 the trial is finalised in the console's process as before.
+
+The worker is stopped as its console's process exits (``shutdown``, a finalizer of
+``multiprocessing``'s exit). A console that runs in a child process of its own (``haptwin
+bench``'s e-stop section) otherwise never ended: such a process joins its non-daemon
+children before Python's exit handlers would stop the pool, and the worker waits for
+its console to end.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import multiprocessing.util
 import os
 import signal
 import threading
@@ -72,6 +79,9 @@ def _worker_pool() -> ProcessPoolExecutor | None:
                 )
             except OSError:
                 return None
+            # At this process's exit, before its children are joined, and before the
+            # pool's queues close their feeder threads (their finalizers' priority is 10).
+            multiprocessing.util.Finalize(None, shutdown, exitpriority=100)
         return _pool
 
 
