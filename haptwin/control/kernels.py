@@ -9,8 +9,9 @@ random and edge-case inputs. A profile of ``haptwin bench``'s torque tick (py-sp
 rate limit's four ufunc calls on 7 numbers.
 
 The kernels are compiled for their one signature when this module is imported, from
-numba's cache when it has them (``cache=True``), so no first call inside the 1 kHz loop
-waits for a compiler.
+numba's cache when it has them (``cache=True``). It is imported through
+``control.compiled``, by the constructors of the loop's parts, so no first call inside
+the 1 kHz loop waits for a compiler, and a process that runs no loop never imports numba.
 
 | kernel | pure definition |
 |---|---|

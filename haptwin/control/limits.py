@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from haptwin.control import kernels
+from haptwin.control.compiled import kernels
 from haptwin.errors import ConfigError
 
 #: Margin [N·m/s] kept under the robot's torque rate limit, as libfranka's ``kLimitEps``
@@ -116,7 +116,7 @@ def clamp_and_rate_limit(
     top = np.asarray(tau_max, dtype=float)
     low = -top if tau_min is None else np.asarray(tau_min, dtype=float)
     if tau.ndim == 1 and tau.shape == last.shape == top.shape == low.shape:
-        return kernels.clamp_and_rate_limit(tau, last, top, float(max_step), low)
+        return kernels().clamp_and_rate_limit(tau, last, top, float(max_step), low)
     return clamp_and_rate_limit_reference(tau, tau_last, tau_max, max_step, tau_min)
 
 

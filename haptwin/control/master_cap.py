@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from haptwin.control import kernels
+from haptwin.control.compiled import kernels
 from haptwin.control.robot_bounds import TAU_MAX as ROBOT_TAU_MAX
 from haptwin.errors import ConfigError
 from haptwin.ranges import Range
@@ -160,7 +160,7 @@ def cap_master_torque(
     j = np.asarray(jacobian, dtype=float)
     limit = np.asarray(tau_max, dtype=float)
     if tau.shape == (7,) and j.shape == (6, 7) and limit.shape == (7,):
-        scale = kernels.cap_scale(tau, j, limit, float(force_max), _REGULARISATION)
+        scale = kernels().cap_scale(tau, j, limit, float(force_max), _REGULARISATION)
     else:
         scale = cap_scale_reference(tau, j, limit, force_max)
     if scale >= 1.0:

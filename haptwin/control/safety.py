@@ -35,6 +35,7 @@ import math
 
 import numpy as np
 
+from haptwin.control.compiled import kernels
 from haptwin.control.config import SafetyConfig
 from haptwin.control.finite import all_finite
 from haptwin.control.limits import JointLimits, clamp_and_rate_limit
@@ -81,6 +82,7 @@ class SafetyStage:
     """
 
     def __init__(self, config: SafetyConfig, dt: float) -> None:
+        kernels()  # loaded before any tick (``control.compiled``)
         self.config = config
         self.dt = dt
         self._damping = np.asarray(config.stop_damping, dtype=float)

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import scipy.linalg
 
-from haptwin.control import kernels
+from haptwin.control.compiled import kernels
 from haptwin.control.config import KalmanNoise
 from haptwin.control.finite import all_finite
 from haptwin.errors import ConfigError
@@ -116,6 +116,7 @@ class TorqueKalmanFilter:
     """
 
     def __init__(self, noise: KalmanNoise, dt: float) -> None:
+        kernels()  # loaded before any tick (``control.compiled``)
         self.noise = noise
         self.dt = dt
         self.gain, self.prior_covariance, self.posterior_covariance = steady_state(noise, dt)
@@ -137,7 +138,7 @@ class TorqueKalmanFilter:
         """
         z = np.asarray(z, dtype=float)
         if z.shape == (N_JOINTS,) and all_finite(z):
-            self._x = kernels.affine_update(self._a, self._x, self.gain, z)
+            self._x = kernels().affine_update(self._a, self._x, self.gain, z)
         else:
             self._x = transition(self.dt) @ self._x
         return self._x[:N_JOINTS]

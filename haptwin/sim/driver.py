@@ -26,6 +26,7 @@ import mujoco
 import numpy as np
 
 from haptwin.control.arm_state import ArmMode, ArmState
+from haptwin.control.compiled import kernels
 from haptwin.control.finite import all_finite
 from haptwin.control.limits import TorqueLimits, clamp_and_rate_limit
 from haptwin.control.model import ArmModel
@@ -87,6 +88,7 @@ class SimulatedFranka:
         reflex_margin: float,
         true_gravity: TrueGravity | None = None,
     ) -> None:
+        kernels()  # loaded before any tick (``control.compiled``)
         self.name = name
         self.model = model
         self.limits = limits
