@@ -1,6 +1,8 @@
-"""One real arm's tick: start-up phases, its side of the coupling, the watch, one safety stage.
+"""One arm's tick: start-up phases, its side of the coupling, the watch, one safety stage.
 
-Each arm process (``runtime.arm_process``) owns one ``ArmLoop``. Per tick it gets the
+Every arm, simulated or real, runs under an ``ArmLoop``. Each arm process
+(``runtime.arm_process``) owns one; the simulation steps two in one process, one per
+simulated arm, over the in-process lockstep carrier (``control.lockstep``). Per tick it gets the
 arm's state and the other arm's latest record from the shared-memory link
 (``control.ipc.lab_link``) and returns the torque to command. Every torque, in every
 phase, leaves through the side's one ``SafetyStage``: finite, clamped to 87/12 N·m and
@@ -127,7 +129,7 @@ _REASONS = {
 
 
 class ArmLoop:
-    """Per-tick logic of one real arm.
+    """Per-tick logic of one arm, simulated or real.
 
     Args:
         role: ``"master"`` or ``"slave"``.
@@ -147,6 +149,8 @@ class ArmLoop:
             travels in the record (``energy_out``) to the other arm's port.
         keepout: what the master's move to the neutral pose keeps clear of (its table,
             its base, the person's side: ``Keepout.of_master``); ``None``: unchecked.
+        autoconfirm: give the console's word for every start-up motion at once (the
+            simulation's option: its operator needs no word that its hands are off).
         registered: whether ``layout``'s start hole was registered on this table
             (``task.registration``). Unregistered, a slave whose neutral pose is in the
             start hole stops at the approach pose above it (its neutral pose then) and
@@ -168,8 +172,10 @@ class ArmLoop:
         passivity: PassivityMode | str = PassivityMode.OFF,
         keepout: Keepout | None = None,
         registered: bool = True,
+        autoconfirm: bool = False,
     ) -> None:
         self.role = role
+        self.autoconfirm = autoconfirm
         #: This arm's calibrated sensor noise (``None``: not calibrated).
         self.noise = noise
         #: Where the master's torque filter took its noise from ("configured" until the
@@ -298,6 +304,24 @@ class ArmLoop:
         self._check = None
         self._await(Motion.NONE)
 
+    def start_aligned(self, state: ArmState) -> None:
+        """Begin at ALIGN from where the arm stands, as after a reset: for a loop built
+        under an arm that has been at its neutral pose before (the simulation's pair
+        rebuilt for a new link, ``SimSession``)."""
+        self.reached_neutral = True
+        self._enter(Phase.ALIGN, self.clock)
+        self._hold_q = state.q.copy()
+        self._stage = ""
+        self._await(Motion.NONE)
+
+    def engage(self) -> None:
+        """Couple now, without the start-up or the align walk: for analyses that start
+        both arms in a state of their choosing (``sim.margins``), never for an operator."""
+        self.reached_neutral = True
+        self._stage = ""
+        self._await(Motion.NONE)
+        self._enter(Phase.COUPLED, self.clock)
+
     # -- per tick ----------------------------------------------------------------------
 
     def step(self, state: ArmState, peer: np.ndarray | None, now: float) -> np.ndarray:
@@ -329,7 +353,8 @@ class ArmLoop:
                 self._take_layout(peer)
             peer_phase = Phase(int(peer[_F_PHASE]))
             in_step = int(peer[_F_RESETS]) == self.resets_seen
-            if (peer[_F_FAULTS] != 0 and in_step) or peer_phase is Phase.FAILED:
+            peer_stopped = (peer[_F_FAULTS] != 0 and in_step) or peer_phase is Phase.FAILED
+            if peer_stopped and not self.safety.faults:  # an arm stopped already says why
                 self._fault(Fault.PEER_FAULT, f"the {self._peer_role} arm stopped")
         else:
             peer_phase = None
@@ -480,7 +505,7 @@ class ArmLoop:
 
     def _await(self, motion: Motion) -> None:
         self.awaiting = motion
-        self._confirmed = False
+        self._confirmed = self.autoconfirm and motion is not Motion.NONE and not self.safety.faults
 
     def _checking(self, what: str, motion: Motion) -> bool:
         """Advance the path check of ``what``; once it passes, wait for ``motion``'s word.
@@ -585,7 +610,7 @@ class ArmLoop:
         if pushed or not np.all(np.abs(push.tau_ext) <= push.threshold):
             self._hold_q = state.q.copy()
             self._confirmed = False  # a word while pushed is not kept for later
-        elif self._confirmed:
+        elif self._confirmed or self.autoconfirm:
             self.awaiting = Motion.NONE  # the word holds for the move after the check
             self._stage = ""
         return self._hold(state)

@@ -40,6 +40,7 @@ from multiprocessing.connection import Connection
 import numpy as np
 
 from haptwin.control.arm_loop import ArmLoop
+from haptwin.control.arm_record import fill_record, write_layout
 from haptwin.control.arm_state import ArmMode, ArmState
 from haptwin.control.config import CouplingConfig
 from haptwin.control.console_watch import ConsoleWatch
@@ -52,7 +53,6 @@ from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH, LabLink, Phase
 from haptwin.control.ipc.layout import FAULT_BITS, INDEX, WIDTH, unbits
 from haptwin.control.ipc.net_peer import NetPeer
-from haptwin.control.ipc.obstacle_record import write_obstacles
 from haptwin.control.ipc.refusal import refusal
 from haptwin.control.ipc.ring import ProcessState, TelemetryRing
 from haptwin.control.lab_config import LabConfig
@@ -66,7 +66,7 @@ from haptwin.control.stop_ramp import STOP_TICKS, StopRamp
 from haptwin.errors import HaptwinError
 from haptwin.runtime.arm_realtime import prepare_realtime
 from haptwin.runtime.lab_commands import LabCommands
-from haptwin.runtime.lab_telemetry import fill_record, fill_row
+from haptwin.runtime.lab_telemetry import fill_row
 from haptwin.runtime.process import ProcessConfig
 from haptwin.runtime.stop_signals import StopSignals
 
@@ -213,15 +213,6 @@ def write_link_stats(record: np.ndarray, net: NetPeer) -> np.ndarray:
     record[RECORD["link_loss"]] = net.stats.loss
     record[RECORD["link_refused"]] = net.refusals
     return record
-
-
-def write_layout(record: np.ndarray, commands: LabCommands) -> None:
-    """The master's record carries the task's obstacles as its console last edited them,
-    for the slave's keep-out (``ipc.obstacle_record``); rewritten only when they change."""
-    version = commands.layout_version + 1
-    if record[RECORD["layout_version"]] != version:
-        write_obstacles(record[RECORD["obstacles"]], commands.layout.obstacles)
-        record[RECORD["layout_version"]] = version
 
 
 def _tell(pipe: Connection, message: object) -> None:
@@ -454,7 +445,7 @@ def arm_main(
                 window_start, window_ticks = now, 0
             fill_record(record, loop, state, tau, tick, rate)
             if lab_commands is not None:
-                write_layout(record, lab_commands)
+                write_layout(record, lab_commands.layout, lab_commands.layout_version)
             if net is not None:
                 write_link_stats(record, net)
             link.publish(role, record)

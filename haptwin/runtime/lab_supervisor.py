@@ -26,7 +26,7 @@ import multiprocessing as mp
 import threading
 import time
 
-from haptwin.control.arm_state import ArmMode
+from haptwin.control.arm_record import ARM_MODES
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.lab_link import RECORD, ROLES, LabLink, Motion, Phase
 from haptwin.control.ipc.layout import FAULT_BITS, unbits
@@ -46,7 +46,6 @@ from haptwin.runtime.supervisor import (
 )
 from haptwin.runtime.supervisor_base import SupervisorBase
 
-ARM_MODES = tuple(ArmMode)
 #: The other host's arm counts as alive while its record moved this recently [s].
 REMOTE_FRESH_S = 1.0
 

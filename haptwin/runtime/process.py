@@ -201,7 +201,7 @@ def control_main(
         passivity=config.passivity,
     )
     if resume is not None:
-        for side in (session.teleop.master, session.teleop.slave):
+        for side in (session.pair.master, session.pair.slave):
             for fault in resume.faults:
                 side.safety.latch(Fault(fault))
         session.trial_id = resume.trial_id
@@ -235,7 +235,7 @@ def control_main(
         """Latch the e-stop, the hand holding still, and end ``STOP_TICKS`` ticks from
         now at the earliest (or as planned), once the arms are at rest
         (``control.stop_ramp``)."""
-        session.teleop.estop()
+        session.pair.estop()
         session.hold_still()
         ring.state = ProcessState.STOPPING
         return stop_at if stop_at is not None else session.tick_count + STOP_TICKS
@@ -309,7 +309,7 @@ def control_main(
                     envelope = commands.recv()
                 except (EOFError, OSError):  # the console's end closed: it is gone
                     console_gone = True
-                    for side in (session.teleop.master, session.teleop.slave):
+                    for side in (session.pair.master, session.pair.slave):
                         side.safety.latch(Fault.SERVER_LOST)
                     stop_at = ramp_down()
                     break
@@ -345,7 +345,7 @@ def control_main(
                         cmd.Reply(envelope.id, False, error="the control process is stopping"),
                     )
             if pacer.overrun and latch_overrun:
-                for side in (session.teleop.master, session.teleop.slave):
+                for side in (session.pair.master, session.pair.slave):
                     side.safety.latch(Fault.OVERRUN)
             row = session.tick()
             row[row_health[1]] = lateness * 1e6
@@ -358,7 +358,7 @@ def control_main(
                     watch = ConsoleWatch(config.server_timeout_s, config.startup_grace_s, now)
                 if lost_at is None and watch.lost(ring.heartbeat_age(), now):
                     lost_at = now
-                    for side in (session.teleop.master, session.teleop.slave):
+                    for side in (session.pair.master, session.pair.slave):
                         side.safety.latch(Fault.SERVER_LOST)
                 if watch.late:
                     ring.report_late_beats(watch.late, watch.worst_age_s)

@@ -304,11 +304,12 @@ def simulated_growth(
     d.qvel[master.dof_index] = start[n : 2 * n]
     d.qvel[slave.dof_index] = start[3 * n : 4 * n]
     mujoco.mj_forward(world.model, d)
-    session.lifecycle.engage()  # coupled from the displaced state: no align walk
+    for arm_loop in session.pair.loops:  # coupled from the displaced state: no walk
+        arm_loop.engage()
     rng = np.random.default_rng([sim.seed, 0x3A])
     hand = Hand(participant, master.model, world.timestep, rng)
     session.interactive = StillHand(hand, q0)
-    session.teleop.master._k_tau = np.asarray(feedback, dtype=float).copy()
+    session.pair.master._k_tau = np.asarray(feedback, dtype=float).copy()
     ticks = int(round(duration / world.timestep))
     amplitude_log = np.empty(ticks)
     state = np.empty(len(right))
@@ -319,7 +320,7 @@ def simulated_growth(
             return float("inf")  # a reflex: the loop ran away
         state[:n], state[n : 2 * n] = m.q - q0, m.dq
         state[2 * n : 3 * n], state[3 * n : 4 * n] = s.q - q0, s.dq
-        state[4 * n : -n] = session.teleop.master.filter.state
+        state[4 * n : -n] = session.pair.master.filter.state
         state[-n:] = slave.model.external_torque(s.q, s.tau_J)
         amplitude_log[k] = np.log(max(abs(left @ state), 1e-300))
     t = np.arange(1, ticks + 1) * world.timestep

@@ -1,5 +1,13 @@
-"""A teleoperation session on the simulated twin: world, both sides, the operator's hands,
-the commands that change them, and one telemetry row per tick.
+"""A teleoperation session on the simulated twin: world, both arm loops, the operator's
+hands, the commands that change them, and one telemetry row per tick.
+
+Each simulated arm is a driver (``sim.driver.SimulatedFranka``) under the one arm loop
+every arm runs (``control.arm_loop.ArmLoop``: start-up phases, watch, safety stage,
+faults latched until an explicit reset); the two loops talk over the in-process lockstep
+carrier (``control.lockstep.ArmPair``). The simulation's conveniences are options of
+that loop: ``autoconfirm`` gives the word for each start-up motion (the default; off,
+the console's confirm buttons give it, as in the lab), and a trial's start places both
+arms at the neutral pose, so that their loops find nothing to move and go on to align.
 
 The control process (``runtime.process``) runs it paced at 1 kHz or as fast as it can;
 ``sim.headless_trial`` runs it for one headless trial. Nothing here touches the disk or the web.
@@ -15,6 +23,7 @@ import numpy as np
 from haptwin.control.config import Condition, CouplingConfig
 from haptwin.control.design_commands import apply_design
 from haptwin.control.ipc import commands as cmd
+from haptwin.control.ipc.lab_link import RECORD, Motion
 from haptwin.control.ipc.layout import (
     CONDITION_CODES,
     ERROR_BITS,
@@ -26,17 +35,16 @@ from haptwin.control.ipc.layout import (
     TrialState,
     bits,
 )
+from haptwin.control.lab_config import StartupConfig
 from haptwin.control.latched import latched_faults, moves_an_arm, refuse_while_latched
 from haptwin.control.link import LinkConfig
-from haptwin.control.master_side import MasterOutput
+from haptwin.control.lockstep import ArmPair
 from haptwin.control.passivity import PassivityMode, check_torque_delay
-from haptwin.control.path_check import CHECKS_PER_TICK
-from haptwin.control.slave_side import SlaveOutput
-from haptwin.control.teleop import Teleoperation, TickResult
+from haptwin.control.path_check import CHECKS_PER_TICK, Keepout, PathCheck, align_walk
+from haptwin.control.safety import JOINT_MARGIN, Fault
 from haptwin.control.torque_filter import calibrate
 from haptwin.errors import ConfigError, HaptwinError, StateConflict
 from haptwin.sim.hand import ELBOW_FRAME, Hand, InteractiveHand
-from haptwin.sim.lifecycle import PreparedAlign, SimLifecycle
 from haptwin.sim.normal_blocks import NormalBlocks
 from haptwin.sim.operator import SimulatedOperator, Status
 from haptwin.sim.participant import Participant, Spread
@@ -110,6 +118,7 @@ _TAU_J_D_S = slice(INDEX["tau_J_d_s"], INDEX["tau_J_d_s"] + 7)
 _TRIAL_CLOCK = INDEX["trial_clock"]
 _PHASE_M, _PHASE_S = INDEX["phase_m"], INDEX["phase_s"]
 _SATURATION, _SATURATION_COUNT = INDEX["saturation_s"], INDEX["saturation_count_s"]
+_R_TAU_EXT = RECORD["tau_ext"]
 _Z3, _Z7 = np.zeros(3), np.zeros(7)
 _Z3.flags.writeable = _Z7.flags.writeable = False
 
@@ -183,6 +192,10 @@ class SimSession:
             (``Participant.practice``); 1: the first.
         spread: how the simulated population spreads (``Participant.draw``); ``None``:
             the cited spread.
+        autoconfirm: the arm loops give themselves the word for each start-up motion;
+            off, each waits for the console's (``cmd.ConfirmMotion``), as real arms do.
+        startup: the lab's start-up settings both loops run (align speed and
+            tolerance, hold gains, clearance, timeouts).
     """
 
     def __init__(
@@ -197,8 +210,13 @@ class SimSession:
         passivity: str = "off",
         session_trial: int = 1,
         spread: Spread | None = None,
+        autoconfirm: bool = True,
+        startup: StartupConfig | None = None,
     ) -> None:
         self.link, self.passivity = link, passivity
+        self.autoconfirm = autoconfirm
+        self.startup = startup or StartupConfig()
+        self._resets = 0  # the explicit resets, as the lab link counts them
         self.session_trial = session_trial
         self.spread = spread
         self._hands_built = 0  # each new operator draws its own trial-to-trial variation
@@ -215,37 +233,42 @@ class SimSession:
         self.tick_count = 0
         #: The trial state machine, judged on the slave's measured peg tip (``task.trial``).
         self.trial = Trial(TaskGeometry(self.layout))
-        #: The pair's lifecycle: ALIGN after every reset and trial start, then COUPLED.
-        self.lifecycle = SimLifecycle(
-            self.world.slave.model, self.layout, self.coupling.slave.kp, self.coupling.slave.kd
-        )
         self._pending_target: np.ndarray | None = None
         self._build(participant_seed, autopilot, self.coupling)
         self.last_states = (self.world.master.read(), self.world.slave.read())
         self.last_view = self.world.task_view()
-        self._begin_align()
+        self._release_hands()
 
     # -- set-up ----------------------------------------------------------------------
 
     def _build(self, participant_seed: int, autopilot: bool, coupling: CouplingConfig) -> None:
         """New sides and hands for ``coupling`` and the participant, at once."""
-        self._install(self._new_teleop(coupling), self._new_hands(participant_seed), autopilot)
+        self._install(self._new_pair(coupling), self._new_hands(participant_seed), autopilot)
 
-    def _new_teleop(
+    def _new_pair(
         self, coupling: CouplingConfig, link: LinkConfig | None = None, passivity: str = ""
-    ) -> Teleoperation:
-        """Both sides, for ``coupling``, on ``link`` with ``passivity`` (by default the
-        session's own; nothing of the running sides changes)."""
+    ) -> ArmPair:
+        """Both arm loops, for ``coupling``, on ``link`` with ``passivity`` (by default the
+        session's own; nothing of the running loops changes)."""
         w = self.world
-        return Teleoperation(
-            w.master.model,
-            w.slave.model,
+        pair = ArmPair.build(
+            w.master,
+            w.slave,
             coupling,
+            self.startup,
+            w.neutral_q,
             w.timestep,
-            self.layout.obstacle_centres(),
+            self.layout,
             link=link if link is not None else self.link,
             passivity=passivity or self.passivity,
+            autoconfirm=self.autoconfirm,
         )
+        for loop in pair.loops:
+            # the simulation places its arms at the neutral pose itself (at the start and
+            # at a trial's): a reset aligns from where they stand, as a real pair's does
+            # once it has been there
+            loop.reached_neutral = True
+        return pair
 
     def link_status(self) -> dict:
         """The simulated link's settings: delay and jitter [ms], loss, passivity mode."""
@@ -273,10 +296,11 @@ class SimSession:
         interactive = InteractiveHand(Hand(participant, w.master.model, w.timestep, rng))
         return _Hands(participant_seed, geometry, operator, interactive)
 
-    def _install(self, teleop: Teleoperation, hands: _Hands, autopilot: bool) -> None:
-        """Run from now on with ``teleop`` and ``hands``; the operator starts (and plans
+    def _install(self, pair: ArmPair, hands: _Hands, autopilot: bool) -> None:
+        """Run from now on with ``pair`` and ``hands``; the operator starts (and plans
         its slide) when coupling engages (``_take_hold``)."""
-        self.teleop = teleop
+        self.pair = pair
+        pair.set_layout(self.layout, self.layout_version)
         self.participant_seed = hands.participant_seed
         self.geometry, self.operator, self.interactive = (
             hands.geometry,
@@ -287,16 +311,17 @@ class SimSession:
         self.interactive.grip(self.world.master.read())
 
     def _current_coupling(self) -> CouplingConfig:
-        m = self.teleop.master
+        m = self.pair.master
         return dataclasses.replace(
             self.coupling, condition=m.condition, weights=m.weights.target, fixture=m.fixture
         )
 
     def reset(self) -> None:
-        """The operator's explicit reset, as on a real pair: the arms' errors recovered,
-        faults cleared, filters restarted, and the align phase from where the arms stand
+        """The operator's explicit reset, as on a real pair (``ArmLoop.reset``): the arms'
+        errors recovered, faults cleared, and the align phase from where the arms stand
         (they are not moved to the neutral pose; a trial's start does that, and so does a
-        reset from where the path check refuses the walk, ``SimLifecycle``). Condition,
+        reset from where the path check refuses the walk: the lab's experimenter would
+        guide the arms apart by hand, the simulation places them instead). Condition,
         weights, fixtures, obstacles and the puck stay. A trial still armed or running is
         aborted first (reason "reset"), so its end is seen and recorded; otherwise the
         trial goes idle."""
@@ -317,20 +342,21 @@ class SimSession:
             self.trial.refuse_while_live()
             link = command.link_config(self.link.seed if self.link is not None else 0)
             passivity = PassivityMode.parse(command.passivity).value
-            check_torque_delay(self.teleop.master.condition, link.delay_s, passivity)
+            check_torque_delay(self.pair.master.condition, link.delay_s, passivity)
             yield
-            teleop = self._new_teleop(self._current_coupling(), link, passivity)
+            pair = self._new_pair(self._current_coupling(), link, passivity)
             yield
-            # The sides change under arms that stand where they are: keep what is
+            # The loops change under arms that stand where they are: keep what is
             # latched, and align again, the master held, the hands off it.
-            faults = (self.teleop.master.safety.faults, self.teleop.slave.safety.faults)
+            states = self.world.master.read(), self.world.slave.read()
+            for old, new, state in zip(self.pair.loops, pair.loops, states, strict=True):
+                new.resets_seen = old.resets_seen
+                new.start_aligned(state)
+                for fault in old.safety.faults:
+                    new.latch(fault, old.reason)
             self.link, self.passivity = link, passivity
-            self.teleop = teleop
-            for side, kept in zip((teleop.master, teleop.slave), faults, strict=True):
-                for fault in kept:
-                    side.safety.latch(fault)
-            self.interactive.grip(self.world.master.read())
-            self._begin_align()
+            self._install(pair, self._current_hands(), self.autopilot)
+            self._release_hands()
             return {"link": self.link_status()}
         if isinstance(command, cmd.StartTrial):
             self._refuse_while_latched()
@@ -340,54 +366,63 @@ class SimSession:
             seed, autopilot = command.participant_seed, bool(command.autopilot)
         else:
             m, s = self.world.master.read(), self.world.slave.read()
-            check = self.lifecycle.walk_check(m.q, s.q)
+            check = self.walk_check(m.q, s.q)
             while not check.advance(CHECKS_PER_TICK):
                 yield
             # no checked walk from where they stand (e.g. the peg in the finish hole):
             # the reset places them at the neutral pose
-            homing = self.lifecycle.refused or bool(check.reason)
+            refused = any(Fault.STARTUP in loop.safety.faults for loop in self.pair.loops)
+            homing = refused or bool(check.reason)
             seed, autopilot = self.participant_seed, self.autopilot
-        yield
-        teleop = self._new_teleop(self._current_coupling())
         yield
         hands = self._new_hands(seed)
         yield
-        prepared = None
+        pair = None
         if isinstance(command, cmd.StartTrial) or homing:
-            # the align phase at the start pose, built before the arms are placed there
-            neutral = self.world.neutral_q
-            prepared = self.lifecycle.prepare(neutral, neutral)
+            pair = self._new_pair(self._current_coupling())  # filters restarted
             yield
         if isinstance(command, cmd.StartTrial):
-            self._to_start_pose(teleop, hands, autopilot, prepared=prepared)
+            assert pair is not None
+            self._to_start_pose(pair, hands, autopilot)
             return {
                 "trial_id": self.arm_trial(
                     command.max_time_s, command.max_armed_s, command.trial_id
                 )
             }
         ending = self.trial.abort(self.world.time, "reset")
-        if homing:
-            self._to_start_pose(
-                teleop, hands, autopilot, keep_faults=False, keep_trial=ending, prepared=prepared
-            )
-            return {}
-        for arm in (self.world.master, self.world.slave):
-            arm.recover()
-        self._install(teleop, hands, autopilot)
-        if not ending:
-            self.trial.clear()
-        self._begin_align()
+        self._resets += 1
+        if pair is not None:  # homing
+            self._to_start_pose(pair, hands, autopilot, keep_faults=False, keep_trial=ending)
+        else:
+            states = self.world.master.read(), self.world.slave.read()
+            for loop, state in zip(self.pair.loops, states, strict=True):
+                loop.reset(state, state.time, self._resets)
+            self._install(self.pair, hands, autopilot)
+            if not ending:
+                self.trial.clear()
+        self._release_hands()
         return {}
 
-    def _begin_align(self, prepared: PreparedAlign | None = None) -> None:
-        """ALIGN from the arms' present states (or as ``prepared`` for the pose they
-        were just placed at); the hands let go of the master."""
+    def walk_check(self, q_master: np.ndarray, q_slave: np.ndarray) -> PathCheck:
+        """The path check of the slave's align walk from ``q_slave`` to ``q_master``
+        against the layout (``control.path_check``), not yet run: a reset advances it a
+        few samples at a time (``rebuild_steps``) to see whether the arms can align from
+        where they stand."""
+        keepout = Keepout.of(self.layout, self.startup.clearance)
+        loop = self.pair.slave_loop
+        what = "align walk to the master's pose"
+        path = align_walk(q_slave, q_master)
+        return PathCheck(
+            self.world.slave.model, keepout, path, loop.joint_limits, JOINT_MARGIN, what
+        )
+
+    def _current_hands(self) -> _Hands:
+        return _Hands(self.participant_seed, self.geometry, self.operator, self.interactive)
+
+    def _release_hands(self) -> None:
+        """The hands let go of the master until coupling engages (``_take_hold``)."""
         self.world.master.clear_wrenches()
         self._pending_target = None
-        if prepared is not None:
-            self.lifecycle.begin_prepared(prepared)
-        else:
-            self.lifecycle.begin(self.world.master.read(), self.world.slave.read())
 
     def _take_hold(self, master) -> None:
         """Coupling engaged: the operator's hands take hold of the master where it is."""
@@ -410,28 +445,28 @@ class SimSession:
 
     def _to_start_pose(
         self,
-        teleop: Teleoperation,
+        pair: ArmPair,
         hands: _Hands,
         autopilot: bool,
         keep_faults: bool = True,
         keep_trial: bool = False,
-        prepared: PreparedAlign | None = None,
     ) -> None:
-        """Both arms to the neutral pose under the new ``teleop`` and ``hands`` (filters
-        restarted), trial idle (unless ``keep_trial``). The running sides' latched faults
-        are carried over unless ``keep_faults`` is False, which only a reset passes (a
-        trial's start refuses first while one is latched). ``prepared``: the align phase
-        at the neutral pose, if already built (``SimLifecycle.prepare``)."""
-        faults = (self.teleop.master.safety.faults, self.teleop.slave.safety.faults)
+        """Both arms placed at the neutral pose under the new ``pair`` (its loops find
+        nothing to move there and go on to align) and ``hands``, trial idle (unless
+        ``keep_trial``). The running loops' latched faults are carried over unless
+        ``keep_faults`` is False, which only a reset passes (a trial's start refuses
+        first while one is latched)."""
+        old = self.pair.loops
         self.world.reset()
-        self._install(teleop, hands, autopilot)
-        if keep_faults:
-            for side, kept in zip((self.teleop.master, self.teleop.slave), faults, strict=True):
-                for fault in kept:
-                    side.safety.latch(fault)
+        for before, loop in zip(old, pair.loops, strict=True):
+            loop.resets_seen = self._resets
+            if keep_faults:
+                for fault in before.safety.faults:
+                    loop.latch(fault, before.reason)
+        self._install(pair, hands, autopilot)
         if not keep_trial:
             self.trial.clear()
-        self._begin_align(prepared)
+        self._release_hands()
 
     def arm_trial(
         self, max_time_s: float = 180.0, max_armed_s: float = 60.0, trial_id: int | None = None
@@ -480,17 +515,17 @@ class SimSession:
     @property
     def latched(self) -> list[str]:
         """The faults latched on either arm (master's first); empty when none."""
-        return latched_faults(self.teleop.master.safety.faults, self.teleop.slave.safety.faults)[0]
+        return latched_faults(self.pair.master.safety.faults, self.pair.slave.safety.faults)[0]
 
     def _refuse_while_latched(self) -> None:
         """``StopLatched`` while either arm holds a latched stop: only ``Reset`` clears it."""
-        refuse_while_latched(self.teleop.master.safety.faults, self.teleop.slave.safety.faults)
+        refuse_while_latched(self.pair.master.safety.faults, self.pair.slave.safety.faults)
 
     # -- commands (between ticks) --------------------------------------------------------
 
     def apply(self, command: object) -> dict:
         """Apply one command; ``HaptwinError`` (and no change) if it is refused."""
-        master = self.teleop.master
+        master = self.pair.master
         if moves_an_arm(command):
             self._refuse_while_latched()
         if apply_design(master, command, self.link.delay_s if self.link is not None else 0.0):
@@ -510,28 +545,29 @@ class SimSession:
             case cmd.StopTrial(reason=reason):
                 self.trial.stop(self.world.time, reason)
             case cmd.EStop():
-                self.teleop.estop()
+                self.pair.estop()
                 self.trial.abort(self.world.time, "e-stop")
             case cmd.ConfirmMotion(phase=phase):
-                raise StateRefused(
-                    f"no arm waits for {phase}: the simulated arms run their start-up "
-                    "motions without a confirmation"
-                )
+                motion = Motion.parse(phase)
+                if not any([loop.confirm(motion) for loop in self.pair.loops]):
+                    waiting = self.awaiting
+                    raise StateRefused(
+                        f"no arm waits for {phase}" + (f" (waiting: {waiting})" if waiting else "")
+                    )
             case cmd.LinkOutage(seconds=seconds):
-                self.teleop.link_outage(seconds)
+                self.pair.link_outage(seconds)
             case _:
                 raise CommandRefused(f"unknown command {type(command).__name__}")
         return {}
 
     def _set_layout(self, layout: TaskLayout) -> None:
         self.world.set_obstacles(layout)
-        self.teleop.master.set_obstacles(layout.obstacle_centres())
         self.layout = layout
         self.geometry = TaskGeometry(layout)
         self.operator.geometry = self.geometry
         self.trial.set_geometry(self.geometry)
-        self.lifecycle.set_layout(layout)
         self.layout_version += 1
+        self.pair.set_layout(layout, self.layout_version)  # the slave's through the link
 
     def _set_hand_target(self, target: np.ndarray) -> None:
         if self.autopilot:
@@ -541,7 +577,7 @@ class SimSession:
             raise ConfigError(
                 "hand_target", f"{target.round(3).tolist()} is outside the master's workspace"
             )
-        if self.lifecycle.coupled:
+        if self.pair.coupled:
             self.interactive.set_target(target, self.world.time)
         else:  # the hand takes hold once the arms are coupled, then moves there
             self._pending_target = target
@@ -550,7 +586,7 @@ class SimSession:
         if on == self.autopilot:
             return
         master = self.world.master.read()
-        if not self.lifecycle.coupled:
+        if not self.pair.coupled:
             self.autopilot = on  # the hands take hold at coupling
             return
         if on:
@@ -562,27 +598,26 @@ class SimSession:
     # -- per tick ------------------------------------------------------------------------
 
     def tick(self) -> np.ndarray:
-        """One tick: read, compute both sides and the hands, command, record, step.
+        """One tick: read, step both arm loops and the hands, command, record, step.
 
         Returns the telemetry row of this tick (a view, rewritten next tick); the loop
         fills its health fields.
         """
-        w, row = self.world, self.row
+        w, row, pair = self.world, self.row, self.pair
         m, s = w.master.read(), w.slave.read()
         t = m.time
         view = w.task_view()
         hand = self.operator if self.autopilot else self.interactive
-        coupled = self.lifecycle.coupled
-        phase = int(self.lifecycle.phase)  # the phase whose law commands this tick
+        coupled = pair.coupled  # the master's law, not a start-up phase, commands it
+        phase_m, phase_s = int(pair.master_loop.phase), int(pair.slave_loop.phase)
         if coupled:
             tau_h = hand.step(m, view) if self.autopilot else hand.step(m)
             hand_force, hand_reference = hand.force, hand.reference
-            out = self.teleop.tick(m, s, t)
         else:
             tau_h, hand_force, hand_reference = _Z7, _Z3, m.ee_position
-            out = self._align_tick(m, s)
-        w.master.write(out.master.tau)
-        w.slave.write(out.slave.tau)
+        tau_m, tau_s = pair.step(m, s, t)
+        w.master.write(tau_m)
+        w.slave.write(tau_s)
         if coupled:
             # The hands push on the links they hold (τ_h = J_mᵀ w_h + J_elbowᵀ f_elbow is
             # kept as the operator's true torque): a link-side torque sensor feels them.
@@ -590,32 +625,35 @@ class SimSession:
             w.master.apply_wrench("ee", hands.wrench)
             self._elbow_wrench[:3] = hands.elbow_force
             w.master.apply_wrench(ELBOW_FRAME, self._elbow_wrench)
-        o = out.master
-        self._step_trial(t, view, out, m, s)
-
+        master = pair.master
+        o = pair.master_loop.output
+        faults_m, faults_s = master.safety.faults, pair.slave.safety.faults
+        self._step_trial(t, view, faults_m, faults_s, m, s)
+        rm, rs = pair.records
+        z7 = _Z7
         np.concatenate(
             (
                 m.q,
                 m.dq,
                 m.tau_J,
-                w.master.model.external_torque(m.q, m.tau_J),
+                rm[_R_TAU_EXT],
                 m.ee_position,
                 m.ee_rotation.ravel(),
                 s.q,
                 s.dq,
                 s.tau_J,
-                w.slave.model.external_torque(s.q, s.tau_J),
+                rs[_R_TAU_EXT],
                 s.ee_position,
                 s.ee_rotation.ravel(),
-                o.tau,
-                out.slave.tau,
-                o.real,
-                o.virtual,
-                o.mixed,
+                tau_m,
+                tau_s,
+                z7 if o is None else o.real,
+                z7 if o is None else o.virtual,
+                z7 if o is None else o.mixed,
                 tau_h,
                 hand_force,
                 hand_reference,
-                o.fixture_force,
+                _Z3 if o is None else o.fixture_force,
                 w.master.tau_ext_true,
                 w.slave.tau_ext_true,
                 w.master.tau_ext_ideal,
@@ -623,22 +661,22 @@ class SimSession:
             ),
             out=self._vectors,
         )
-        fixture = self.teleop.master.fixture
+        fixture, weights = master.fixture, master.weights
         row[_T] = t
         row[_SEGMENT] = float(self.operator.segment) if self.autopilot else -1.0
         row[_FINE] = 1.0 if self.trial.fine else 0.0
-        row[_W_REAL] = o.w_real
-        row[_W_VIRTUAL] = o.w_virtual
-        row[_MASTER_CAP] = o.cap_scale
+        row[_W_REAL] = weights.real if o is None else o.w_real
+        row[_W_VIRTUAL] = weights.virtual if o is None else o.w_virtual
+        row[_MASTER_CAP] = pair.master_loop.cap_scale
         row[_PUCK : _PUCK + 3] = view.puck
         row[_CONTACT] = w.slave_contact_force()
         row[_TICK] = self.tick_count
-        row[_CONDITION] = _CONDITION_CODE[o.condition]
+        row[_CONDITION] = _CONDITION_CODE[master.condition]
         row[_TRIAL_STATE] = int(self.trial.state)
         row[_TRIAL_ID] = self.trial.id
         row[_AUTOPILOT] = 1.0 if self.autopilot else 0.0
-        row[_FAULTS_M] = self._mask(o.faults, FAULT_BITS)
-        row[_FAULTS_S] = self._mask(out.slave.faults, FAULT_BITS)
+        row[_FAULTS_M] = self._mask(faults_m, FAULT_BITS)
+        row[_FAULTS_S] = self._mask(faults_s, FAULT_BITS)
         row[_ERRORS_M] = self._mask(m.errors, ERROR_BITS)
         row[_ERRORS_S] = self._mask(s.errors, ERROR_BITS)
         row[_FIXTURE_GAIN] = fixture.gain
@@ -647,42 +685,27 @@ class SimSession:
         row[_TAU_J_D_M] = m.tau_J_d
         row[_TRIAL_CLOCK] = self.trial.clock(t)
         row[_TAU_J_D_S] = s.tau_J_d
-        row[_PHASE_M] = row[_PHASE_S] = phase
-        row[_SATURATION] = out.slave.saturation
-        row[_SATURATION_COUNT] = self.teleop.slave.reference.count
-        self.teleop.write_link_telemetry(row)
+        row[_PHASE_M], row[_PHASE_S] = phase_m, phase_s
+        out_s = pair.slave_loop.output
+        row[_SATURATION] = 0.0 if out_s is None else out_s.saturation
+        row[_SATURATION_COUNT] = pair.slave.reference.count
+        pair.write_link_telemetry(row)
         self.last_states = (m, s)
         self.last_view = view
         w.step()
         self.tick_count += 1
-        if not coupled and self.lifecycle.coupled:
-            self.teleop.slave.start()  # its reference starts from the master's anew
+        if not coupled and pair.coupled:
             self._take_hold(m)
         return row
 
-    def _align_tick(self, m, s) -> TickResult:
-        """Both arms' commands during ALIGN (``SimLifecycle.step``), as a tick's result
-        with the channels at zero."""
-        master, slave = self.teleop.master, self.teleop.slave
-        tau_m, tau_s = self.lifecycle.step(
-            m, s, master.safety, slave.safety, self.world.timestep, master.cap
-        )
-        weights = master.weights
-        return TickResult(
-            master=MasterOutput(
-                tau=tau_m,
-                real=_Z7,
-                virtual=_Z7,
-                mixed=_Z7,
-                tau_ext_filtered=_Z7,
-                fixture_force=_Z3,
-                w_real=weights.real,
-                w_virtual=weights.virtual,
-                condition=master.condition,
-                faults=master.safety.faults,
-                cap_scale=self.lifecycle.cap_scale,
-            ),
-            slave=SlaveOutput(tau=tau_s, pd=_Z7, faults=slave.safety.faults),
+    @property
+    def awaiting(self) -> str:
+        """The start-up motions the arms wait for the console's word for ("slave: align"),
+        empty when none waits."""
+        return ", ".join(
+            f"{loop.role}: {loop.awaiting.label}"
+            for loop in self.pair.loops
+            if loop.awaiting is not Motion.NONE
         )
 
     def _mask(self, names: tuple[str, ...], table: tuple[str, ...]) -> int:
@@ -693,7 +716,7 @@ class SimSession:
             mask = self._masks[key] = bits(names, table)
         return mask
 
-    def _step_trial(self, t: float, view, out, m, s) -> None:
+    def _step_trial(self, t: float, view, faults_m, faults_s, m, s) -> None:
         """The trial's tick on the slave's measured peg tip (forward kinematics of its
         measured q, ``s.ee_position``); the puck is the simulation's. The simulated
         operator giving up aborts a running trial with its reason."""
@@ -702,8 +725,8 @@ class SimSession:
         state = trial.step(
             t,
             s.ee_position,
-            out.master.faults + m.errors,
-            out.slave.faults + s.errors,
+            faults_m + m.errors,
+            faults_s + s.errors,
             puck=view.puck,
             puck_bottom=view.puck_bottom,
         )

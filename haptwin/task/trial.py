@@ -228,8 +228,7 @@ class Trial:
         if state not in _LIVE:
             return state
         if master_faults or slave_faults:
-            names = [f"master {f}" for f in master_faults] + [f"slave {f}" for f in slave_faults]
-            self.abort(t, "fault: " + ", ".join(names))
+            self.abort(t, "fault: " + ", ".join(fault_names(master_faults, slave_faults)))
             return self.state
         if self._met < len(MILESTONES):
             self._note_milestones(t, peg_tip, puck, puck_bottom)
@@ -282,3 +281,12 @@ class Trial:
         if m["peg_at_finish_bottom"] is None and self._at_finish_bottom(peg_tip):
             m["peg_at_finish_bottom"] = t
         self._met = sum(v is not None for v in m.values())
+
+
+def fault_names(master: Sequence[str], slave: Sequence[str]) -> list[str]:
+    """The faults of both arms as "master estop", …; an arm's ``peer_fault`` is left out
+    while the other arm holds a fault of its own (that fault is the cause)."""
+    peer = "peer_fault"
+    own_m, own_s = [f for f in master if f != peer], [f for f in slave if f != peer]
+    names = [f"master {f}" for f in master if f != peer or not own_s]
+    return names + [f"slave {f}" for f in slave if f != peer or not own_m]

@@ -120,10 +120,11 @@ def test_the_log_has_one_row_per_tick_and_reproduces_the_measures(trial):
 def test_no_feedback_means_no_master_command(trial):
     _, result = trial
     columns, _ = read_log(result["log"])
-    # the master holds still with a joint PD while the slave aligns to it (the first few
-    # ticks, both arms placed at the neutral pose); the condition acts once coupled
+    # the master holds still with a joint PD through the start-up (the first few ticks,
+    # both arms placed at the neutral pose: nothing to move, the wait, the slave's align
+    # walk, the master following it into coupling); the condition acts once coupled
     coupled = columns["phase_m"] == Phase.COUPLED
-    assert coupled[0] == 0 and 0 < np.argmax(coupled) <= 5 and coupled[np.argmax(coupled) :].all()
+    assert coupled[0] == 0 and 0 < np.argmax(coupled) <= 8 and coupled[np.argmax(coupled) :].all()
     commands = np.column_stack([columns[f"tau_cmd_m_{j}"] for j in range(7)])[coupled]
     if result["condition"] == "none":
         assert not commands.any()

@@ -254,7 +254,7 @@ def test_lost_commands_seen_in_tau_J_d_latch_before_the_robot_gives_up(model):
 
 
 def test_one_reset_recovers_both_arms_while_one_of_them_runs_its_error_recovery(model):
-    from haptwin.runtime.lab_telemetry import fill_record
+    from haptwin.control.arm_record import fill_record
 
     master_driver, slave_driver = RobotClockDriver(model), RobotClockDriver(model)
     master = ArmLoop("master", master_driver, CouplingConfig(), StartupConfig(), NEUTRAL)

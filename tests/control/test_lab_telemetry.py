@@ -59,8 +59,8 @@ def test_each_arms_phase_reaches_the_row_from_its_record(loop):
 
 
 def test_saturation_of_a_real_slave_reaches_its_record_and_the_master_s_row(loop):
+    from haptwin.control.arm_record import fill_record
     from haptwin.control.arm_state import ArmState
-    from haptwin.runtime.lab_telemetry import fill_record
 
     model = ArmModel()
     slave = ArmLoop("slave", FakeDriver(model), CouplingConfig(), StartupConfig(), NEUTRAL)

@@ -35,9 +35,10 @@ def test_an_interrupted_trial_keeps_what_it_recorded(monkeypatch):
     monkeypatch.setattr(operator_module.SimulatedOperator, "step", step)
     outcome, record = run_trial(TrialSpec(condition="torque"))
     assert outcome.reason.startswith("interrupted")
-    # the ALIGN ticks first (both arms placed at the neutral pose: the walk's two path
-    # samples are checked, one per tick, and it arrives at once), then the hands' 700
-    assert record.rows == 3 + 700
+    # the start-up ticks first (both arms placed at the neutral pose: nothing to move, the
+    # wait for the other arm, the walk's two path samples checked, one per tick, its
+    # arrival at once, the master following the slave into coupling), then the hands' 700
+    assert record.rows == 7 + 700
 
 
 def test_bad_specs_are_refused():

@@ -74,7 +74,7 @@ def test_row_fields_hold_what_their_names_say(session):
     np.testing.assert_array_equal(field(row, "tau_J_d_s"), s.tau_J_d)
     assert CONDITION_CODES[int(field(row, "condition"))] == "position"
     assert field(row, "tick") == session.tick_count - 1
-    assert field(row, "fixture_distance") == session.teleop.master.fixture.distance
+    assert field(row, "fixture_distance") == session.pair.master.fixture.distance
     assert field(row, "layout_version") == session.layout_version
     assert field(row, "compute_us") == 0.0 and field(row, "missed_ticks") == 0.0
     session.apply(cmd.SetCondition("torque"))
@@ -131,7 +131,7 @@ def test_a_running_trial_is_aborted_at_its_time_limit(session):
 def test_a_fault_on_either_arm_aborts_the_trial(session):
     session.apply(cmd.StartTrial(participant_seed=0, autopilot=True))
     session.tick()
-    session.teleop.slave.safety.latch(Fault.STALE_PACKET)
+    session.pair.slave.safety.latch(Fault.STALE_PACKET)
     row = run_until(session, lambda r: state_of(r) is not TrialState.ARMED, 5)
     assert state_of(row) is TrialState.ABORTED
     assert session.trial_reason == "fault: slave stale_packet"
@@ -150,7 +150,7 @@ def test_only_a_reset_clears_a_latched_stop(session, fault):
     if fault is Fault.ESTOP:
         session.apply(cmd.EStop())
     else:  # what the control process does when the loop overruns
-        session.teleop.slave.safety.latch(fault)
+        session.pair.slave.safety.latch(fault)
     for _ in range(5):
         session.tick()
     trial_id, autopilot, seed = session.trial_id, session.autopilot, session.participant_seed
@@ -159,15 +159,15 @@ def test_only_a_reset_clears_a_latched_stop(session, fault):
         cmd.SetAutopilot(True),
         cmd.SetHandTarget(0.5, -0.3, 0.2),
     ):
-        with pytest.raises(StopLatched, match=f"{fault.value} latched .* reset first") as info:
+        with pytest.raises(StopLatched, match=f"{fault.value}.* latched .* reset first") as info:
             session.apply(command)
-        assert info.value.latched == [fault.value]
+        assert fault.value in info.value.latched
     # Nothing changed: the fault is held on its arm, no trial was armed or reseeded.
     session.tick()
-    assert fault in session.teleop.slave.safety.faults
+    assert fault in session.pair.slave.safety.faults
     assert (session.trial_id, session.autopilot) == (trial_id, autopilot)
     assert session.participant_seed == seed
-    assert session.apply(cmd.GetTrial())["latched"] == [fault.value]
+    assert fault.value in session.apply(cmd.GetTrial())["latched"]
     session.apply(cmd.SetAutopilot(False))  # switching it off moves nothing: allowed
     session.apply(cmd.Reset())
     assert session.latched == []

@@ -32,23 +32,23 @@ def test_the_sides_run_on_the_new_link_and_measure_its_delay(session):
     assert field(row, "link_delay_m") == pytest.approx(0.040)
     assert field(row, "link_delay_s") == pytest.approx(0.040)
     assert field(row, "link_loss_m") == 0.0
-    assert session.teleop.master.port is not None  # tdpa on both sides
+    assert session.pair.master.port is not None  # tdpa on both sides
     session.apply(cmd.SetLink())  # back to no delay, passivity off
     for _ in range(20):
         row = session.tick()
-    assert field(row, "link_delay_m") == 0.0 and session.teleop.master.port is None
+    assert field(row, "link_delay_m") == 0.0 and session.pair.master.port is None
 
 
 def test_a_latched_stop_stays_latched_across_a_new_link(session):
     session.apply(cmd.EStop())
     session.apply(cmd.SetLink(delay_ms=10.0))
-    assert Fault.ESTOP in session.teleop.master.safety.faults
-    assert Fault.ESTOP in session.teleop.slave.safety.faults
+    assert Fault.ESTOP in session.pair.master.safety.faults
+    assert Fault.ESTOP in session.pair.slave.safety.faults
     for _ in range(50):
         row = session.tick()
     assert np.all(np.abs(field(row, "tau_cmd_m")) < 5.0)  # still the damped stop
     session.apply(cmd.Reset())  # only a reset clears it
-    assert not session.teleop.master.safety.faults
+    assert not session.pair.master.safety.faults
     assert session.link_status()["delay_ms"] == 10.0  # the reset keeps the link
 
 
@@ -69,7 +69,7 @@ def test_a_bad_link_is_refused_when_built(values, what):
 
 def test_a_new_link_is_refused_while_a_trial_is_armed_and_nothing_changes(session):
     session.arm_trial()
-    teleop, before = session.teleop, session.link_status()
+    teleop, before = session.pair, session.link_status()
     with pytest.raises(HaptwinError, match="stop it first"):
         session.apply(cmd.SetLink(delay_ms=50.0))
-    assert session.teleop is teleop and session.link_status() == before
+    assert session.pair is teleop and session.link_status() == before

@@ -66,7 +66,7 @@ def test_saturation_shows_in_the_simulation_s_telemetry():
     session = SimSession(coupling=coupling, calibrate=False)
     for _ in range(20):  # align, then coupled
         row = session.tick()
-    assert session.lifecycle.coupled and field(row, "saturation_count_s") == 0
+    assert session.pair.coupled and field(row, "saturation_count_s") == 0
     hand = field(row, "x_m").copy()
     session.apply(cmd.SetHandTarget(*(hand + [0.0, 0.05, 0.05]).tolist()))
     bits = 0

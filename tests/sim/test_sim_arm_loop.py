@@ -1,4 +1,5 @@
-"""The simulated pair's align phase (``sim.lifecycle``), the lab's walk (``control.align``)."""
+"""The simulated pair under the one arm loop (``control.arm_loop``, ``control.lockstep``):
+start-up phases, the lab's align walk (``control.align``), confirmations and the cap."""
 
 import numpy as np
 import pytest
@@ -33,21 +34,29 @@ def phases(row):
     return Phase(int(field(row, "phase_m"))), Phase(int(field(row, "phase_s")))
 
 
-def ticks_to_couple(session, limit=6_000):
-    """Ticks with the slave in ALIGN until it is coupled; the row of the first coupled tick."""
+def ticks_to_couple(session, limit=6_000, seen=None):
+    """Ticks before the slave is coupled; the row of its first coupled tick. ``seen``
+    collects the slave's phases on the way."""
     for k in range(limit):
         row = session.tick()
-        if phases(row)[1] is not Phase.ALIGN:
+        if seen is not None:
+            seen.append(phases(row)[1])
+        if phases(row)[1] is Phase.COUPLED:
             return k, row
-        assert not np.any(field(row, "f_h"))  # the hands are off during ALIGN
+        assert not np.any(field(row, "f_h"))  # the hands are off until coupling
     raise AssertionError("the align phase did not end")
 
 
-def test_the_first_ticks_align_and_then_the_arms_are_coupled(session):
-    # Both arms are placed at the neutral pose: its path is checked (a sample per tick),
-    # and the walk has nowhere to go.
-    ticks, row = ticks_to_couple(session)
-    assert 1 <= ticks <= 5
+def test_the_first_ticks_run_the_lab_s_start_up_and_then_the_arms_are_coupled(session):
+    # Both arms are placed at the neutral pose: nothing to move there, the wait for the
+    # other arm, the align walk's path checked (a sample per tick) with nowhere to go.
+    seen = []
+    ticks, row = ticks_to_couple(session, seen=seen)
+    assert 3 <= ticks <= 8
+    order = list(dict.fromkeys(seen))
+    assert order == [Phase.TO_NEUTRAL, Phase.AT_NEUTRAL, Phase.ALIGN, Phase.COUPLED]
+    for _ in range(2):  # the master follows the slave into coupling
+        row = session.tick()
     assert phases(row) == (Phase.COUPLED, Phase.COUPLED)
     assert session.latched == []
 
@@ -68,7 +77,7 @@ def test_after_a_reset_the_slave_walks_slowly_to_a_master_that_stands_elsewhere(
     session.tick = tick
     ticks, row = ticks_to_couple(session)
     slave_q.pop()  # the coupled tick's
-    assert phases(row) == (Phase.COUPLED, Phase.COUPLED)
+    assert phases(session.tick()) == (Phase.COUPLED, Phase.COUPLED)  # the master follows
     # the reference walked 0.15 rad at the align speed (0.1 rad/s): about 1.5 s of ALIGN
     expected = 0.15 / STARTUP.align_speed / world.timestep
     assert 0.95 * expected <= ticks <= 1.3 * expected
@@ -91,13 +100,15 @@ def test_a_master_pushed_away_during_align_latches_startup_until_a_reset(session
         world.master.apply_wrench("ee", np.array([0.0, 60.0, 0.0, 0.0, 0.0, 0.0]))
     for _ in range(400):
         session.tick()
-    assert session.latched == ["startup"]
+    # the slave's walk refused the moving master; the master stops because it sees that
+    assert "startup" in session.latched and "peer_fault" in session.latched
+    assert "the master moved" in session.pair.slave_loop.reason
     assert phases(session.row) == (Phase.ALIGN, Phase.ALIGN)  # never coupled
     world.master.clear_wrenches()
     session.apply(cmd.Reset())
     assert session.latched == []
-    _, row = ticks_to_couple(session)
-    assert phases(row) == (Phase.COUPLED, Phase.COUPLED)
+    ticks_to_couple(session)
+    assert phases(session.tick()) == (Phase.COUPLED, Phase.COUPLED)
 
 
 def test_a_trial_start_places_the_arms_and_couples_after_the_align_tick(session):
@@ -105,9 +116,9 @@ def test_a_trial_start_places_the_arms_and_couples_after_the_align_tick(session)
         session.tick()
     reply = session.apply(cmd.StartTrial(participant_seed=0, autopilot=True))
     assert reply["trial_id"] == 1
-    assert phases(session.tick())[1] is Phase.ALIGN
+    assert phases(session.tick())[1] is Phase.TO_NEUTRAL  # placed there: nothing to move
     ticks, _ = ticks_to_couple(session)
-    assert ticks <= 5
+    assert ticks <= 8
     for _ in range(300):
         session.tick()
     assert np.linalg.norm(field(session.row, "f_h")) > 0  # the simulated operator holds it
@@ -120,12 +131,15 @@ def test_a_walk_through_the_start_holes_wall_is_refused_and_the_slave_holds(sess
     q_master = world.neutral_q.copy()
     q_master[0] += 0.15
     world.reset(q_master, world.neutral_q)
-    session.lifecycle.begin(world.master.read(), world.slave.read())
+    states = world.master.read(), world.slave.read()
+    for loop, state in zip(session.pair.loops, states, strict=True):
+        loop.start_aligned(state)  # no reset's check first: the loop's own refuses
     for _ in range(300):
         session.tick()
-    assert session.latched == ["startup"]
-    assert "align walk to the master's pose refused" in session.lifecycle.reason
-    assert "from the start hole block" in session.lifecycle.reason
+    assert session.latched == ["peer_fault", "startup"]  # the master stops for the slave
+    reason = session.pair.slave_loop.reason
+    assert "align walk to the master's pose refused" in reason
+    assert "from the start hole block" in reason
     np.testing.assert_allclose(field(session.row, "q_s"), world.neutral_q, atol=0.01)
     # the simulation's way out: the reset places both arms at the neutral pose
     session.apply(cmd.Reset())
@@ -144,7 +158,7 @@ def test_a_reset_with_the_peg_in_the_finish_hole_places_the_arms_at_the_start(se
     q_master = q_in.copy()
     q_master[0] += 0.05  # the master a little beside it, as after a trial
     world.reset(q_master, q_in)
-    assert "refused" in session.lifecycle.walk_refusal(q_master, q_in)
+    assert "refused" in session.walk_check(q_master, q_in).run()
     session.apply(cmd.Reset())
     assert session.latched == []
     _, row = ticks_to_couple(session)
@@ -155,35 +169,34 @@ def test_a_trial_start_changes_nothing_before_its_last_step():
     session = SimSession(autopilot=True)
     for _ in range(50):
         session.tick()
-    teleop, state, walk = session.teleop, session.trial_state, session.lifecycle.walk
+    pair, state = session.pair, session.trial_state
     steps = session.rebuild_steps(cmd.StartTrial(participant_seed=1, autopilot=True))
     taken = 0
     with pytest.raises(StopIteration) as done:
         while True:
             next(steps)
             taken += 1
-            assert session.teleop is teleop and session.trial_state == state  # not yet
-            assert session.lifecycle.walk is walk  # the prepared align is not entered yet
-            session.tick()  # the arms go on under the running sides meanwhile
-    # checks, the sides, the hands, the align at the start pose; the swap is the last step
-    assert taken == 4
-    assert session.lifecycle.walk is not walk and session.lifecycle.phase is Phase.ALIGN
+            assert session.pair is pair and session.trial_state == state  # not yet
+            session.tick()  # the arms go on under the running loops meanwhile
+    # checks, the hands, the loops; the swap is the last step
+    assert taken == 3
+    assert session.pair is not pair and session.pair.slave_loop.phase is Phase.TO_NEUTRAL
     assert done.value.value["trial_id"] == session.trial_id
-    assert session.teleop is not teleop and session.trial_state == TrialState.ARMED
+    assert session.trial_state == TrialState.ARMED
     assert session.participant_seed == 1
 
 
 def test_a_refused_or_cancelled_rebuild_changes_nothing():
     session = SimSession(autopilot=True)
     session.apply(cmd.EStop())
-    teleop = session.teleop
+    pair = session.pair
     with pytest.raises(StopLatched):  # refused at its first step
         next(session.rebuild_steps(cmd.StartTrial(participant_seed=0, autopilot=True)))
     steps = session.rebuild_steps(cmd.Reset())
     next(steps)
     next(steps)
     steps.close()  # what an E-STOP during it does
-    assert session.teleop is teleop and "estop" in session.latched
+    assert session.pair is pair and "estop" in session.latched
 
 
 def test_cap_every_phase_in_simulation_the_master_s_align_hold_passes_its_cap(session):
@@ -201,7 +214,7 @@ def test_cap_every_phase_in_simulation_the_master_s_align_hold_passes_its_cap(se
         row = session.tick()
         assert phases(row) == (Phase.ALIGN, Phase.ALIGN)
         if session.latched:  # the hold gave way: the walk to a moving master refuses
-            assert "the master moved" in session.lifecycle.reason
+            assert "the master moved" in session.pair.slave_loop.reason
             break
         tau, q = field(row, "tau_cmd_m"), field(row, "q_m")
         assert np.all(np.abs(tau) <= np.asarray(cap.tau_max) + 1e-9)
