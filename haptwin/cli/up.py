@@ -77,6 +77,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_link_options(p)
     p.add_argument(
+        "--confirm-motions",
+        action="store_true",
+        help="the simulated arms wait for the console's confirm button before each "
+        "start-up motion, as real arms do (default: the simulation confirms them itself)",
+    )
+    p.add_argument(
         "--allow-no-rt",
         action="store_true",
         help="real arms on a machine without real-time set-up (franky-sim or a rehearsal, "
@@ -193,6 +199,10 @@ def main(args: argparse.Namespace) -> int:
         if lab is not None:
             raise ConfigError("--pacing", "real arms are paced by their driver (libfranka)")
         config = dataclasses.replace(config, pacing=args.pacing)
+    if getattr(args, "confirm_motions", False):
+        if lab is not None:
+            raise ConfigError("--confirm-motions", "real arms always wait for the console's word")
+        config = dataclasses.replace(config, autoconfirm=False)
     if getattr(args, "overrun", None) is not None:
         if lab is not None:
             raise ConfigError("--overrun", "real arms' loops are watched by their driver")

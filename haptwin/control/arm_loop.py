@@ -111,6 +111,7 @@ _F_FAULTS, _F_RESETS = RECORD["faults"], RECORD["resets_seen"]
 _F_RECOVERING, _F_AWAITING = RECORD["recovering"], RECORD["awaiting"]
 _F_ENERGY, _F_LINK_DELAY = RECORD["energy_out"], RECORD["link_delay"]
 _F_LAYOUT, _F_OBSTACLES = RECORD["layout_version"], RECORD["obstacles"]
+_PHASES = {int(p): p for p in Phase}
 #: Ticks in a row over which a link slower than ``TORQUE_DELAY_LIMIT_S`` latches
 #: ``link_delay`` under joint torque coupling without passivity.
 _SLOW_LINK_TICKS = 50
@@ -151,6 +152,10 @@ class ArmLoop:
             its base, the person's side: ``Keepout.of_master``); ``None``: unchecked.
         autoconfirm: give the console's word for every start-up motion at once (the
             simulation's option: its operator needs no word that its hands are off).
+        descent: the slave's descent into the start hole (``startup.start_hole_descent``
+            for this arm's model, neutral pose, layout and start-up), when planned
+            already: the simulation plans it once for all the loops it builds;
+            ``"plan"``: planned here (its IK takes a few milliseconds).
         registered: whether ``layout``'s start hole was registered on this table
             (``task.registration``). Unregistered, a slave whose neutral pose is in the
             start hole stops at the approach pose above it (its neutral pose then) and
@@ -173,6 +178,7 @@ class ArmLoop:
         keepout: Keepout | None = None,
         registered: bool = True,
         autoconfirm: bool = False,
+        descent: VerticalDescent | None | str = "plan",
     ) -> None:
         self.role = role
         self.autoconfirm = autoconfirm
@@ -222,9 +228,12 @@ class ArmLoop:
         if layout is not None and role == "slave":
             self._keepout = Keepout.of(layout, startup.clearance)
             # a neutral pose elsewhere (a lab file's own) is reached by the approach alone
-            self._descent = start_hole_descent(
-                driver.model, self.neutral_q, layout, startup, self.joint_limits, JOINT_MARGIN
-            )
+            if descent == "plan":
+                descent = start_hole_descent(
+                    driver.model, self.neutral_q, layout, startup, self.joint_limits, JOINT_MARGIN
+                )
+            assert descent is None or isinstance(descent, VerticalDescent)
+            self._descent = descent
             if self._descent is not None and not registered:
                 # an unregistered start hole is not descended into: the approach pose
                 # above it is this arm's neutral pose (``unregistered_neutral``)
@@ -261,6 +270,9 @@ class ArmLoop:
         self._recover_wait = False
         self._sent: np.ndarray | None = None
         self._echoes = bool(getattr(driver, "echoes_commands", False))
+        self._timed = hasattr(driver, "elapsed")  # its states carry their robot time
+        self._bits_of: tuple[Fault, ...] | None = None
+        self._bits = 0
         self._slow_link_ticks = 0
 
     # -- operator words ----------------------------------------------------------------
@@ -351,7 +363,7 @@ class ArmLoop:
             self._peer_seen = True
             if self.layout is not None and peer[_F_LAYOUT] != self._layout_seen:
                 self._take_layout(peer)
-            peer_phase = Phase(int(peer[_F_PHASE]))
+            peer_phase = _PHASES[int(peer[_F_PHASE])]
             in_step = int(peer[_F_RESETS]) == self.resets_seen
             peer_stopped = (peer[_F_FAULTS] != 0 and in_step) or peer_phase is Phase.FAILED
             if peer_stopped and not self.safety.faults:  # an arm stopped already says why
@@ -676,6 +688,8 @@ class ArmLoop:
     def _elapsed(self) -> float:
         """Robot time [s] since the previous state (``dt`` at the first, or without one)."""
         self._steps += 1
+        if not self._timed:
+            return self.dt
         elapsed = getattr(self.driver, "elapsed", self.dt)
         if self._steps == 1 or not (isinstance(elapsed, float | int) and elapsed >= 0.0):
             return self.dt
@@ -796,4 +810,7 @@ class ArmLoop:
     @property
     def fault_bits(self) -> int:
         """The latched faults as a ``FAULT_BITS`` mask."""
-        return bits(self.safety.faults, FAULT_BITS)
+        faults = self.safety.faults  # the same tuple until a fault latches or clears
+        if faults is not self._bits_of:
+            self._bits_of, self._bits = faults, bits(faults, FAULT_BITS)
+        return self._bits

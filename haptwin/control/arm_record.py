@@ -24,8 +24,21 @@ ARM_MODES = tuple(ArmMode)
 
 def error_bits(errors: tuple[str, ...]) -> int:
     """``ERROR_BITS`` mask of robot errors; names outside the table count as other_error."""
-    known = [e if e in ERROR_BITS else "other_error" for e in errors]
-    return bits(known, ERROR_BITS)
+    mask = _ERROR_MASKS.get(errors)
+    if mask is None:
+        known = [e if e in ERROR_BITS else "other_error" for e in errors]
+        mask = bits(known, ERROR_BITS)
+        if len(_ERROR_MASKS) < 256:  # the few error sets an arm reports, remembered
+            _ERROR_MASKS[errors] = mask
+    return mask
+
+
+_ERROR_MASKS: dict[tuple[str, ...], int] = {}
+_MODE_INDEX = {mode: i for i, mode in enumerate(ARM_MODES)}
+#: The record's fields from ``time`` to ``tau_cmd``, adjacent, written by one concatenate.
+_HEAD = slice(RECORD["time"], RECORD["tau_cmd"].stop)
+_STATUS = slice(RECORD["faults"], RECORD["awaiting"] + 1)
+assert RECORD["awaiting"] - RECORD["faults"] == 8
 
 
 def fill_record(
@@ -33,25 +46,31 @@ def fill_record(
 ) -> np.ndarray:
     """This arm's record (RECORD_WIDTH,) for the lab link."""
     r = RECORD
-    record[r["time"]] = state.time
-    record[r["tick"]] = tick
-    record[r["phase"]] = int(loop.phase)
-    record[r["q"]] = state.q
-    record[r["dq"]] = state.dq
-    record[r["tau_J"]] = state.tau_J
-    record[r["tau_ext"]] = loop.side.model.external_torque(state.q, state.tau_J)
-    record[r["x"]] = state.ee_position
-    record[r["tau_cmd"]] = tau
+    q = state.q
+    np.concatenate(
+        (
+            (state.time, tick, int(loop.phase)),
+            q,
+            state.dq,
+            state.tau_J,
+            loop.side.model.external_torque(q, state.tau_J),
+            state.ee_position,
+            tau,
+        ),
+        out=record[_HEAD],
+    )
     record[r["tau_J_d"]] = state.tau_J_d
-    record[r["faults"]] = loop.fault_bits
-    record[r["errors"]] = error_bits(state.errors)
-    record[r["mode"]] = ARM_MODES.index(state.mode)
-    record[r["success_rate"]] = state.command_success_rate
-    record[r["resets_seen"]] = loop.resets_seen
-    record[r["rate_hz"]] = rate
-    record[r["robot_time"]] = getattr(loop.driver, "robot_time", 0.0)
-    record[r["recovering"]] = 1.0 if loop.recovering else 0.0
-    record[r["awaiting"]] = int(loop.awaiting)
+    record[_STATUS] = (
+        loop.fault_bits,
+        error_bits(state.errors),
+        _MODE_INDEX[state.mode],
+        state.command_success_rate,
+        loop.resets_seen,
+        rate,
+        getattr(loop.driver, "robot_time", 0.0),
+        1.0 if loop.recovering else 0.0,
+        int(loop.awaiting),
+    )
     if loop.noise is not None:
         record[r["noise_r"]], record[r["noise_q"]] = loop.noise.measurement, loop.noise.process
     port = loop.side.port

@@ -18,6 +18,11 @@ the 1 kHz loop waits for a compiler, and a process that runs no loop never impor
 | ``cap_scale`` | ``master_cap.cap_scale_reference`` |
 | ``clamp_and_rate_limit`` | ``limits.clamp_and_rate_limit_reference`` |
 | ``affine_update`` | ``A @ x + K @ z`` (``torque_filter.TorqueKalmanFilter.update``) |
+| ``inside`` | ``bool(np.all((lo <= q) & (q <= hi)))`` (``safety.SafetyStage.check_joints``) |
+
+The safety stage's joint check ran five ufunc calls on 7 numbers every tick of every arm
+(10 µs of the simulation's 690 µs tick here); its common case, every joint clear of its
+limits' margins, is ``inside``.
 """
 
 from __future__ import annotations
@@ -128,6 +133,15 @@ def clamp_and_rate_limit(
         v = _minimum(v, tau_last[i] + max_step)
         out[i] = _maximum(v, tau_last[i] - max_step)
     return out
+
+
+@numba.njit(numba.boolean(_VEC, _VEC, _VEC), cache=True)
+def inside(q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """True when every ``q[i]`` is within [``lo[i]``, ``hi[i]``] (a NaN is not)."""
+    for i in range(q.shape[0]):
+        if not (lo[i] <= q[i] <= hi[i]):
+            return False
+    return True
 
 
 @numba.njit(_OUT(_MAT, _VEC, _MAT, _VEC), cache=True)

@@ -33,6 +33,7 @@ from haptwin.control.link import DelayedChannel, LinkConfig, LinkStats, link_wat
 from haptwin.control.master_side import MasterSide
 from haptwin.control.passivity import PassivityMode
 from haptwin.control.slave_side import SlaveSide
+from haptwin.control.startup import VerticalDescent
 from haptwin.task.layout import TaskLayout
 
 _DELAY, _JITTER, _LOSS = RECORD["link_delay"], RECORD["link_jitter"], RECORD["link_loss"]
@@ -82,10 +83,12 @@ class ArmPair:
         link: LinkConfig | None = None,
         passivity: PassivityMode | str = PassivityMode.OFF,
         autoconfirm: bool = False,
+        descent: VerticalDescent | None | str = "plan",
     ) -> ArmPair:
         """Both loops for ``coupling`` on ``link``: the master with the layout's obstacles
         (its virtual forces, eq. 1), the slave keeping clear of the layout; with a delay,
-        each side's watchdog counts from the worst delay the link delivers."""
+        each side's watchdog counts from the worst delay the link delivers. ``descent``:
+        the slave's, when planned already (``ArmLoop``)."""
         link = link or LinkConfig()
         if link.worst_delay_s > 0:
             watchdog = link_watchdog(coupling.safety.watchdog_s, link)
@@ -96,7 +99,9 @@ class ArmPair:
             "master", master, coupling, startup, neutral_q,
             obstacles=layout.obstacle_centres(), **common,
         )  # fmt: skip
-        slave_loop = ArmLoop("slave", slave, coupling, startup, neutral_q, layout=layout, **common)
+        slave_loop = ArmLoop(
+            "slave", slave, coupling, startup, neutral_q, layout=layout, descent=descent, **common
+        )
         return cls(master_loop, slave_loop, link, dt, layout)
 
     # -- the sides -------------------------------------------------------------------

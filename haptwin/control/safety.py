@@ -144,6 +144,8 @@ class SafetyStage:
         """
         if self.joint_limits is None:
             return ""
+        if kernels().inside(q, self._near_lo, self._near_hi):  # every joint clear: the rule
+            return ""
         low = q < self._near_lo
         high = q > self._near_hi
         if not (low.any() or high.any() or not all_finite(q)):

@@ -50,6 +50,7 @@ def fill_row(
         row[_SL[f"faults_{suffix}"]] = rec[RECORD["faults"]]
         row[_SL[f"errors_{suffix}"]] = rec[RECORD["errors"]]
         row[_SL[f"phase_{suffix}"]] = rec[RECORD["phase"]]
+        row[_SL[f"awaiting_{suffix}"]] = rec[RECORD["awaiting"]]
         for name in ("delay", "jitter", "loss", "refused"):
             row[_SL[f"link_{name}_{suffix}"]] = rec[RECORD[f"link_{name}"]]
         row[_SL[f"energy_obs_{suffix}"]] = rec[RECORD["energy_obs"]]

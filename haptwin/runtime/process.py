@@ -104,6 +104,9 @@ class ProcessConfig:
         link: the simulated link between the sides (``control.link``; ``None``: none),
             changed live by ``SetLink``.
         passivity: both sides' energy accounting (``control.passivity``), likewise.
+        autoconfirm: the simulated arms' loops give themselves the word for each start-up
+            motion (the default); off, each waits for the console's confirm button, as a
+            real arm's does (``haptwin up --confirm-motions``).
     """
 
     sim: SimConfig = field(default_factory=SimConfig)
@@ -124,6 +127,7 @@ class ProcessConfig:
     overrun: str = REPORT
     link: LinkConfig | None = None
     passivity: str = "off"
+    autoconfirm: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "passivity", PassivityMode.parse(self.passivity).value)
@@ -199,6 +203,7 @@ def control_main(
         autopilot=config.autopilot,
         link=config.link,
         passivity=config.passivity,
+        autoconfirm=config.autoconfirm,
     )
     if resume is not None:
         for side in (session.pair.master, session.pair.slave):

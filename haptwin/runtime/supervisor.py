@@ -20,7 +20,7 @@ import time
 from collections.abc import Iterator
 
 from haptwin.control.ipc import commands as cmd
-from haptwin.control.ipc.lab_link import Phase
+from haptwin.control.ipc.lab_link import Motion, Phase
 from haptwin.control.ipc.layout import FAULT_BITS, field, unbits
 from haptwin.control.ipc.ring import ProcessState, TelemetryReader, TelemetryRing
 from haptwin.control.latched import StopLatched, latched_faults
@@ -72,7 +72,11 @@ def row_phases(row) -> dict[str, dict[str, str]]:
     out = {}
     for role, suffix in (("master", "m"), ("slave", "s")):
         code = int(field(row, f"phase_{suffix}"))
-        out[role] = {"phase": Phase(code).label if code in Phase._value2member_map_ else "?"}
+        motion = int(field(row, f"awaiting_{suffix}"))
+        out[role] = {
+            "phase": Phase(code).label if code in Phase._value2member_map_ else "?",
+            "awaiting": Motion(motion).label if motion in Motion._value2member_map_ else "?",
+        }
     return out
 
 

@@ -37,11 +37,13 @@ from haptwin.control.ipc.layout import (
 )
 from haptwin.control.lab_config import StartupConfig
 from haptwin.control.latched import latched_faults, moves_an_arm, refuse_while_latched
+from haptwin.control.limits import JointLimits
 from haptwin.control.link import LinkConfig
 from haptwin.control.lockstep import ArmPair
 from haptwin.control.passivity import PassivityMode, check_torque_delay
 from haptwin.control.path_check import CHECKS_PER_TICK, Keepout, PathCheck, align_walk
 from haptwin.control.safety import JOINT_MARGIN, Fault
+from haptwin.control.startup import VerticalDescent, start_hole_descent
 from haptwin.control.torque_filter import calibrate
 from haptwin.errors import ConfigError, HaptwinError, StateConflict
 from haptwin.sim.hand import ELBOW_FRAME, Hand, InteractiveHand
@@ -117,6 +119,7 @@ _TAU_J_D_M = slice(INDEX["tau_J_d_m"], INDEX["tau_J_d_m"] + 7)
 _TAU_J_D_S = slice(INDEX["tau_J_d_s"], INDEX["tau_J_d_s"] + 7)
 _TRIAL_CLOCK = INDEX["trial_clock"]
 _PHASE_M, _PHASE_S = INDEX["phase_m"], INDEX["phase_s"]
+_AWAITING_M, _AWAITING_S = INDEX["awaiting_m"], INDEX["awaiting_s"]
 _SATURATION, _SATURATION_COUNT = INDEX["saturation_s"], INDEX["saturation_count_s"]
 _R_TAU_EXT = RECORD["tau_ext"]
 _Z3, _Z7 = np.zeros(3), np.zeros(7)
@@ -217,6 +220,7 @@ class SimSession:
         self.autoconfirm = autoconfirm
         self.startup = startup or StartupConfig()
         self._resets = 0  # the explicit resets, as the lab link counts them
+        self._descent: VerticalDescent | None | str = "plan"
         self.session_trial = session_trial
         self.spread = spread
         self._hands_built = 0  # each new operator draws its own trial-to-trial variation
@@ -251,6 +255,11 @@ class SimSession:
         """Both arm loops, for ``coupling``, on ``link`` with ``passivity`` (by default the
         session's own; nothing of the running loops changes)."""
         w = self.world
+        if self._descent == "plan":  # once: the start hole does not move with obstacles
+            limits = JointLimits.of("panda")
+            self._descent = start_hole_descent(
+                w.slave.model, w.neutral_q, self.layout, self.startup, limits, JOINT_MARGIN
+            )
         pair = ArmPair.build(
             w.master,
             w.slave,
@@ -262,6 +271,7 @@ class SimSession:
             link=link if link is not None else self.link,
             passivity=passivity or self.passivity,
             autoconfirm=self.autoconfirm,
+            descent=self._descent,
         )
         for loop in pair.loops:
             # the simulation places its arms at the neutral pose itself (at the start and
@@ -686,6 +696,8 @@ class SimSession:
         row[_TRIAL_CLOCK] = self.trial.clock(t)
         row[_TAU_J_D_S] = s.tau_J_d
         row[_PHASE_M], row[_PHASE_S] = phase_m, phase_s
+        row[_AWAITING_M] = pair.master_loop.awaiting
+        row[_AWAITING_S] = pair.slave_loop.awaiting
         out_s = pair.slave_loop.output
         row[_SATURATION] = 0.0 if out_s is None else out_s.saturation
         row[_SATURATION_COUNT] = pair.slave.reference.count

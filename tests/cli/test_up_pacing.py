@@ -53,3 +53,34 @@ def test_up_with_allow_no_rt_starts_the_arms_without_real_time_and_says_so_in_re
     if missing(realtime_checks()):  # this machine is no real-time one: refused without it
         assert main(args) == 2 and len(started) == 1
         assert "real arms need a real-time machine" in capsys.readouterr().err
+
+
+def test_confirm_motions_reaches_the_simulated_loops_and_real_arms_refuse_it(
+    monkeypatch, capsys, tmp_path
+):
+    monkeypatch.setattr(up.StopOnSignals, "install", lambda self: self)  # keep pytest's
+    started = []
+
+    class Control:  # stands in for the control process: records its configuration
+        def __init__(self, config):
+            started.append(config)
+
+        def start(self):
+            raise up.Stopping("SIGTERM")  # as if stopped at once, before the console
+
+        def stop(self):
+            pass
+
+    monkeypatch.setattr(up, "ControlSupervisor", Control)
+    data = ["--data", str(tmp_path / "d"), "--token", "t"]
+    assert main(["up", *data]) == 0
+    assert main(["up", "--confirm-motions", *data]) == 0
+    assert [c.autoconfirm for c in started] == [True, False]  # the simulation's default
+    path = tmp_path / "lab.toml"
+    path.write_text(
+        '[master]\nrobot = "fr3"\naddress = "10.0.0.2"\n'
+        '[slave]\nrobot = "fr3"\naddress = "10.0.0.3"\n'
+    )
+    args = ["up", "--config", str(path), "--confirm-motions", "--allow-no-rt", *data]
+    assert main(args) == 2
+    assert "--confirm-motions" in capsys.readouterr().err

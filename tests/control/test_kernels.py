@@ -101,10 +101,24 @@ def test_the_compiled_kalman_step_equals_the_matrix_products():
     np.testing.assert_allclose(kf.state, x, rtol=1e-12, atol=1e-12)
 
 
+def test_the_compiled_joint_check_equals_the_pure_one():
+    rng = np.random.default_rng(RNG_SEED)
+    lo, hi = -np.ones(7), np.ones(7)
+    cases = [rng.uniform(-1.2, 1.2, 7) for _ in range(200)]
+    edge = np.zeros(7)
+    for value in (1.0, -1.0, 1.0 + 1e-12, np.nan, np.inf, -np.inf):
+        q = edge.copy()
+        q[3] = value
+        cases.append(q)
+    for q in cases:
+        assert kernels.inside(q, lo, hi) == bool(np.all((lo <= q) & (q <= hi))), q
+
+
 def test_each_kernel_is_compiled_for_one_signature_at_import():
     """No call in the loop waits for a compiler: the signatures are fixed, and a call with
     the loop's argument types (views, read-only cached gains) adds none."""
-    for kernel in (kernels.cap_scale, kernels.clamp_and_rate_limit, kernels.affine_update):
+    every = (kernels.cap_scale, kernels.clamp_and_rate_limit, kernels.affine_update)
+    for kernel in (*every, kernels.inside):
         assert len(kernel.signatures) == 1
     view = np.zeros((2, 7))[0]
     frozen = np.ones(7)

@@ -223,3 +223,25 @@ def test_cap_every_phase_in_simulation_the_master_s_align_hold_passes_its_cap(se
         scales.append(field(row, "master_cap"))
     world.master.clear_wrenches()
     assert min(scales) < 0.9  # the hold met the hand with no more than the cap
+
+
+def test_without_autoconfirm_the_simulated_slave_waits_for_the_console_s_word():
+    from haptwin.control.ipc.lab_link import Motion
+    from haptwin.runtime.supervisor import row_phases
+    from haptwin.sim.session import StateRefused
+
+    session = SimSession(calibrate=False, autoconfirm=False)
+    for _ in range(300):
+        row = session.tick()
+    # the slave's walk is checked and waits for the word, the master holds
+    assert phases(row) == (Phase.ALIGN, Phase.ALIGN)
+    assert field(row, "awaiting_s") == Motion.ALIGN and field(row, "awaiting_m") == 0
+    assert row_phases(row)["slave"] == {"phase": "align", "awaiting": "align"}
+    assert session.awaiting == "slave: align"
+    with pytest.raises(StateRefused, match="no arm waits for descend .*slave: align"):
+        session.apply(cmd.ConfirmMotion("descend"))
+    assert phases(session.tick()) == (Phase.ALIGN, Phase.ALIGN)  # a wrong word moves nothing
+    session.apply(cmd.ConfirmMotion("align"))
+    ticks_to_couple(session)
+    assert phases(session.tick()) == (Phase.COUPLED, Phase.COUPLED)
+    assert session.awaiting == "" and session.latched == []

@@ -86,6 +86,8 @@ FIELDS: tuple[tuple[str, int], ...] = (
     # -- the arm lifecycle (lab_link.Phase codes): connecting … align, coupled ----------
     ("phase_m", 1),
     ("phase_s", 1),
+    ("awaiting_m", 1),  # lab_link.Motion code of the start-up motion waiting for the word
+    ("awaiting_s", 1),
     # -- the slave's saturation (control.slave_saturation) ----------------------------
     ("saturation_s", 1),  # what bounded its reference this tick: 1 velocity, 2 accel., 4 contact
     ("saturation_count_s", 1),  # ticks with any of them since the process started
