@@ -111,6 +111,7 @@ _F_FAULTS, _F_RESETS = RECORD["faults"], RECORD["resets_seen"]
 _F_RECOVERING, _F_AWAITING = RECORD["recovering"], RECORD["awaiting"]
 _F_ENERGY, _F_LINK_DELAY = RECORD["energy_out"], RECORD["link_delay"]
 _F_LAYOUT, _F_OBSTACLES = RECORD["layout_version"], RECORD["obstacles"]
+_F_Q, _F_DQ, _F_TAU_EXT, _F_X = RECORD["q"], RECORD["dq"], RECORD["tau_ext"], RECORD["x"]
 _PHASES = {int(p): p for p in Phase}
 #: Ticks in a row over which a link slower than ``TORQUE_DELAY_LIMIT_S`` latches
 #: ``link_delay`` under joint torque coupling without passivity.
@@ -271,6 +272,9 @@ class ArmLoop:
         self._sent: np.ndarray | None = None
         self._echoes = bool(getattr(driver, "echoes_commands", False))
         self._timed = hasattr(driver, "elapsed")  # its states carry their robot time
+        #: The other arm's records are never written again once delivered (the lockstep
+        #: carrier's are copies of their own): its packets may view them, not copy.
+        self.private_peer = False
         self._bits_of: tuple[Fault, ...] | None = None
         self._bits = 0
         self._slow_link_ticks = 0
@@ -792,20 +796,20 @@ class ArmLoop:
     def _packet(self, peer: np.ndarray | None) -> MasterPacket | SlavePacket | None:
         if peer is None:
             return None
+        if not self.private_peer:
+            peer = peer.copy()  # the shared-memory reader's buffer is rewritten next tick
         t = float(peer[_F_TIME])
-        energy = None if self.side.port is None else peer[_F_ENERGY].copy()
+        energy = None if self.side.port is None else peer[_F_ENERGY]
         if self.role == "master":
             return SlavePacket(
                 time=t,
-                q=peer[RECORD["q"]].copy(),
-                dq=peer[RECORD["dq"]].copy(),
-                tau_ext=peer[RECORD["tau_ext"]].copy(),
-                ee_position=peer[RECORD["x"]].copy(),
+                q=peer[_F_Q],
+                dq=peer[_F_DQ],
+                tau_ext=peer[_F_TAU_EXT],
+                ee_position=peer[_F_X],
                 energy=energy,
             )
-        return MasterPacket(
-            time=t, q=peer[RECORD["q"]].copy(), dq=peer[RECORD["dq"]].copy(), energy=energy
-        )
+        return MasterPacket(time=t, q=peer[_F_Q], dq=peer[_F_DQ], energy=energy)
 
     @property
     def fault_bits(self) -> int:

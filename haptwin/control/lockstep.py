@@ -59,6 +59,8 @@ class ArmPair:
     ) -> None:
         self.master_loop, self.slave_loop = master, slave
         self.loops = (master, slave)
+        for loop in self.loops:
+            loop.private_peer = True  # each record is sent as a copy of its own
         self.link = link or LinkConfig()
         self.dt = dt
         self.to_slave: DelayedChannel[np.ndarray] = self.link.channel(dt, 0)

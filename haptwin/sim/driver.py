@@ -190,6 +190,12 @@ class SimulatedFranka:
             return
         self._command[:] = tau
 
+    def fail(self, error: str = "communication_constraints_violation") -> None:
+        """Fail as a robot whose library aborted its torque control does (a fault drill; a
+        driver that fails mid-trial): the brakes hold, ``error`` (an ``ERROR_BITS``
+        name) is reported with every state and commands are ignored until ``recover()``."""
+        self._reflex(error)
+
     def recover(self) -> None:
         """Release the brakes and clear errors; the command restarts from zero torque."""
         self._errors.clear()

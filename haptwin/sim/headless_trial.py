@@ -16,6 +16,7 @@ from haptwin.control.config import Condition, CouplingConfig
 from haptwin.control.ipc.layout import TrialState
 from haptwin.control.link import LinkConfig
 from haptwin.control.passivity import PassivityMode
+from haptwin.control.stop_ramp import StopRamp
 from haptwin.errors import ConfigError
 from haptwin.sim.operator import Status
 from haptwin.sim.participant import Spread
@@ -157,6 +158,7 @@ def run_trial(spec: TrialSpec) -> tuple[TrialOutcome, TrialRecord]:
             if not (m.ok and s.ok):
                 arm, state = ("master", m) if not m.ok else ("slave", s)
                 reason = f"{arm} reflex: {', '.join(state.errors)}"
+                _ramp_down(session, record)
                 break
             if record.rows > limit_ticks:  # counted in ticks: summed floats drift
                 reason = f"time limit of {spec.max_time:g} s in {operator.segment.label}"
@@ -188,6 +190,22 @@ def run_trial(spec: TrialSpec) -> tuple[TrialOutcome, TrialRecord]:
         arm_errors=arm_errors_digest(world.config),
     )
     return outcome, record
+
+
+def _ramp_down(session: SimSession, record: TrialRecord) -> None:
+    """An arm failed: both arms ramp to the damped stop (the e-stop latched on both
+    loops, the hands holding still) until they are at rest, as a control process that
+    ends does (``control.stop_ramp``); every tick of it is recorded."""
+    session.hold_still()
+    session.pair.estop()
+    ramp = StopRamp(0)
+    ticks = 0
+    while True:
+        record.append(session.tick())
+        ticks += 1
+        m, s = session.last_states
+        if ramp.done(ticks, m.dq, s.dq):
+            return
 
 
 def _completion_time(session: SimSession) -> float | None:

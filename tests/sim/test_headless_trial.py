@@ -71,3 +71,38 @@ def test_a_peg_that_friction_stops_part_way_down_a_hole_is_pushed_to_the_bottom(
     outcome, _ = run_trial(TrialSpec(condition="torque", seed=2, participant_seed=2))
     assert outcome.completed, outcome.reason
     assert outcome.milestones["peg_at_puck_bottom"] is not None
+
+
+def test_a_driver_that_fails_mid_trial_stops_both_arms_and_the_trial_keeps_its_rows(
+    monkeypatch,
+):
+    from haptwin.control.limits import TorqueLimits
+    from haptwin.control.stop_ramp import STOP_TICKS
+    from haptwin.sim.session import SimSession
+
+    real_tick = SimSession.tick
+    seen = {"ticks": 0, "master_dq": []}
+
+    def tick(self):
+        seen["ticks"] += 1
+        if seen["ticks"] == 3000:  # well into the trial: the slave's robot fails
+            self.world.slave.fail()
+        row = real_tick(self)
+        if seen["ticks"] > 3000:
+            seen["master_dq"].append(np.abs(self.world.master.read().dq).max())
+        return row
+
+    monkeypatch.setattr(SimSession, "tick", tick)
+    outcome, record = run_trial(TrialSpec(condition="torque", max_time=6.0))
+    assert not outcome.completed
+    # the slave's loop latches arm_fault on its robot's error; the master stops with it
+    assert outcome.reason == "slave reflex: communication_constraints_violation"
+    columns = record.columns()
+    # nothing lost, and the damped-stop ramp's ticks recorded after it
+    assert record.rows == outcome.ticks and record.rows >= 3000 + STOP_TICKS
+    faults_m = columns["faults_m"][3001:]
+    assert np.all(faults_m > 0)  # the master's peer_fault, latched, from the next tick
+    limits = np.asarray(TorqueLimits().tau_max)
+    tau = np.column_stack([columns[f"tau_cmd_m_{j}"] for j in range(7)])
+    assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= limits + 1e-9)
+    assert seen["master_dq"][-1] < 0.05  # the damped stop brought the master to rest
