@@ -24,21 +24,13 @@ import numpy as np
 from haptwin.control.design_commands import apply_design
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import ERROR_BITS, FAULT_BITS, TrialState, unbits
+from haptwin.control.ipc.refusal import CommandRefused, StateRefused
 from haptwin.control.latched import latched_faults, moves_an_arm, refuse_while_latched
 from haptwin.control.master_side import MasterSide
 from haptwin.control.model import ArmModel
-from haptwin.errors import HaptwinError, StateConflict
 from haptwin.task.layout import TaskLayout
 from haptwin.task.layout_edit import edited_layout
 from haptwin.task.trial import Trial
-
-
-class LabCommandRefused(HaptwinError):
-    """A command that real arms do not take, or that the layout refuses; nothing changed."""
-
-
-class LabStateRefused(LabCommandRefused, StateConflict):
-    """A command the arms' state does not allow yet (not coupled); nothing changed."""
 
 
 class LabCommands:
@@ -103,11 +95,11 @@ class LabCommands:
                 refuse_while_latched(self.master.safety.faults, self.peer_faults())
                 self.trial.refuse_while_live()
                 if self.slave_model is None:
-                    raise LabCommandRefused("no model of the slave: its peg tip is unknown")
+                    raise CommandRefused("no model of the slave: its peg tip is unknown")
                 if not self.coupled():
-                    raise LabStateRefused("the arms are not coupled yet; wait for coupling")
+                    raise StateRefused("the arms are not coupled yet; wait for coupling")
                 if not np.all(np.isfinite(self.peg_tip)):
-                    raise LabStateRefused("no record from the slave yet: its peg is unknown")
+                    raise StateRefused("no record from the slave yet: its peg is unknown")
                 trial_id = self.trial.arm(self.now, limit, armed, command.trial_id)
                 return {"trial_id": trial_id, "autopilot": False}
             case cmd.StopTrial(reason=reason):
@@ -115,17 +107,17 @@ class LabCommands:
             case cmd.SetHandTarget() | cmd.SetAutopilot():
                 if moves_an_arm(command):
                     refuse_while_latched(self.master.safety.faults, self.peer_faults())
-                raise LabCommandRefused(
+                raise CommandRefused(
                     f"{type(command).__name__} drives the simulated operator, which real "
                     "arms do not have"
                 )
             case cmd.SetLink():
-                raise LabCommandRefused(
+                raise CommandRefused(
                     "the link's delay, jitter, loss and passivity are the simulation's; "
                     "real arms talk over their own link"
                 )
             case _:
-                raise LabCommandRefused(f"unknown command {type(command).__name__}")
+                raise CommandRefused(f"unknown command {type(command).__name__}")
         return {}
 
     # -- the trial, per tick and on the link's words -------------------------------------

@@ -35,6 +35,7 @@ from haptwin.control.ipc.layout import (
     TrialState,
     bits,
 )
+from haptwin.control.ipc.refusal import CommandRefused, StateRefused
 from haptwin.control.lab_config import StartupConfig
 from haptwin.control.latched import latched_faults, moves_an_arm, refuse_while_latched
 from haptwin.control.limits import JointLimits
@@ -45,7 +46,7 @@ from haptwin.control.path_check import CHECKS_PER_TICK, Keepout, PathCheck, alig
 from haptwin.control.safety import JOINT_MARGIN, Fault
 from haptwin.control.startup import VerticalDescent, start_hole_descent
 from haptwin.control.torque_filter import calibrate
-from haptwin.errors import ConfigError, HaptwinError, StateConflict
+from haptwin.errors import ConfigError
 from haptwin.sim.hand import ELBOW_FRAME, Hand, InteractiveHand
 from haptwin.sim.normal_blocks import NormalBlocks
 from haptwin.sim.operator import SimulatedOperator, Status
@@ -143,14 +144,6 @@ def _run_steps(steps: Generator[None, None, dict]) -> dict:
             next(steps)
         except StopIteration as done:
             return done.value
-
-
-class CommandRefused(HaptwinError):
-    """A command that the session does not take (nothing was changed)."""
-
-
-class StateRefused(CommandRefused, StateConflict):
-    """A command that the session's state does not allow now (nothing was changed)."""
 
 
 def calibrated_coupling(world: TwinWorld, coupling: CouplingConfig) -> CouplingConfig:

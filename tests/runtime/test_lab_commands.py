@@ -8,11 +8,12 @@ from haptwin.control.config import CouplingConfig
 from haptwin.control.ik import solve_ik
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import ERROR_BITS, FAULT_BITS, TrialState, bits
+from haptwin.control.ipc.refusal import CommandRefused
 from haptwin.control.latched import StopLatched
 from haptwin.control.safety import Fault
 from haptwin.control.teleop import Teleoperation
 from haptwin.errors import HaptwinError
-from haptwin.runtime.lab_commands import LabCommandRefused, LabCommands
+from haptwin.runtime.lab_commands import LabCommands
 from haptwin.task.trial import TrialRefused
 
 
@@ -40,11 +41,11 @@ def test_refused_commands_change_nothing(lab):
     before = (lab.layout, lab.layout_version)
     with pytest.raises(HaptwinError, match="exists already"):
         lab.apply(cmd.AddObstacle(lab.layout.obstacles[0].name, 0.4, 0.1))
-    with pytest.raises(LabCommandRefused, match="real arms do not have"):
+    with pytest.raises(CommandRefused, match="real arms do not have"):
         lab.apply(cmd.SetAutopilot(True))
-    with pytest.raises(LabCommandRefused, match="real arms do not have"):
+    with pytest.raises(CommandRefused, match="real arms do not have"):
         lab.apply(cmd.SetHandTarget(0.5, -0.3, 0.2))
-    with pytest.raises(LabCommandRefused, match="real arms talk over their own link"):
+    with pytest.raises(CommandRefused, match="real arms talk over their own link"):
         lab.apply(cmd.SetLink(delay_ms=50.0))
     assert (lab.layout, lab.layout_version) == before
 
@@ -81,7 +82,7 @@ def test_a_latched_stop_on_either_arm_is_named_before_anything_else(world):
     assert info.value.latched == ["estop", "peer_fault"]
     assert "the master and the slave" in str(info.value)
     assert lab.apply(cmd.GetTrial())["latched"] == ["estop", "peer_fault"]
-    with pytest.raises(LabCommandRefused, match="real arms do not have"):
+    with pytest.raises(CommandRefused, match="real arms do not have"):
         lab.apply(cmd.SetAutopilot(False))  # nothing to refuse for the stop's sake
 
 
@@ -195,14 +196,14 @@ def test_the_consoles_words_end_a_lab_trial_with_their_reason(bench):
 
 def test_a_lab_trial_waits_for_coupling_and_for_the_slave(bench, world):
     lab, q, _, coupled = bench
-    with pytest.raises(LabCommandRefused, match="no record from the slave yet"):
+    with pytest.raises(CommandRefused, match="no record from the slave yet"):
         lab.apply(cmd.StartTrial())
     lab.step_trial(0.0, (), None)  # still no record
-    with pytest.raises(LabCommandRefused, match="no record from the slave yet"):
+    with pytest.raises(CommandRefused, match="no record from the slave yet"):
         lab.apply(cmd.StartTrial())
     lab.step_trial(0.001, (), q["start"])
     coupled[0] = False
-    with pytest.raises(LabCommandRefused, match="not coupled yet"):
+    with pytest.raises(CommandRefused, match="not coupled yet"):
         lab.apply(cmd.StartTrial())
     coupled[0] = True
     lab.apply(cmd.StartTrial())
@@ -214,7 +215,7 @@ def test_a_lab_trial_waits_for_coupling_and_for_the_slave(bench, world):
         lab.apply(cmd.StopTrial())
     unmodelled = LabCommands(lab.master, world.layout)
     unmodelled.step_trial(0.0, (), q["start"])
-    with pytest.raises(LabCommandRefused, match="no model of the slave"):
+    with pytest.raises(CommandRefused, match="no model of the slave"):
         unmodelled.apply(cmd.StartTrial())
 
 

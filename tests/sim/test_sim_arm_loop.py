@@ -227,8 +227,8 @@ def test_cap_every_phase_in_simulation_the_master_s_align_hold_passes_its_cap(se
 
 def test_without_autoconfirm_the_simulated_slave_waits_for_the_console_s_word():
     from haptwin.control.ipc.lab_link import Motion
+    from haptwin.control.ipc.refusal import StateRefused
     from haptwin.runtime.supervisor import row_phases
-    from haptwin.sim.session import StateRefused
 
     session = SimSession(calibrate=False, autoconfirm=False)
     for _ in range(300):
