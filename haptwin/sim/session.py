@@ -209,6 +209,10 @@ class SimSession:
         autoconfirm: bool = True,
         startup: StartupConfig | None = None,
     ) -> None:
+        coupling = coupling or CouplingConfig()
+        # torque coupling over a slow link needs passivity: refused here, before anything
+        # runs, as the arm loops latch link_delay at run time (ArmLoop)
+        check_torque_delay(coupling.condition, link.delay_s if link else 0.0, passivity)
         self.link, self.passivity = link, passivity
         self.autoconfirm = autoconfirm
         self.startup = startup or StartupConfig()

@@ -9,6 +9,7 @@ import pytest
 from haptwin.control.config import CouplingConfig
 from haptwin.control.link import LinkConfig
 from haptwin.control.teleop import Teleoperation
+from haptwin.errors import ConfigError
 from haptwin.sim.world import SimConfig, TwinWorld
 
 SHOVE_N, SHOVE_S = 8.0, 0.3  # operator's shove on the master's end effector, +y
@@ -87,9 +88,10 @@ def test_with_passivity_both_arms_come_to_rest_and_no_port_generates_energy(runs
 
 
 @pytest.mark.slow
-def test_the_two_layer_tanks_keep_the_task_stable_where_the_delayed_coupling_is_not():
+def test_over_a_200_ms_link_torque_coupling_needs_passivity_and_the_tanks_complete_the_task():
     """The whole headless task under joint torque coupling over a 200 ms one-way link:
-    without passivity the master's arm stops on a joint velocity violation; over the
+    without passivity it is refused before anything runs, naming passivity (the arm loops
+    would latch ``link_delay``; the sides alone go unstable, the test above); over the
     two-layer tanks the task completes and no port's tank runs dry (H ≥ H_low ≥ 0)."""
     from haptwin.sim.headless_trial import TrialSpec, run_trial
 
@@ -104,8 +106,8 @@ def test_the_two_layer_tanks_keep_the_task_stable_where_the_delayed_coupling_is_
         )
         return run_trial(spec)
 
-    unstable, _ = trial("off")
-    assert not unstable.completed and "joint_velocity_violation" in unstable.reason
+    with pytest.raises(ConfigError, match="passivity"):
+        trial("off")
     stable, record = trial("two-layer")
     assert stable.completed, stable.reason
     columns = record.columns()
