@@ -16,6 +16,8 @@ the 1 kHz loop waits for a compiler, and a process that runs no loop never impor
 | kernel | pure definition |
 |---|---|
 | ``cap_scale`` | ``master_cap.cap_scale_reference`` |
+| ``handle_force_norm`` | ``np.linalg.norm(master_cap.handle_force(…))`` |
+| ``slave_bounds`` | ``slave_saturation.bounds_reference`` |
 | ``clamp_and_rate_limit`` | ``limits.clamp_and_rate_limit_reference`` |
 | ``affine_update`` | ``A @ x + K @ z`` (``torque_filter.TorqueKalmanFilter.update``) |
 | ``inside`` | ``bool(np.all((lo <= q) & (q <= hi)))`` (``safety.SafetyStage.check_joints``) |
@@ -39,16 +41,56 @@ _MAT = numba.types.Array(numba.float64, 2, "A", readonly=True)
 _OUT = numba.float64[::1]
 
 
+@numba.njit(numba.float64(_VEC, _MAT, numba.float64), cache=True)
+def handle_force_norm(tau: np.ndarray, jacobian: np.ndarray, lam2: float) -> float:
+    """‖``master_cap.handle_force(tau, jacobian)``‖ [N]: the force part of the wrench w
+    that solves (J Jᵀ + λ² I) w = J τ, by Gaussian elimination with partial pivoting
+    (what ``np.linalg.solve``'s LAPACK ``gesv`` does); ``inf`` for a singular system."""
+    n = tau.shape[0]
+    m = jacobian.shape[0]
+    system = np.empty((m, m + 1))
+    for r in range(m):
+        for c in range(m):
+            acc = 0.0
+            for k in range(n):
+                acc += jacobian[r, k] * jacobian[c, k]
+            system[r, c] = acc
+        system[r, r] += lam2
+        acc = 0.0
+        for k in range(n):
+            acc += jacobian[r, k] * tau[k]
+        system[r, m] = acc
+    for col in range(m):
+        pivot = col
+        for r in range(col + 1, m):
+            if abs(system[r, col]) > abs(system[pivot, col]):
+                pivot = r
+        if system[pivot, col] == 0.0:
+            return math.inf
+        if pivot != col:
+            for c in range(m + 1):
+                system[col, c], system[pivot, c] = system[pivot, c], system[col, c]
+        for r in range(col + 1, m):
+            f = system[r, col] / system[col, col]
+            for c in range(col, m + 1):
+                system[r, c] -= f * system[col, c]
+    wrench = np.empty(m)
+    for r in range(m - 1, -1, -1):
+        acc = system[r, m]
+        for c in range(r + 1, m):
+            acc -= system[r, c] * wrench[c]
+        wrench[r] = acc / system[r, r]
+    return math.sqrt(wrench[0] ** 2 + wrench[1] ** 2 + wrench[2] ** 2)
+
+
 @numba.njit(numba.float64(_VEC, _MAT, _VEC, numba.float64, numba.float64), cache=True)
 def cap_scale(
     tau: np.ndarray, jacobian: np.ndarray, tau_max: np.ndarray, force_max: float, lam2: float
 ) -> float:
     """The scale s ∈ [0, 1] of ``master_cap.cap_master_torque``: the largest s with every
-    |s τ_i| ≤ ``tau_max``_i and the handle force of s τ ≤ ``force_max`` [N]; 1 for a
-    non-finite or zero ``tau``, 0 for a Jacobian that bounds nothing.
-
-    The handle force solves (J Jᵀ + λ² I) w = J τ by Gaussian elimination with partial
-    pivoting (what ``np.linalg.solve``'s LAPACK ``gesv`` does) and takes ‖w_{1:3}‖.
+    |s τ_i| ≤ ``tau_max``_i and the handle force of s τ (``handle_force_norm``) ≤
+    ``force_max`` [N]; 1 for a non-finite or zero ``tau``, 0 for a Jacobian that bounds
+    nothing.
     """
     n = tau.shape[0]
     biggest = 0.0
@@ -63,44 +105,7 @@ def cap_scale(
         a = abs(tau[i])
         if a > tau_max[i]:
             scale = min(scale, tau_max[i] / a)
-    m = jacobian.shape[0]
-    system = np.empty((m, m + 1))
-    for r in range(m):
-        for c in range(m):
-            acc = 0.0
-            for k in range(n):
-                acc += jacobian[r, k] * jacobian[c, k]
-            system[r, c] = acc
-        system[r, r] += lam2
-        acc = 0.0
-        for k in range(n):
-            acc += jacobian[r, k] * tau[k]
-        system[r, m] = acc
-    singular = False
-    for col in range(m):
-        pivot = col
-        for r in range(col + 1, m):
-            if abs(system[r, col]) > abs(system[pivot, col]):
-                pivot = r
-        if system[pivot, col] == 0.0:
-            singular = True
-            break
-        if pivot != col:
-            for c in range(m + 1):
-                system[col, c], system[pivot, c] = system[pivot, c], system[col, c]
-        for r in range(col + 1, m):
-            f = system[r, col] / system[col, col]
-            for c in range(col, m + 1):
-                system[r, c] -= f * system[col, c]
-    force = math.inf
-    if not singular:
-        wrench = np.empty(m)
-        for r in range(m - 1, -1, -1):
-            acc = system[r, m]
-            for c in range(r + 1, m):
-                acc -= system[r, c] * wrench[c]
-            wrench[r] = acc / system[r, r]
-        force = math.sqrt(wrench[0] ** 2 + wrench[1] ** 2 + wrench[2] ** 2)
+    force = handle_force_norm(tau, jacobian, lam2)
     if not math.isfinite(force):
         return 0.0
     if force * scale > force_max:
@@ -156,3 +161,53 @@ def affine_update(a: np.ndarray, x: np.ndarray, k: np.ndarray, z: np.ndarray) ->
             acc += k[r, c] * z[c]
         out[r] = acc
     return out
+
+
+@numba.njit(
+    numba.int64(
+        numba.float64[:, ::1],
+        _VEC,
+        _VEC,
+        _VEC,
+        _VEC,
+        numba.float64,
+        numba.boolean,
+        _VEC,
+        _VEC,
+        _VEC,
+        _VEC,
+        numba.float64,
+        numba.float64,
+    ),
+    cache=True,
+)
+def slave_bounds(
+    out: np.ndarray,
+    q_ref: np.ndarray,
+    q_master: np.ndarray,
+    dq_master: np.ndarray,
+    packet_dq: np.ndarray,
+    h: float,
+    new: bool,
+    dq_lo: np.ndarray,
+    dq_hi: np.ndarray,
+    ddq_lo: np.ndarray,
+    ddq_hi: np.ndarray,
+    shift: float,
+    k: float,
+) -> int:
+    """``slave_saturation.bounds_reference``: writes the ramped bounds q̇_max and q̈_max
+    into ``out`` (2, 7) and returns the master's breach bits (1 velocity, 2
+    acceleration)."""
+    bits = 0
+    for i in range(q_ref.shape[0]):
+        r = math.tanh(k * (abs(q_ref[i] - q_master[i]) - shift))
+        dq_max = 0.5 * (dq_hi[i] + dq_lo[i] - (dq_hi[i] - dq_lo[i]) * r)
+        ddq_max = 0.5 * (ddq_hi[i] + ddq_lo[i] - (ddq_hi[i] - ddq_lo[i]) * r)
+        out[0, i] = dq_max
+        out[1, i] = ddq_max
+        if abs(dq_master[i]) > dq_max:
+            bits |= 1
+        if new and abs(dq_master[i] - packet_dq[i]) > ddq_max * h:
+            bits |= 2
+    return bits

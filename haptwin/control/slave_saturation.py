@@ -45,11 +45,13 @@ robot stops it.
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from haptwin.control.master_cap import handle_force
+from haptwin.control.compiled import kernels
+from haptwin.control.master_cap import _REGULARISATION
 from haptwin.errors import ConfigError
 
 #: Largest gap [rad] between the saturated reference and the master's at which the
@@ -132,6 +134,47 @@ def saturate_and_limit(
     return np.clip(x_last + np.clip(x - x_last, -step, step), -x_max, x_max)
 
 
+def bounds_reference(
+    q_ref: np.ndarray,
+    q_master: np.ndarray,
+    dq_master: np.ndarray,
+    packet_dq: np.ndarray,
+    h: float,
+    new: bool,
+    config: SaturationConfig,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """(q̇_max, q̈_max, breach bits) of one tick, in numpy: the law as it reads.
+
+    The bounds are ``ramp``ed by the deviation |q_ref − q_m|; the bits say whether the
+    master's reference breaks them (``Saturation.VELOCITY``: some |q̇_m| > q̇_max;
+    ``Saturation.ACCELERATION``: on a new packet, some |q̇_m − q̇_m,prev| > q̈_max · h).
+    ``SlaveReference`` runs its compiled twin, ``kernels.slave_bounds``, which equals
+    this (``tests/control/test_kernels.py``).
+    """
+    c = config
+    deviation = np.abs(q_ref - q_master)
+    dq_max = ramp(
+        deviation,
+        np.asarray(c.dq_max_lower),
+        np.asarray(c.dq_max_upper),
+        c.ramp_shift,
+        c.ramp_increase,
+    )
+    ddq_max = ramp(
+        deviation,
+        np.asarray(c.ddq_max_lower),
+        np.asarray(c.ddq_max_upper),
+        c.ramp_shift,
+        c.ramp_increase,
+    )
+    bits = Saturation.NONE
+    if np.any(np.abs(dq_master) > dq_max):
+        bits |= Saturation.VELOCITY
+    if new and np.any(np.abs(dq_master - packet_dq) > ddq_max * h):
+        bits |= Saturation.ACCELERATION
+    return dq_max, ddq_max, int(bits)
+
+
 @dataclass
 class SlaveReference:
     """The slave's saturated reference, one ``step`` per tick.
@@ -149,6 +192,8 @@ class SlaveReference:
         self._dq_lo, self._dq_hi = np.asarray(c.dq_max_lower), np.asarray(c.dq_max_upper)
         self._ddq_lo, self._ddq_hi = np.asarray(c.ddq_max_lower), np.asarray(c.ddq_max_upper)
         self._gain = np.asarray(c.drift_gain)
+        self._bounds = np.zeros((2, 7))
+        kernels()  # loaded before any tick (``control.compiled``)
         #: Steps at which something bounded the reference, since construction.
         self.count = 0
         self.reset()
@@ -184,7 +229,7 @@ class SlaveReference:
             jacobian: the slave's end-effector Jacobian (6, 7), rows [linear; angular].
         """
         c, dt = self.config, self.dt
-        flags = Saturation.NONE
+        flags = 0
         new = packet_time != self._packet_time
         if self.q is None:
             self.q, self.dq = np.array(q_master, dtype=float), np.array(dq_master, dtype=float)
@@ -192,20 +237,30 @@ class SlaveReference:
         h = dt if self._packet_time is None or not new else max(packet_time - self._packet_time, dt)
         if new:
             self._packet_time = packet_time
-        deviation = np.abs(self.q - q_master)
-        dq_max = ramp(deviation, self._dq_lo, self._dq_hi, c.ramp_shift, c.ramp_increase)
-        ddq_max = ramp(deviation, self._ddq_lo, self._ddq_hi, c.ramp_shift, c.ramp_increase)
+        breach = kernels().slave_bounds(
+            self._bounds,
+            self.q,
+            q_master,
+            dq_master,
+            self._packet_dq,
+            h,
+            new,
+            self._dq_lo,
+            self._dq_hi,
+            self._ddq_lo,
+            self._ddq_hi,
+            c.ramp_shift,
+            c.ramp_increase,
+        )
+        dq_max, ddq_max = self._bounds[0], self._bounds[1]
         if not self.saturated:
-            too_fast = np.abs(dq_master) > dq_max
-            too_sudden = np.abs(dq_master - self._packet_dq) > ddq_max * h if new else False
-            if np.any(too_fast) or np.any(too_sudden):
+            if breach:
                 self.saturated = True
-                flags |= Saturation.VELOCITY if np.any(too_fast) else Saturation.NONE
-                flags |= Saturation.ACCELERATION if np.any(too_sudden) else Saturation.NONE
+                flags |= breach
             else:
                 self.q[:], self.dq[:] = q_master, dq_master
         if new:
-            self._packet_dq = np.array(dq_master, dtype=float)
+            self._packet_dq[:] = dq_master
         if self.saturated:
             wanted = dq_master + self._gain * (q_master - self.q)
             rated = np.clip(wanted, self.dq - ddq_max * dt, self.dq + ddq_max * dt)
@@ -219,18 +274,15 @@ class SlaveReference:
             caught_up = np.all(np.abs(self.q - q_master) < CATCH_UP)
             if caught_up and np.all(np.abs(self.dq - dq_master) <= ddq_max * dt):
                 self.saturated = False
-        try:
-            force = float(np.linalg.norm(handle_force(tau_ext, jacobian)))
-        except np.linalg.LinAlgError:
-            force = 0.0
-        self.contact_force = force if np.isfinite(force) else 0.0
+        force = kernels().handle_force_norm(tau_ext, jacobian, _REGULARISATION)
+        self.contact_force = force if math.isfinite(force) else 0.0
         if self.contact_force > c.contact_force_max:
             scale = c.contact_force_max / self.contact_force
             self.q = q + scale * (self.q - q)
             self.dq = scale * self.dq
             self.saturated = True
             flags |= Saturation.CONTACT
-        self.flags = flags
+        self.flags = Saturation(flags) if flags else Saturation.NONE
         if flags:
             self.count += 1
         return self.q, self.dq

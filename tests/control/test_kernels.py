@@ -16,8 +16,10 @@ from haptwin.control.master_cap import (
     MasterCap,
     cap_master_torque,
     cap_scale_reference,
+    handle_force,
 )
 from haptwin.control.model import ArmModel
+from haptwin.control.slave_saturation import SaturationConfig, bounds_reference
 from haptwin.control.torque_filter import TorqueKalmanFilter
 
 RNG_SEED = 18
@@ -114,11 +116,60 @@ def test_the_compiled_joint_check_equals_the_pure_one():
         assert kernels.inside(q, lo, hi) == bool(np.all((lo <= q) & (q <= hi))), q
 
 
+def test_the_compiled_handle_force_equals_the_least_squares_solve(jacobians):
+    rng = np.random.default_rng(RNG_SEED)
+    for jacobian in jacobians:
+        for size in (0.0, 0.1, 5.0, 80.0):
+            tau = rng.standard_normal(7) * size
+            pure = float(np.linalg.norm(handle_force(tau, jacobian)))
+            fast = kernels.handle_force_norm(tau, jacobian, _REGULARISATION)
+            assert fast == pytest.approx(pure, rel=1e-9, abs=1e-9), (tau, jacobian)
+    # a system with no lever at all is singular without the regularisation: inf, not a raise
+    assert kernels.handle_force_norm(np.ones(7), np.zeros((6, 7)), 0.0) == np.inf
+
+
+def test_the_compiled_slave_bounds_equal_the_pure_ones():
+    rng = np.random.default_rng(RNG_SEED)
+    config = SaturationConfig()
+    c = config
+    limits = [
+        np.asarray(v) for v in (c.dq_max_lower, c.dq_max_upper, c.ddq_max_lower, c.ddq_max_upper)
+    ]
+    bits_seen = set()
+    out = np.zeros((2, 7))
+    for _ in range(400):
+        q_ref = rng.uniform(-2, 2, 7)
+        q_master = q_ref + rng.standard_normal(7) * rng.choice([1e-3, 0.1, 0.5])
+        dq_master = rng.standard_normal(7) * rng.choice([0.1, 1.0, 3.0])
+        packet_dq = dq_master + rng.standard_normal(7) * rng.choice([1e-4, 1e-2])
+        h, new = float(rng.choice([0.001, 0.004])), bool(rng.integers(2))
+        dq_max, ddq_max, bits = bounds_reference(
+            q_ref, q_master, dq_master, packet_dq, h, new, config
+        )
+        fast = kernels.slave_bounds(
+            out,
+            q_ref,
+            q_master,
+            dq_master,
+            packet_dq,
+            h,
+            new,
+            *limits,
+            c.ramp_shift,
+            c.ramp_increase,
+        )
+        assert fast == bits
+        np.testing.assert_allclose(out[0], dq_max, rtol=1e-12)
+        np.testing.assert_allclose(out[1], ddq_max, rtol=1e-12)
+        bits_seen.add(bits)
+    assert bits_seen == {0, 1, 2, 3}  # no breach, either breach and both were compared
+
+
 def test_each_kernel_is_compiled_for_one_signature_at_import():
     """No call in the loop waits for a compiler: the signatures are fixed, and a call with
     the loop's argument types (views, read-only cached gains) adds none."""
     every = (kernels.cap_scale, kernels.clamp_and_rate_limit, kernels.affine_update)
-    for kernel in (*every, kernels.inside):
+    for kernel in (*every, kernels.inside, kernels.handle_force_norm, kernels.slave_bounds):
         assert len(kernel.signatures) == 1
     view = np.zeros((2, 7))[0]
     frozen = np.ones(7)
