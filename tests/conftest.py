@@ -7,6 +7,7 @@ import pytest
 
 from haptwin.sim.sensor import SensorConfig
 from haptwin.sim.world import SimConfig, TwinWorld
+from tests.xdist_phases import ALONE, PhasedScheduling
 
 
 @pytest.fixture(scope="module")
@@ -27,18 +28,28 @@ def rng() -> np.random.Generator:
     return np.random.default_rng(1234)
 
 
-# Tests that need the machine's real time or a fixed resource (franky-sim serves at fixed
-# loopback addresses, the network-namespace test names its namespaces, the browser tests
-# drive Chromium against a live control process) run in one xdist group: one worker runs
-# them one after another while the other worker takes the simulation tests. Every other
-# module is a group of its own: its tests run in order on one worker, and its
-# module-scoped fixtures (worlds, live control processes) are built once.
-SERIAL_MARKERS = ("fci", "netns", "browser")
+# Tests that need the machine to themselves (real-time timing checks, franky-sim at fixed
+# loopback addresses, network namespaces, the chaos suite) form the xdist group
+# ``ALONE``, which one worker runs after every other test has run
+# (``tests/xdist_phases.py``). The browser tests are one group (one console and one
+# Chromium at a time). Every other module is a group of its own: its tests run in order
+# on one worker, and its module-scoped fixtures (worlds) are built once.
+ALONE_MARKERS = ("alone", "fci", "netns", "chaos")
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     for item in items:
-        if any(item.get_closest_marker(name) for name in SERIAL_MARKERS):
-            item.add_marker(pytest.mark.xdist_group("realtime"))
+        if any(item.get_closest_marker(name) for name in ALONE_MARKERS):
+            item.add_marker(pytest.mark.xdist_group(ALONE))
+        elif item.get_closest_marker("browser"):
+            item.add_marker(pytest.mark.xdist_group("browser"))
         else:
             item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_make_scheduler(config: pytest.Config, log):
+    """``--dist loadgroup`` in two phases: in parallel, then ``ALONE`` on one worker."""
+    if config.getvalue("dist") == "loadgroup":
+        return PhasedScheduling(config, log)
+    return None

@@ -17,6 +17,10 @@ from haptwin.control.ipc.layout import FAULT_BITS, field, unbits
 from haptwin.control.ipc.ring import TelemetryReader
 from tests.server.stop_paths import Console, assert_damped_stop_ramp, attach, wait_exited
 
+# Runs alone, after the other tests (tests/xdist_phases.py):
+# a live console's heartbeat and stop signals: late beside another test (server_lost).
+pytestmark = pytest.mark.alone
+
 
 def _group(sig):
     return lambda console: os.killpg(console.proc.pid, sig)

@@ -14,6 +14,10 @@ from haptwin.control.ipc.net_peer import NetPeer
 from haptwin.errors import ConfigError
 from tests.ports import free_port
 
+# Runs alone, after the other tests (tests/xdist_phases.py):
+# a recorded 1 kHz Zenoh stream must keep its count.
+pytestmark = pytest.mark.alone
+
 KEY = bytes(range(32))
 
 

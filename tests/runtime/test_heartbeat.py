@@ -7,8 +7,14 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from haptwin.control.ipc.ring import TelemetryRing
 from haptwin.runtime.heartbeat import BEAT_S, HeartbeatProcess
+
+# Runs alone, after the other tests (tests/xdist_phases.py):
+# the heartbeat's timing while the console's thread is starved.
+pytestmark = pytest.mark.alone
 
 
 def _fresh(ring: TelemetryRing, within: float = 5.0) -> bool:

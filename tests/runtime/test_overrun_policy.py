@@ -18,6 +18,10 @@ from haptwin.runtime.config_file import load_config
 from haptwin.runtime.process import ProcessConfig
 from haptwin.runtime.supervisor import ControlSupervisor
 
+# Runs alone, after the other tests (tests/xdist_phases.py):
+# counts late ticks that it causes itself.
+pytestmark = pytest.mark.alone
+
 
 def _faults(row) -> set[str]:
     return set(unbits(field(row, "faults_m"), FAULT_BITS)) | set(

@@ -783,66 +783,20 @@ def test_the_3d_scene_follows_an_obstacle_moved_through_the_api(page, console):
     assert moved > 3 * idle + 50  # the obstacle, its gizmo and its fixture shell moved
 
 
-def _rates(page, seconds: float) -> tuple[float, float]:
-    """The page's animation frames and stream messages per second over ``seconds``."""
-    before = page.evaluate("({...window.haptwinStats, now: performance.now()})")
-    page.wait_for_timeout(int(seconds * 1000))
-    after = page.evaluate("({...window.haptwinStats, now: performance.now()})")
-    span = (after["now"] - before["now"]) / 1000
-    return (
-        (after["frames"] - before["frames"]) / span,
-        (after["messages"] - before["messages"]) / span,
-    )
-
-
-def _click_latency_ms(page, timeout_ms: float = 120_000) -> float | None:
-    """From a click on a condition button to the stream showing it active [ms]; ``None``
-    if the page did not take the click within ``timeout_ms``."""
-    from playwright.sync_api import TimeoutError as PlaywrightTimeout
-
-    now = page.evaluate("document.querySelector('#condition button.active').dataset.c")
-    other = "position" if now != "position" else "torque"
-    start = time.monotonic()
-    try:
-        page.click(f"#condition button[data-c='{other}']", timeout=timeout_ms)
-        page.wait_for_selector(f"#condition button.active[data-c='{other}']", timeout=timeout_ms)
-    except PlaywrightTimeout:
-        return None
-    return round(1000 * (time.monotonic() - start))
-
-
-def test_frame_and_stream_rates_with_the_view_on_and_off(page):
-    """Prints the page's frame rate, the stream rate it receives and a click's latency,
-    with the 3D view in its own process (framed from the partner loopback name), the
-    same view framed from the page's own origin (sharing its renderer), and off; the
-    three one after the other on the same machine state (printed, not asserted: the
-    machine is shared)."""
+def test_the_view_is_framed_from_its_own_process_or_from_the_page_s_origin(page):
+    """``haptwin.view-site`` = ``same`` frames the 3D view from the page's own origin
+    (sharing its renderer), else from the partner loopback name, in its own process; the
+    stream keeps arriving either way. (Frame and stream rates and a click's latency in
+    the three states: ``python bench/browser_rates.py --json``.)"""
     page.wait_for_selector("#connection.ok")
-    out = {}
-    for state in ("off", "own_process", "same_origin"):
-        site = "same" if state == "same_origin" else ""
+    for site, origin in (("same", "http://127.0.0.1"), ("", "http://localhost")):
         page.evaluate(f"localStorage.setItem('haptwin.view-site', '{site}')")
         page.set_checked("#view_on", False)
-        if state != "off":
-            page.set_checked("#view_on", True)
-            same = state == "same_origin"
-            assert page.get_attribute("#view", "src").startswith(
-                "http://127.0.0.1" if same else "http://localhost"
-            )
-        # Long enough for the view's scene to load and draw; the figures are printed,
-        # not asserted (haptwin bench's numbers are the ones to quote).
-        page.wait_for_timeout(2000 if state == "off" else 8000)
-        fps, hz = _rates(page, 5.0)
-        out[state] = {
-            "frames_per_s": round(fps, 1),
-            "stream_per_s": round(hz, 1),
-            "click_to_shown_ms": _click_latency_ms(page),
-        }
-        print(f"BROWSER_RATES {state} {json.dumps(out[state])}", flush=True)
+        page.set_checked("#view_on", True)
+        assert page.get_attribute("#view", "src").startswith(origin)
+        before = page.evaluate("window.haptwinStats.messages")
+        page.wait_for_function(f"window.haptwinStats.messages > {before}")
     page.evaluate("localStorage.removeItem('haptwin.view-site')")
-    page.set_checked("#view_on", True)
-    print("BROWSER_RATES " + json.dumps(out))
-    assert all(out[s]["stream_per_s"] > 0 for s in out)
 
 
 def test_plots_update_with_axes_and_units(page):
