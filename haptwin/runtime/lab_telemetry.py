@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from haptwin.control.arm_loop import ArmLoop
-from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH
+from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH, ROW_FIELDS
 from haptwin.control.ipc.layout import (
     CONDITION_CODES,
     FIELDS,
@@ -43,21 +43,9 @@ def fill_row(
     for rec, suffix in ((own, mine), (peer, theirs)):
         if rec is None:
             continue
-        for name in ("q", "dq", "tau_J", "tau_ext", "x"):
-            row[_SL[f"{name}_{suffix}"]] = rec[RECORD[name]]
-        row[_SL[f"tau_cmd_{suffix}"]] = rec[RECORD["tau_cmd"]]
-        row[_SL[f"tau_J_d_{suffix}"]] = rec[RECORD["tau_J_d"]]
-        row[_SL[f"faults_{suffix}"]] = rec[RECORD["faults"]]
-        row[_SL[f"errors_{suffix}"]] = rec[RECORD["errors"]]
-        row[_SL[f"phase_{suffix}"]] = rec[RECORD["phase"]]
-        row[_SL[f"awaiting_{suffix}"]] = rec[RECORD["awaiting"]]
-        for name in ("delay", "jitter", "loss", "refused"):
-            row[_SL[f"link_{name}_{suffix}"]] = rec[RECORD[f"link_{name}"]]
-        row[_SL[f"energy_obs_{suffix}"]] = rec[RECORD["energy_obs"]]
-        row[_SL[f"energy_diss_{suffix}"]] = rec[RECORD["energy_diss"]]
-        if suffix == "s":
-            row[_SL["saturation_s"]] = rec[RECORD["saturation"]]
-            row[_SL["saturation_count_s"]] = rec[RECORD["saturation_count"]]
+        for name, arms in ROW_FIELDS.items():
+            if suffix in arms:
+                row[_SL[f"{name}_{suffix}"]] = rec[RECORD[name]]
     master = loop.side if isinstance(loop.side, MasterSide) else None
     out = loop.output if isinstance(loop.output, MasterOutput) else None
     if master is not None:

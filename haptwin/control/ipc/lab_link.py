@@ -74,6 +74,19 @@ RECORD_FIELDS: tuple[tuple[str, int], ...] = (
     ("obstacles", obstacle_record.WIDTH),
 )
 RECORD_WIDTH = sum(w for _, w in RECORD_FIELDS)
+#: The record's fields that each arm's columns of the telemetry row and of a trial's
+#: Parquet log carry, by the arms that have them: ``<name>_m`` and ``<name>_s``, of the
+#: record's width (``ipc.layout.FIELDS`` takes its widths from here, and
+#: ``runtime.lab_telemetry.fill_row`` copies them).
+ROW_FIELDS: dict[str, tuple[str, ...]] = {
+    **dict.fromkeys(
+        ("q", "dq", "tau_J", "tau_ext", "x", "tau_cmd", "faults", "errors", "phase"),
+        ("m", "s"),
+    ),
+    **dict.fromkeys(("awaiting", "tau_J_d", "energy_obs", "energy_diss"), ("m", "s")),
+    **dict.fromkeys(("link_delay", "link_jitter", "link_loss", "link_refused"), ("m", "s")),
+    **dict.fromkeys(("saturation", "saturation_count"), ("s",)),
+}
 _starts = np.cumsum([0] + [w for _, w in RECORD_FIELDS]).tolist()
 #: Where each record field is: an index for a scalar, a slice for a vector.
 RECORD: dict[str, int | slice] = {

@@ -9,28 +9,39 @@ from __future__ import annotations
 
 import numpy as np
 
+from haptwin.control.ipc.lab_link import RECORD_FIELDS, ROW_FIELDS
 from haptwin.control.safety import Fault
 from haptwin.task.trial_state import TrialState as TrialState
+
+_RECORD_WIDTHS = dict(RECORD_FIELDS)
+
+
+def _arm(name: str, suffix: str) -> tuple[str, int]:
+    """The row field ``<name>_<suffix>`` of a lab-link record field (``lab_link.ROW_FIELDS``),
+    of the record's width: the field is declared once, in ``lab_link.RECORD_FIELDS``."""
+    assert suffix in ROW_FIELDS[name], (name, suffix)
+    return f"{name}_{suffix}", _RECORD_WIDTHS[name]
+
 
 #: (name, width) of every quantity, in row order.
 FIELDS: tuple[tuple[str, int], ...] = (
     ("t", 1),  # simulated (or robot) time [s]
     ("segment", 1),  # task_plan.Segment of the simulated operator, -1 when none
     ("fine", 1),  # 1 in a fine-manipulation region, 0 in the gross one
-    ("q_m", 7),
-    ("dq_m", 7),
-    ("tau_J_m", 7),
-    ("tau_ext_m", 7),
-    ("x_m", 3),
+    _arm("q", "m"),
+    _arm("dq", "m"),
+    _arm("tau_J", "m"),
+    _arm("tau_ext", "m"),
+    _arm("x", "m"),
     ("R_m", 9),  # master end-effector orientation, rotation matrix row by row
-    ("q_s", 7),
-    ("dq_s", 7),
-    ("tau_J_s", 7),
-    ("tau_ext_s", 7),
-    ("x_s", 3),
+    _arm("q", "s"),
+    _arm("dq", "s"),
+    _arm("tau_J", "s"),
+    _arm("tau_ext", "s"),
+    _arm("x", "s"),
     ("R_s", 9),  # slave end-effector orientation, rotation matrix row by row
-    ("tau_cmd_m", 7),  # command sent to the master, after safety [N·m]
-    ("tau_cmd_s", 7),  # command sent to the slave, after safety [N·m]
+    _arm("tau_cmd", "m"),  # command sent to the master, after safety [N·m]
+    _arm("tau_cmd", "s"),  # command sent to the slave, after safety [N·m]
     ("tau_real", 7),  # master real channel [N·m]
     ("tau_virtual", 7),  # master virtual channel [N·m]
     ("tau_mixed", 7),  # weighted sum before safety [N·m]
@@ -53,10 +64,10 @@ FIELDS: tuple[tuple[str, int], ...] = (
     ("trial_state", 1),  # TrialState code
     ("trial_id", 1),  # id of the current (or last) trial, 0 before the first
     ("autopilot", 1),  # 1 when the simulated operator drives the master
-    ("faults_m", 1),
-    ("faults_s", 1),  # bit masks of latched safety faults (FAULT_BITS)
-    ("errors_m", 1),
-    ("errors_s", 1),  # bit masks of arm errors (ERROR_BITS)
+    _arm("faults", "m"),
+    _arm("faults", "s"),  # bit masks of latched safety faults (FAULT_BITS)
+    _arm("errors", "m"),
+    _arm("errors", "s"),  # bit masks of arm errors (ERROR_BITS)
     ("fixture_gain", 1),
     ("fixture_distance", 1),  # [N], [m]
     ("layout_version", 1),  # bumped at each obstacle change
@@ -66,31 +77,31 @@ FIELDS: tuple[tuple[str, int], ...] = (
     ("missed_ticks", 1),  # deadlines skipped entirely, since start
     ("master_cap", 1),  # factor the master cap scaled its rendered torque by, 1 when not biting
     # -- the link as each receiver measured it (control.link.LinkStats) -----------------
-    ("link_delay_m", 1),  # one-way delay of the latest slave → master arrival [s]
-    ("link_jitter_m", 1),  # its interarrival jitter [s]
-    ("link_loss_m", 1),  # fraction of slave → master packets lost
-    ("link_delay_s", 1),  # the same for master → slave, measured at the slave
-    ("link_jitter_s", 1),
-    ("link_loss_s", 1),
-    ("link_refused_m", 4),  # network link messages the master's end refused, by LINK_REFUSALS
-    ("link_refused_s", 4),  # the same at the slave's end (counts since its process started)
+    _arm("link_delay", "m"),  # one-way delay of the latest slave → master arrival [s]
+    _arm("link_jitter", "m"),  # its interarrival jitter [s]
+    _arm("link_loss", "m"),  # fraction of slave → master packets lost
+    _arm("link_delay", "s"),  # the same for master → slave, measured at the slave
+    _arm("link_jitter", "s"),
+    _arm("link_loss", "s"),
+    _arm("link_refused", "m"),  # network link messages the master's end refused, by LINK_REFUSALS
+    _arm("link_refused", "s"),  # the same at the slave's end (counts since its process started)
     # -- passivity per joint (control.passivity): zeros when off ------------------------
-    ("energy_obs_m", 7),  # master port's observed energy [J] (TDPA: W; two-layer: tank level)
-    ("energy_obs_s", 7),  # slave port's observed energy [J]
-    ("energy_diss_m", 7),  # energy the master's passivity controller dissipated so far [J]
-    ("energy_diss_s", 7),  # the same on the slave [J]
+    _arm("energy_obs", "m"),  # master port's observed energy [J] (TDPA: W; two-layer: tank level)
+    _arm("energy_obs", "s"),  # slave port's observed energy [J]
+    _arm("energy_diss", "m"),  # energy the master's passivity controller dissipated so far [J]
+    _arm("energy_diss", "s"),  # the same on the slave [J]
     # -- the robot's echo (ArmState.tau_J_d): the last command it received -------------
-    ("tau_J_d_m", 7),  # [N·m]; its rate limit's reference (tau_cmd_m is what we sent)
-    ("tau_J_d_s", 7),  # the same for the slave
+    _arm("tau_J_d", "m"),  # [N·m]; its rate limit's reference (tau_cmd_m is what we sent)
+    _arm("tau_J_d", "s"),  # the same for the slave
     ("trial_clock", 1),  # time on the trial's clock [s] (Trial.clock), 0 before it runs
     # -- the arm lifecycle (lab_link.Phase codes): connecting … align, coupled ----------
-    ("phase_m", 1),
-    ("phase_s", 1),
-    ("awaiting_m", 1),  # lab_link.Motion code of the start-up motion waiting for the word
-    ("awaiting_s", 1),
+    _arm("phase", "m"),
+    _arm("phase", "s"),
+    _arm("awaiting", "m"),  # lab_link.Motion code of the start-up motion waiting for the word
+    _arm("awaiting", "s"),
     # -- the slave's saturation (control.slave_saturation) ----------------------------
-    ("saturation_s", 1),  # what bounded its reference this tick: 1 velocity, 2 accel., 4 contact
-    ("saturation_count_s", 1),  # ticks with any of them since the process started
+    _arm("saturation", "s"),  # what bounded its reference: 1 velocity, 2 accel., 4 contact
+    _arm("saturation_count", "s"),  # ticks with any of them since the process started
 )
 
 CONDITION_CODES = ("none", "position", "torque")
