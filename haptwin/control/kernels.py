@@ -165,45 +165,31 @@ def affine_update(a: np.ndarray, x: np.ndarray, k: np.ndarray, z: np.ndarray) ->
 
 @numba.njit(
     numba.int64(
-        numba.float64[:, ::1],
-        _VEC,
-        _VEC,
-        _VEC,
-        _VEC,
-        numba.float64,
-        numba.boolean,
-        _VEC,
-        _VEC,
-        _VEC,
-        _VEC,
-        numba.float64,
-        numba.float64,
+        numba.float64[:, ::1], numba.float64, numba.boolean, _VEC, _VEC, _VEC, _VEC, _MAT,
+        numba.float64, numba.float64,
     ),
     cache=True,
-)
+)  # fmt: skip
 def slave_bounds(
     out: np.ndarray,
+    h: float,
+    new: bool,
     q_ref: np.ndarray,
     q_master: np.ndarray,
     dq_master: np.ndarray,
     packet_dq: np.ndarray,
-    h: float,
-    new: bool,
-    dq_lo: np.ndarray,
-    dq_hi: np.ndarray,
-    ddq_lo: np.ndarray,
-    ddq_hi: np.ndarray,
+    limits: np.ndarray,
     shift: float,
     k: float,
 ) -> int:
     """``slave_saturation.bounds_reference``: writes the ramped bounds q̇_max and q̈_max
     into ``out`` (2, 7) and returns the master's breach bits (1 velocity, 2
-    acceleration)."""
+    acceleration). ``limits`` (4, 7): q̇_max lower, upper, q̈_max lower, upper."""
     bits = 0
     for i in range(q_ref.shape[0]):
         r = math.tanh(k * (abs(q_ref[i] - q_master[i]) - shift))
-        dq_max = 0.5 * (dq_hi[i] + dq_lo[i] - (dq_hi[i] - dq_lo[i]) * r)
-        ddq_max = 0.5 * (ddq_hi[i] + ddq_lo[i] - (ddq_hi[i] - ddq_lo[i]) * r)
+        dq_max = 0.5 * (limits[1, i] + limits[0, i] - (limits[1, i] - limits[0, i]) * r)
+        ddq_max = 0.5 * (limits[3, i] + limits[2, i] - (limits[3, i] - limits[2, i]) * r)
         out[0, i] = dq_max
         out[1, i] = ddq_max
         if abs(dq_master[i]) > dq_max:

@@ -153,19 +153,9 @@ def bounds_reference(
     """
     c = config
     deviation = np.abs(q_ref - q_master)
-    dq_max = ramp(
-        deviation,
-        np.asarray(c.dq_max_lower),
-        np.asarray(c.dq_max_upper),
-        c.ramp_shift,
-        c.ramp_increase,
-    )
-    ddq_max = ramp(
-        deviation,
-        np.asarray(c.ddq_max_lower),
-        np.asarray(c.ddq_max_upper),
-        c.ramp_shift,
-        c.ramp_increase,
+    dq_max, ddq_max = (
+        ramp(deviation, np.asarray(low), np.asarray(high), c.ramp_shift, c.ramp_increase)
+        for low, high in ((c.dq_max_lower, c.dq_max_upper), (c.ddq_max_lower, c.ddq_max_upper))
     )
     bits = Saturation.NONE
     if np.any(np.abs(dq_master) > dq_max):
@@ -193,6 +183,7 @@ class SlaveReference:
         self._ddq_lo, self._ddq_hi = np.asarray(c.ddq_max_lower), np.asarray(c.ddq_max_upper)
         self._gain = np.asarray(c.drift_gain)
         self._bounds = np.zeros((2, 7))
+        self._limits = np.array([self._dq_lo, self._dq_hi, self._ddq_lo, self._ddq_hi])
         kernels()  # loaded before any tick (``control.compiled``)
         #: Steps at which something bounded the reference, since construction.
         self.count = 0
@@ -238,20 +229,9 @@ class SlaveReference:
         if new:
             self._packet_time = packet_time
         breach = kernels().slave_bounds(
-            self._bounds,
-            self.q,
-            q_master,
-            dq_master,
-            self._packet_dq,
-            h,
-            new,
-            self._dq_lo,
-            self._dq_hi,
-            self._ddq_lo,
-            self._ddq_hi,
-            c.ramp_shift,
-            c.ramp_increase,
-        )
+            self._bounds, h, new, self.q, q_master, dq_master, self._packet_dq, self._limits,
+            c.ramp_shift, c.ramp_increase,
+        )  # fmt: skip
         dq_max, ddq_max = self._bounds[0], self._bounds[1]
         if not self.saturated:
             if breach:

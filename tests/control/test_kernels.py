@@ -132,9 +132,7 @@ def test_the_compiled_slave_bounds_equal_the_pure_ones():
     rng = np.random.default_rng(RNG_SEED)
     config = SaturationConfig()
     c = config
-    limits = [
-        np.asarray(v) for v in (c.dq_max_lower, c.dq_max_upper, c.ddq_max_lower, c.ddq_max_upper)
-    ]
+    limits = np.array([c.dq_max_lower, c.dq_max_upper, c.ddq_max_lower, c.ddq_max_upper])
     bits_seen = set()
     out = np.zeros((2, 7))
     for _ in range(400):
@@ -148,13 +146,13 @@ def test_the_compiled_slave_bounds_equal_the_pure_ones():
         )
         fast = kernels.slave_bounds(
             out,
+            h,
+            new,
             q_ref,
             q_master,
             dq_master,
             packet_dq,
-            h,
-            new,
-            *limits,
+            limits,
             c.ramp_shift,
             c.ramp_increase,
         )
