@@ -37,14 +37,24 @@ def rng() -> np.random.Generator:
 ALONE_MARKERS = ("alone", "fci", "netns", "chaos")
 
 
+def _group(item: pytest.Item) -> str:
+    if any(item.get_closest_marker(name) for name in ALONE_MARKERS):
+        return ALONE
+    return "browser" if item.get_closest_marker("browser") else item.nodeid.split("::")[0]
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    # A module runs whole in one group (its module fixtures built once): the group of its
+    # most demanding test (ALONE, then browser, then the module's own).
+    rank = {ALONE: 0, "browser": 1}
+    modules: dict[str, str] = {}
     for item in items:
-        if any(item.get_closest_marker(name) for name in ALONE_MARKERS):
-            item.add_marker(pytest.mark.xdist_group(ALONE))
-        elif item.get_closest_marker("browser"):
-            item.add_marker(pytest.mark.xdist_group("browser"))
-        else:
-            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+        module, group = item.nodeid.split("::")[0], _group(item)
+        if rank.get(group, 2) < rank.get(modules.get(module, module), 2):
+            modules[module] = group
+    for item in items:
+        module = item.nodeid.split("::")[0]
+        item.add_marker(pytest.mark.xdist_group(modules.get(module, module)))
 
 
 @pytest.hookimpl(optionalhook=True)
