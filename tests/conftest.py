@@ -29,29 +29,28 @@ def rng() -> np.random.Generator:
 
 
 # Tests that need the machine to themselves (real-time timing checks, franky-sim at fixed
-# loopback addresses, network namespaces, the chaos suite) form the xdist group
-# ``ALONE``, which one worker runs after every other test has run
-# (``tests/xdist_phases.py``). The browser tests are one group (one console and one
-# Chromium at a time). Every other module is a group of its own: its tests run in order
-# on one worker, and its module-scoped fixtures (worlds) are built once.
-ALONE_MARKERS = ("alone", "fci", "netns", "chaos")
+# loopback addresses, network namespaces, the chaos suite, and the browser tests, whose
+# live console and software-rendering Chromium take 1.5 cores and run 2.5 times slower
+# beside another test) form the xdist group ``ALONE``, which one worker runs after every
+# other test has run (``tests/xdist_phases.py``). Every other module is a group of its
+# own: its tests run in order on one worker, and its module-scoped fixtures (worlds) are
+# built once.
+ALONE_MARKERS = ("alone", "fci", "netns", "chaos", "browser")
 
 
 def _group(item: pytest.Item) -> str:
     if any(item.get_closest_marker(name) for name in ALONE_MARKERS):
         return ALONE
-    return "browser" if item.get_closest_marker("browser") else item.nodeid.split("::")[0]
+    return item.nodeid.split("::")[0]
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    # A module runs whole in one group (its module fixtures built once): the group of its
-    # most demanding test (ALONE, then browser, then the module's own).
-    rank = {ALONE: 0, "browser": 1}
+    # A module runs whole in one group (its module fixtures built once): ALONE if any of
+    # its tests is.
     modules: dict[str, str] = {}
     for item in items:
-        module, group = item.nodeid.split("::")[0], _group(item)
-        if rank.get(group, 2) < rank.get(modules.get(module, module), 2):
-            modules[module] = group
+        if _group(item) == ALONE:
+            modules[item.nodeid.split("::")[0]] = ALONE
     for item in items:
         module = item.nodeid.split("::")[0]
         item.add_marker(pytest.mark.xdist_group(modules.get(module, module)))

@@ -2,22 +2,21 @@
 
 Most tests run the simulation in pytest's own process, on one core: two workers run
 two of them at once. The rest need the machine to themselves: a live control process
-paced at 1 kHz with its console (a heartbeat, stop signals, recorded streams), Chromium
-drawing the 3D view in software, franky-sim at fixed loopback addresses, two network
-namespaces. Each of those already keeps both cores busy, and beside another test they
-run late and fail (a console heartbeat missed, ``server_lost``; a recorded stream short
-of its count).
+paced at 1 kHz whose timing they check (a heartbeat, stop signals, recorded streams),
+Chromium drawing the 3D view in software beside a live console (1.5 cores: beside
+another test the browser tests ran 2.5 times slower), franky-sim at fixed loopback
+addresses, two network namespaces. Beside another test they run late and fail (a
+console heartbeat missed, ``server_lost``; a recorded stream short of its count).
 
 So the scheduler (``--dist loadgroup``, which ``tests/conftest.py`` sets up) runs the
 suite in two phases:
 
 1. **parallel**: every module is a work unit of its own (its tests in order on one
-   worker, its module fixtures built once), and so are the browser tests together
-   (one console and one Chromium at a time: they wait on a page, not on the clock),
-   longest first by ``module_seconds.json``, so the phase ends on short modules;
-2. **alone**: the ``ALONE`` group (the tests marked ``alone``, ``fci``, ``netns`` or
-   ``chaos``) starts once every other worker has finished and shut down, and runs on
-   the one worker left, as it would in a serial run.
+   worker, its module fixtures built once), longest first by ``module_seconds.json``,
+   so the phase ends on short modules;
+2. **alone**: the ``ALONE`` group (every module with a test marked ``alone``,
+   ``browser``, ``fci``, ``netns`` or ``chaos``) starts once every other worker has
+   finished and shut down, and runs on the one worker left, as in a serial run.
 
 ``module_seconds.json`` holds each module's time in a serial run (``pytest
 --durations=0``: ``python -m tests.xdist_phases LOG`` rewrites it from that log); a
