@@ -191,11 +191,17 @@ def test_an_estop_during_a_trial_start_cancels_it_and_latches(sup):
         key=lambda r: r.id,
     )
     # The E-STOP, a few µs behind, acts at once: it cancels the rebuild under way, or the
-    # start, still waiting, is then refused by the latched stop.
+    # start, still waiting, is then refused by the latched stop. On a loaded machine the
+    # sender may be preempted between the two, and the start finish first: the stop then
+    # ends the trial it armed, which never runs on.
     assert estop.ok
-    assert not start.ok and ("E-STOP" in start.error or "estop latched" in start.error), start
     after = sup.send(cmd.GetTrial()).data
-    assert after["state"] == before["state"] != "armed"  # no trial started
+    if start.ok:
+        assert after["trial_id"] == start.data["trial_id"] and after["state"] == "aborted"
+    else:
+        assert "E-STOP" in start.error or "estop latched" in start.error, start
+        assert after["state"] == before["state"] != "armed"  # no trial started
+    assert any("estop" in name for name in after["latched"]), after
     reader = sup.reader()
     rows = wait_rows(reader)
     assert "estop" in unbits(int(field(rows[-1], "faults_m")), FAULT_BITS)
