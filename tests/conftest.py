@@ -28,14 +28,14 @@ def rng() -> np.random.Generator:
     return np.random.default_rng(1234)
 
 
-# Tests that need the machine to themselves (real-time timing checks, franky-sim at fixed
-# loopback addresses, network namespaces, the chaos suite, and the browser tests, whose
-# live console and software-rendering Chromium take 1.5 cores and run 2.5 times slower
-# beside another test) form the xdist group ``ALONE``, which one worker runs after every
-# other test has run (``tests/xdist_phases.py``). Every other module is a group of its
-# own: its tests run in order on one worker, and its module-scoped fixtures (worlds) are
-# built once.
-ALONE_MARKERS = ("alone", "fci", "netns", "chaos", "browser")
+# Tests that need the machine to themselves form the xdist group ``ALONE``, which one
+# worker runs after every other test has run (``tests/xdist_phases.py``): real-time timing
+# checks, franky-sim at fixed loopback addresses, network namespaces, tests/chaos/
+# (kills, stream load), and the browser tests, whose live console and software-rendering
+# Chromium take 1.5 cores and ran 2.5 times slower beside another test. Every other module
+# is a group of its own: its tests run in order on one worker, and its module-scoped
+# fixtures (worlds) are built once.
+ALONE_MARKERS = ("alone", "fci", "netns", "browser")
 
 
 def _group(item: pytest.Item) -> str:

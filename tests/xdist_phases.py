@@ -15,7 +15,7 @@ suite in two phases:
    worker, its module fixtures built once), longest first by ``module_seconds.json``,
    so the phase ends on short modules;
 2. **alone**: the ``ALONE`` group (every module with a test marked ``alone``,
-   ``browser``, ``fci``, ``netns`` or ``chaos``) starts once every other worker has
+   ``browser``, ``fci`` or ``netns``) starts once every other worker has
    finished and shut down, and runs on the one worker left, as in a serial run.
 
 ``module_seconds.json`` holds each module's time in a serial run (``pytest

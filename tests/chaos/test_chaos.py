@@ -33,7 +33,7 @@ from haptwin.server.app import create_app
 from haptwin.server.routes.stream import FULL
 from haptwin.study.trial_log import read_log
 
-pytestmark = [pytest.mark.chaos, pytest.mark.slow]
+pytestmark = [pytest.mark.chaos, pytest.mark.slow, pytest.mark.alone]
 
 TOKEN = "chaos-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}

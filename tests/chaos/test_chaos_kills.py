@@ -21,7 +21,7 @@ from tests.chaos.test_chaos import SEED, poll
 from tests.server.console_proc import UpProcess
 from tests.server.test_study_restart import check_after_restart, study_with_participant
 
-pytestmark = [pytest.mark.chaos, pytest.mark.slow]
+pytestmark = [pytest.mark.chaos, pytest.mark.slow, pytest.mark.alone]
 
 
 @pytest.mark.parametrize("victim", ["console", "control process"])
