@@ -96,6 +96,18 @@ def test_every_package_imports_only_the_layers_below_it():
     assert not upward, "\n".join(upward)
 
 
+def test_the_product_imports_no_test_code_and_asks_for_no_test_runner():
+    """Test-only drivers (a scripted hand, lost commands) live in ``tests/helpers`` and
+    reach an arm process only through a test's Python (``ArmProcessConfig.wrap``)."""
+    found = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        if any(m == "tests" or m.startswith("tests.") for m in imported_modules(path)):
+            found.append(f"{path.relative_to(ROOT)} imports tests")
+        if "PYTEST_CURRENT_TEST" in path.read_text():
+            found.append(f"{path.relative_to(ROOT)} looks for a test runner")
+    assert not found, "\n".join(found)
+
+
 def test_no_module_imports_in_a_circle():
     graph = _haptwin_imports()
     cycles, state = [], {}

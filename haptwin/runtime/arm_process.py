@@ -34,6 +34,7 @@ import dataclasses
 import gc
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 
@@ -44,14 +45,14 @@ from haptwin.control.arm_record import fill_record, write_layout
 from haptwin.control.arm_state import ArmMode, ArmState
 from haptwin.control.config import CouplingConfig
 from haptwin.control.console_watch import ConsoleWatch
+from haptwin.control.drivers.base import ArmDriver
 from haptwin.control.drivers.errors import DriverError
 from haptwin.control.drivers.factory import make_driver
 from haptwin.control.drivers.grasp import open_hand
 from haptwin.control.drivers.libfranka_state import CLOCK_STOPPED
-from haptwin.control.dropped_commands import DroppingDriver, drops_from_env
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH, LabLink, Phase
-from haptwin.control.ipc.layout import FAULT_BITS, INDEX, WIDTH, unbits
+from haptwin.control.ipc.layout import FAULT_BITS, INDEX, WIDTH, TrialState, unbits
 from haptwin.control.ipc.net_peer import NetPeer
 from haptwin.control.ipc.refusal import refusal
 from haptwin.control.ipc.ring import ProcessState, TelemetryRing
@@ -60,7 +61,6 @@ from haptwin.control.limits import JointLimits
 from haptwin.control.model import ArmModel
 from haptwin.control.path_check import master_keepout
 from haptwin.control.safety import JOINT_MARGIN, Fault
-from haptwin.control.scripted_hand import ScriptedHandDriver, script_from_env
 from haptwin.control.startup import measure_at_rest, unregistered_neutral
 from haptwin.control.stop_ramp import STOP_TICKS, StopRamp
 from haptwin.errors import HaptwinError
@@ -74,6 +74,20 @@ from haptwin.runtime.stop_signals import StopSignals
 EXIT_STARTUP_FAILED = 3
 
 
+@dataclass
+class LoopView:
+    """What a driver's wrapper (``ArmProcessConfig.wrap``) may see of its arm's loop: the
+    trial's state (the master's console runs the trials) and whether the arm is coupled
+    with nothing latched. The arm process fills it in once its loop exists."""
+
+    trial: Callable[[], TrialState] = lambda: TrialState.IDLE
+    coupled: Callable[[], bool] = lambda: False
+
+
+#: Wraps an arm's driver: ``wrap(role, driver, view)`` gives the driver the loop drives.
+DriverWrap = Callable[[str, ArmDriver, LoopView], ArmDriver]
+
+
 @dataclass(frozen=True)
 class ArmProcessConfig:
     """What one arm process needs: its role, the lab and the coupling (``process``)."""
@@ -83,6 +97,10 @@ class ArmProcessConfig:
     process: ProcessConfig
     #: the network link's key (``runtime.link_key``), with ``lab.link`` only
     link_key: bytes = b""
+    #: put around the arm's driver once its start-up checks are done (a test's scripted
+    #: hand or lost commands, ``tests.helpers.arm_wraps``), or ``None``. Only Python can
+    #: set it (``LabSupervisor``'s ``wrap``): no lab file, flag or request names one.
+    wrap: DriverWrap | None = None
 
     def coupling(self) -> CouplingConfig:
         """The coupling, its watchdog counted from the network link's longest delay."""
@@ -146,33 +164,21 @@ def check_ready(name: str, state: ArmState) -> None:
         )
 
 
-def _innermost(driver):
-    """The robot's own driver under the test-only wrappers (``ScriptedHandDriver``, …)."""
-    while hasattr(driver, "_driver"):
-        driver = driver._driver
-    return driver
-
-
-def _connect(config: ArmProcessConfig):
+def _connect(config: ArmProcessConfig, view: LoopView):
     role = config.role
-    # TEST ONLY: a scripted hand on the master (refused outside a test run).
-    hand = script_from_env(os.environ) if role == "master" else None
-    drops = drops_from_env(os.environ, role)  # TEST ONLY: lost commands (refused outside)
     models = lab_models(config)
     for name, model in models.items():  # each robot type's own joint limits
         JointLimits.of(config.lab.arm(name).robot).apply_to(model)
     neutral = neutral_pose(config, models["slave"])
     JointLimits.of(config.lab.arm(role).robot).check_pose(neutral, JOINT_MARGIN, "neutral pose")
     driver = make_driver(role, config.lab.arm(role), models[role], config.lab.allow_no_rt)
-    if drops is not None:  # next to the robot: what the hand writes is lost too
-        driver = DroppingDriver(driver, drops)
-    if hand is not None:
-        driver = ScriptedHandDriver(driver, hand)
     check_ready(role, driver.first_state())
     payload = models["slave"].payload if role == "slave" else None
     diff = driver.configure(config.lab.collision, payload, config.lab.arm(role).gravity)
     noise, offset = measure_at_rest(driver)  # the sensor at rest, before control starts
-    _innermost(driver).tau_offset = offset  # removed from every later tau_J
+    driver.tau_offset = offset  # removed from every later tau_J
+    if config.wrap is not None:
+        driver = config.wrap(role, driver, view)
     arm = config.lab.arm(role)
     gripper = open_hand(role, arm.robot, arm.address) if arm.hand else None
     if gripper is not None:
@@ -271,9 +277,10 @@ def arm_main(
     pc = config.process
     layout = pc.sim.scene.layout
     net: NetPeer | None = None
+    view = LoopView()
     try:
         net = open_net_peer(config)
-        driver, neutral, info, models, noise, gripper = _connect(config)
+        driver, neutral, info, models, noise, gripper = _connect(config, view)
         loop = ArmLoop(  # a descent the IK cannot follow is refused here
             role,
             driver,
@@ -319,9 +326,9 @@ def arm_main(
         else None
     )
     slave_q, slave_faults, slave_errors = RECORD["q"], RECORD["faults"], RECORD["errors"]
-    if isinstance(driver, ScriptedHandDriver) and lab_commands is not None:  # TEST ONLY
-        driver.trial = lambda: lab_commands.trial.state
-        driver.enabled = lambda: loop.phase is Phase.COUPLED and not loop.safety.faults
+    if lab_commands is not None:
+        view.trial = lambda: lab_commands.trial.state
+    view.coupled = lambda: loop.phase is Phase.COUPLED and not loop.safety.faults
     estops, resets, confirms = link.estops, link.resets, link.confirms
     # Two hosts: this host's console sees the other arm through the record mirrored into
     # its lab link, and the slave takes its resets from the master's console, through

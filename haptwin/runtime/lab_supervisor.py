@@ -32,7 +32,7 @@ from haptwin.control.ipc.lab_link import RECORD, ROLES, LabLink, Motion, Phase
 from haptwin.control.ipc.layout import FAULT_BITS, unbits
 from haptwin.control.ipc.ring import TelemetryReader, TelemetryRing
 from haptwin.control.lab_config import LabConfig
-from haptwin.runtime.arm_process import ArmProcessConfig, arm_main
+from haptwin.runtime.arm_process import ArmProcessConfig, DriverWrap, arm_main
 from haptwin.runtime.link_key import link_key
 from haptwin.runtime.process import ProcessConfig
 from haptwin.runtime.supervisor import (
@@ -61,11 +61,16 @@ class LabSupervisor(SupervisorBase):
     Args:
         config: the coupling and the task (``config.sim.scene``) as in simulation.
         lab: the arms.
+        wrap: put around each arm's driver in its process (``ArmProcessConfig.wrap``: a
+            test's scripted hand or lost commands), or ``None``.
     """
 
-    def __init__(self, config: ProcessConfig, lab: LabConfig) -> None:
+    def __init__(
+        self, config: ProcessConfig, lab: LabConfig, wrap: DriverWrap | None = None
+    ) -> None:
         self.config = config
         self.lab = lab
+        self.wrap = wrap
         #: the arms whose processes run here (both, unless the lab spans two hosts)
         self.roles: tuple[str, ...] = ROLES if lab.link is None else lab.link.local_roles
         self.link: LabLink | None = None
@@ -101,7 +106,7 @@ class LabSupervisor(SupervisorBase):
             proc = ctx.Process(
                 target=arm_main,
                 args=(
-                    ArmProcessConfig(role, self.lab, self.config, link_key=key),
+                    ArmProcessConfig(role, self.lab, self.config, link_key=key, wrap=self.wrap),
                     self.link.name,
                     self.rings[role].name,
                     status_send,

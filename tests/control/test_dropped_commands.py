@@ -1,13 +1,10 @@
-"""The test-only lost commands: refused outside a test run, every k-th command lost."""
-
-import json
+"""The test-only lost commands: checked, every k-th command lost."""
 
 import numpy as np
 import pytest
 
-from haptwin.control.dropped_commands import ENV, DroppingDriver, Drops, drops_from_env
-from haptwin.control.scripted_hand import TEST_MARKER
 from haptwin.errors import ConfigError
+from tests.helpers.dropped_commands import DroppingDriver, Drops
 
 
 class _Robot:
@@ -19,16 +16,10 @@ class _Robot:
         self.received.append(np.array(tau, dtype=float))
 
 
-def test_the_drops_are_refused_outside_a_test_run_and_checked():
-    body = json.dumps({"role": "slave", "every": 3})
-    with pytest.raises(ConfigError, match="tests only"):
-        drops_from_env({ENV: body}, "slave")
-    assert drops_from_env({ENV: body, TEST_MARKER: "x"}, "slave") == Drops("slave", 3)
-    assert drops_from_env({ENV: body, TEST_MARKER: "x"}, "master") is None
-    assert drops_from_env({}, "slave") is None
-    for bad in ({"role": "slave", "every": 1}, {"role": "arm", "every": 3}, {"every": 3}):
-        with pytest.raises(ConfigError):
-            drops_from_env({ENV: json.dumps(bad), TEST_MARKER: "x"}, "slave")
+def test_drops_of_an_unknown_arm_or_of_every_command_are_refused():
+    for role, every, field in (("slave", 1, "every"), ("arm", 3, "role"), ("slave", 2.5, "every")):
+        with pytest.raises(ConfigError, match=f"drops.{field}"):
+            Drops(role, every)
 
 
 def test_every_third_command_is_replaced_by_the_one_received_before():

@@ -1,6 +1,4 @@
-"""The test-only scripted hand: refused outside tests, bounded, invisible in the echo."""
-
-import json
+"""The test-only scripted hand: bounded, invisible in the echo."""
 
 import numpy as np
 import pytest
@@ -8,27 +6,20 @@ import pytest
 from haptwin.control.arm_state import ArmState
 from haptwin.control.ipc.layout import TrialState
 from haptwin.control.model import ArmModel
-from haptwin.control.scripted_hand import (
-    ENV,
-    TEST_MARKER,
-    HandScript,
-    ScriptedHandDriver,
-    script_from_env,
-)
 from haptwin.errors import ConfigError
+from haptwin.runtime.arm_process import LoopView
+from tests.helpers.scripted_hand import HandScript, ScriptedHandDriver
 
 Q = np.array([-0.3, 0.0, 0.0, -2.2, 0.0, 2.2, 0.5])
 
 
-def test_the_script_is_refused_outside_a_test_run_and_when_it_does_not_parse():
-    body = json.dumps({"waypoints": [[0.4, 0.0, 0.3]], "segment_s": 2.0})
-    with pytest.raises(ConfigError, match="for tests only"):
-        script_from_env({ENV: body})
-    assert script_from_env({ENV: body, TEST_MARKER: "t"}).segment_s == 2.0
-    assert script_from_env({TEST_MARKER: "t"}) is None
-    for bad in ('{"waypoints": []}', '{"waypoints": [[0, 0]]}', "[", '{"speed": 1}'):
-        with pytest.raises(ConfigError, match=ENV):
-            script_from_env({ENV: bad, TEST_MARKER: "t"})
+def test_a_script_with_no_path_a_bad_point_or_a_strong_hand_is_refused():
+    assert HandScript([[0.4, 0.0, 0.3]], segment_s=2.0).waypoints == ((0.4, 0.0, 0.3),)
+    for bad in ([], [[0, 0]], [[0.4, float("nan"), 0.3]]):
+        with pytest.raises(ConfigError, match="hand script.waypoints"):
+            HandScript(bad)
+    with pytest.raises(ConfigError, match="hand script.segment_s"):
+        HandScript([[0.4, 0.0, 0.3]], segment_s=0.0)
     with pytest.raises(ConfigError, match="at most 12"):
         HandScript(((0.4, 0.0, 0.3),), max_tau=20.0)
 
@@ -61,7 +52,7 @@ def test_the_hand_pulls_once_armed_within_its_bounds_and_hides_from_the_echo():
     hand = ScriptedHandDriver(robot, HandScript((tuple(x0 + [0.0, 0.0, 0.05]),), 1.0))
     assert hand.robot_time == 4.0 and hand.echoes_commands  # passed through
     trial = [TrialState.IDLE]
-    hand.trial, hand.enabled = (lambda: trial[0]), (lambda: True)
+    hand.view = LoopView(lambda: trial[0], lambda: True)
     loop_tau = np.full(7, 0.3)
     for _ in range(20):  # not armed: no hand
         state = hand.read()
@@ -79,7 +70,7 @@ def test_the_hand_pulls_once_armed_within_its_bounds_and_hides_from_the_echo():
     jac = model.jacobian(Q)
     f = np.linalg.lstsq(jac.T, np.clip(added, -10, 10), rcond=None)[0]
     assert f[2] > 5.0 and abs(f[0]) < f[2] and abs(f[1]) < f[2]
-    hand.enabled = lambda: False  # a latched stop: it lets go at its slew
+    hand.view.coupled = lambda: False  # a latched stop: it lets go at its slew
     previous = added.copy()
     for _ in range(5):
         hand.read()
@@ -122,7 +113,7 @@ def test_a_command_that_arrives_a_state_late_shows_the_loops_command_before():
     robot = LateRobot(model)
     x0 = model.ee_pose(Q)[0]
     hand = ScriptedHandDriver(robot, HandScript((tuple(x0 + [0.0, 0.0, 0.05]),), 1.0))
-    hand.trial, hand.enabled = (lambda: TrialState.ARMED), (lambda: True)
+    hand.view = LoopView(lambda: TrialState.ARMED, lambda: True)
     sent = []
     for k in range(300):  # the hand's torque changes every tick while it builds up
         state = hand.read()
@@ -147,7 +138,7 @@ def test_after_a_trial_the_way_back_ends_at_home_when_the_script_names_one():
         robot = Robot(model)  # never moves: the hand's target is what its path says
         hand = ScriptedHandDriver(robot, script)
         trial = [TrialState.ARMED]
-        hand.trial, hand.enabled = (lambda t=trial: t[0]), (lambda: True)
+        hand.view = LoopView(lambda t=trial: t[0], lambda: True)
         for _ in range(200):  # 0.2 s: at the waypoint
             hand.read()
             hand.write(np.zeros(7))

@@ -8,8 +8,6 @@ space (its table at the floor, the base's height); this module serves its own tw
 
 from __future__ import annotations
 
-import json
-import os
 import time
 
 import numpy as np
@@ -18,7 +16,6 @@ import pytest
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import field
 from haptwin.control.lab_config import StartupConfig
-from haptwin.control.scripted_hand import ENV
 from haptwin.runtime.arm_process import ArmProcessConfig, lab_models
 from haptwin.runtime.lab_supervisor import LabSupervisor
 from haptwin.runtime.process import ProcessConfig
@@ -28,6 +25,8 @@ from tests.fci.lab_steps import couple, franky_lab
 from tests.fci.test_fci import FRANKY_SIM_LOST_S, NEUTRAL_Q, faults, franky_sim_process, wait_for
 from tests.fci.test_fci import why as arms
 from tests.fci.test_trial_on_franky import free_space_layout
+from tests.helpers.arm_wraps import ArmWraps
+from tests.helpers.scripted_hand import HandScript
 
 pytestmark = pytest.mark.fci
 
@@ -54,14 +53,12 @@ def lab_and_layout(fr3_library):
     low = layout.at(side, LOW)[2]
     path = [[*s.xy, travel], [*side, travel], [*side, low]]
     with serving(HOSTS):
-        os.environ[ENV] = json.dumps({"waypoints": path, "segment_s": 2.0})
         supervisor = LabSupervisor(
-            franky_sim_process(sim=SimConfig(scene=SceneConfig(layout=layout))), lab
+            franky_sim_process(sim=SimConfig(scene=SceneConfig(layout=layout))),
+            lab,
+            wrap=ArmWraps(hand=HandScript(path, segment_s=2.0)),
         )
-        try:
-            supervisor.start()
-        finally:
-            del os.environ[ENV]
+        supervisor.start()
         try:
             yield supervisor, layout
         finally:

@@ -1,6 +1,6 @@
 """The torque-rate limit against the command the robot received (``tau_J_d``), with
 commands lost on the way: on franky-sim every 3rd command to the slave is lost (the robot
-keeps the one before: ``control.dropped_commands``). A scripted hand moves the master
+keeps the one before: ``tests.helpers.dropped_commands``). A scripted hand moves the master
 quickly, the slave follows in position coupling, and an e-stop mid-motion ramps the
 slave's command down at the rate limit: every command that left its process is within
 one tick's rate of what the robot had received, also right after a lost one, where a
@@ -10,19 +10,15 @@ own two FR3s.
 
 from __future__ import annotations
 
-import json
-import os
 import time
 
 import numpy as np
 import pytest
 
-from haptwin.control.dropped_commands import ENV as DROPS
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import TrialState, field
 from haptwin.control.lab_config import StartupConfig
 from haptwin.control.limits import TorqueLimits
-from haptwin.control.scripted_hand import ENV as HAND
 from haptwin.runtime.arm_process import ArmProcessConfig, lab_models
 from haptwin.runtime.lab_supervisor import LabSupervisor
 from haptwin.runtime.process import ProcessConfig
@@ -32,6 +28,9 @@ from tests.fci.lab_steps import couple, franky_lab
 from tests.fci.test_fci import FRANKY_SIM_LOST_S, NEUTRAL_Q, faults, franky_sim_process, wait_for
 from tests.fci.test_fci import why as arms
 from tests.fci.test_trial_on_franky import free_space_layout
+from tests.helpers.arm_wraps import ArmWraps
+from tests.helpers.dropped_commands import Drops
+from tests.helpers.scripted_hand import HandScript
 
 pytestmark = pytest.mark.fci
 
@@ -58,15 +57,11 @@ def lab(fr3_library):
     up = layout.at(s.xy, s.height + 0.08)[2]
     path = [[*s.xy, up], [s.xy[0] - 0.1, s.xy[1] - 0.15, up]]
     with serving(HOSTS):
-        os.environ[DROPS] = json.dumps({"role": "slave", "every": EVERY})
-        os.environ[HAND] = json.dumps({"waypoints": path, "segment_s": 0.6})
+        wrap = ArmWraps(hand=HandScript(path, segment_s=0.6), drops=Drops("slave", EVERY))
         supervisor = LabSupervisor(
-            franky_sim_process(sim=SimConfig(scene=SceneConfig(layout=layout))), config
+            franky_sim_process(sim=SimConfig(scene=SceneConfig(layout=layout))), config, wrap=wrap
         )
-        try:
-            supervisor.start()
-        finally:
-            del os.environ[DROPS], os.environ[HAND]
+        supervisor.start()
         try:
             yield supervisor
         finally:

@@ -17,7 +17,6 @@ report) runs next on the same arms.
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from pathlib import Path
@@ -27,7 +26,6 @@ import pytest
 
 from haptwin.control.ipc.layout import TrialState
 from haptwin.control.lab_config import StartupConfig
-from haptwin.control.scripted_hand import ENV
 from haptwin.runtime.arm_process import ArmProcessConfig, lab_models
 from haptwin.runtime.lab_supervisor import LabSupervisor
 from haptwin.runtime.process import ProcessConfig
@@ -43,6 +41,8 @@ from tests.fci.test_fci import (
     wait_for,
     why,
 )
+from tests.helpers.arm_wraps import ArmWraps
+from tests.helpers.scripted_hand import HandScript
 
 pytestmark = pytest.mark.fci
 
@@ -80,19 +80,14 @@ def hand_path(layout: TaskLayout) -> list[list[float]]:
     return [[*s.xy, travel], [*f.xy, travel], [*f.xy, below]]
 
 
-def hand_script(layout: TaskLayout, tip: np.ndarray) -> dict:
+def hand_script(layout: TaskLayout, tip: np.ndarray) -> HandScript:
     """The scripted hand of this module's master: along ``hand_path``, and after each
     trial back to the peg tip's place at the neutral pose (``home``), 2 cm below the start
     hole's rim; a firm hand (1.2 kN/m; the script's default is 600). Without the home the
     way back ended where the trial began: a hand held a few mm short of it by the arm
     (the torque condition's feedback, the master's friction) began the next trial that
     much higher, until a study's third trial began on the rim."""
-    return {
-        "waypoints": hand_path(layout),
-        "home": [float(v) for v in tip],
-        "segment_s": 3.0,
-        "stiffness": 1200.0,
-    }
+    return HandScript(hand_path(layout), segment_s=3.0, stiffness=1200.0, home=tuple(tip))
 
 
 #: This module's own robot addresses, so that it does not meet another fci run's robot.
@@ -119,12 +114,8 @@ def lab_and_layout(trial_robot):
     tip = slave.ee_pose(np.array(NEUTRAL_Q))[0]
     layout = free_space_layout(tip)
     config = franky_sim_process(sim=SimConfig(scene=SceneConfig(layout=layout)))
-    os.environ[ENV] = json.dumps(hand_script(layout, tip))
-    supervisor = LabSupervisor(config, lab)
-    try:
-        supervisor.start()
-    finally:
-        del os.environ[ENV]  # the arm processes have it; nothing spawned later does
+    supervisor = LabSupervisor(config, lab, wrap=ArmWraps(hand=hand_script(layout, tip)))
+    supervisor.start()
     yield supervisor, layout
     supervisor.stop()
 
@@ -381,12 +372,9 @@ def test_chaos_an_arm_process_killed_at_a_random_phase_of_a_study_trial_loses_no
     from haptwin.server.app import create_app
 
     slave = lab_models(ArmProcessConfig("slave", lab.lab, ProcessConfig()))["slave"]
-    os.environ[ENV] = json.dumps(hand_script(layout, slave.ee_pose(np.array(NEUTRAL_Q))[0]))
-    again = LabSupervisor(lab.config, lab.lab)
-    try:
-        again.start()
-    finally:
-        del os.environ[ENV]
+    hand = hand_script(layout, slave.ee_pose(np.array(NEUTRAL_Q))[0])
+    again = LabSupervisor(lab.config, lab.lab, wrap=ArmWraps(hand=hand))
+    again.start()
     try:
         assert couple(again, 120), why(again)
         wait_back_in_start_hole(again, layout)

@@ -1,12 +1,11 @@
-"""TEST ONLY: a scripted hand on the master arm, for protocol tests against franky-sim.
+"""A scripted hand on the master arm, for protocol tests against franky-sim.
 
-franky-sim has nobody to hold the master. With ``HAPTWIN_TEST_SCRIPTED_HAND`` set (JSON,
-see ``HandScript``) *and* a test runner present (``PYTEST_CURRENT_TEST``, which pytest
-sets and spawned processes inherit), the master's arm process wraps its driver in a
-``ScriptedHandDriver``: each tick it adds to the command the torque of a hand pulling
-the end effector along a path, and removes it again from the robot's echo of the
-command (``tau_J_d``), so that the loop sees an arm pushed by a hand it did not command.
-Outside tests the variable is refused: the arm process does not start.
+franky-sim has nobody to hold the master. A test that gives the lab's supervisor an
+``ArmWraps`` with a ``HandScript`` (``tests.helpers.arm_wraps``) has the master's arm
+process wrap its driver in a ``ScriptedHandDriver``: each tick it adds to the command the
+torque of a hand pulling the end effector along a path, and removes it again from the
+robot's echo of the command (``tau_J_d``), so that the loop sees an arm pushed by a hand
+it did not command. The product has no way to name it: only a test's Python can.
 
 The hand is a Cartesian spring-damper on the end effector (the peg tip), mapped by the
 transpose of the Jacobian as the paper maps its fixture forces (eq. 1):
@@ -26,11 +25,8 @@ to zero).
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
-from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import TypeVar
 
 import numpy as np
 
@@ -39,13 +35,10 @@ from haptwin.control.arm_watch import ECHO_TOLERANCE_NM
 from haptwin.control.ipc.layout import TrialState
 from haptwin.control.min_jerk import min_jerk_progress
 from haptwin.errors import ConfigError
+from haptwin.runtime.arm_process import LoopView
 
-T = TypeVar("T")
-
-#: The environment variable that carries the script (JSON).
-ENV = "HAPTWIN_TEST_SCRIPTED_HAND"
-#: Set by pytest while a test runs; without it the script is refused.
-TEST_MARKER = "PYTEST_CURRENT_TEST"
+#: The name its refusals give.
+NAME = "hand script"
 
 _LIVE = (TrialState.ARMED, TrialState.RUNNING)
 
@@ -79,12 +72,12 @@ class HandScript:
     def __post_init__(self) -> None:
         points = tuple(tuple(float(v) for v in p) for p in self.waypoints)
         if not points or any(len(p) != 3 or not all(map(math.isfinite, p)) for p in points):
-            raise ConfigError(f"{ENV}.waypoints", "must be one or more finite (x, y, z) [m]")
+            raise ConfigError(f"{NAME}.waypoints", "must be one or more finite (x, y, z) [m]")
         object.__setattr__(self, "waypoints", points)
         if self.home is not None:
             home = tuple(float(v) for v in self.home)
             if len(home) != 3 or not all(map(math.isfinite, home)):
-                raise ConfigError(f"{ENV}.home", "must be one finite (x, y, z) [m]")
+                raise ConfigError(f"{NAME}.home", "must be one finite (x, y, z) [m]")
             object.__setattr__(self, "home", home)
         for f in dataclasses.fields(self):
             if f.name in ("waypoints", "home"):
@@ -93,32 +86,9 @@ class HandScript:
             if not (math.isfinite(value) and value >= 0.0) or (
                 f.name in ("segment_s", "max_tau", "slew") and value == 0.0
             ):
-                raise ConfigError(f"{ENV}.{f.name}", f"must be a positive number, got {value!r}")
+                raise ConfigError(f"{NAME}.{f.name}", f"must be a positive number, got {value!r}")
         if self.max_tau > 12.0 or self.slew > 0.5:
-            raise ConfigError(f"{ENV}", "a test hand pushes at most 12 N·m, 0.5 N·m per tick")
-
-
-def from_test_env(
-    environ: Mapping[str, str], name: str, what: str, build: Callable[..., T]
-) -> T | None:
-    """``build(**json)`` of the JSON object in ``environ[name]``, None if it is unset;
-    ``ConfigError`` if it is set outside a test run (``TEST_MARKER``) or does not parse
-    as ``what``."""
-    raw = environ.get(name, "")
-    if not raw:
-        return None
-    if not environ.get(TEST_MARKER):
-        raise ConfigError(name, "is for tests only (no test runner present); unset it")
-    try:
-        return build(**json.loads(raw))
-    except (ValueError, TypeError) as exc:
-        raise ConfigError(name, f"does not parse as {what}: {exc}") from None
-
-
-def script_from_env(environ: Mapping[str, str]) -> HandScript | None:
-    """The hand script in ``environ``, None if there is none; ``ConfigError`` if one is
-    set outside a test run or does not parse."""
-    return from_test_env(environ, ENV, "a hand script", HandScript)
+            raise ConfigError(NAME, "a test hand pushes at most 12 N·m, 0.5 N·m per tick")
 
 
 class ScriptedHandDriver:
@@ -127,15 +97,14 @@ class ScriptedHandDriver:
     Args:
         driver: the arm's driver; every other attribute is passed through to it.
         script: the hand's script.
-        trial: the trial's state now (from the master's commands), or None.
-        enabled: whether the hand may push now (coupled, nothing latched).
+        view: the loop's trial state and whether it is coupled with nothing latched (the
+            hand pushes only then).
     """
 
-    def __init__(self, driver, script: HandScript) -> None:
+    def __init__(self, driver, script: HandScript, view: LoopView | None = None) -> None:
         self._driver = driver
         self.script = script
-        self.trial: Callable[[], TrialState] = lambda: TrialState.IDLE
-        self.enabled: Callable[[], bool] = lambda: False
+        self.view = view if view is not None else LoopView()
         self._path: list[np.ndarray] = []
         self._path_start = 0.0
         self._target: np.ndarray | None = None
@@ -176,7 +145,7 @@ class ScriptedHandDriver:
 
     def _next_torque(self, state: ArmState) -> np.ndarray:
         s = self.script
-        live = self.trial() in _LIVE
+        live = self.view.trial() in _LIVE
         if live and not self._live:  # armed: along the path
             self._begin(state, [state.ee_position.copy(), *map(np.array, s.waypoints)])
             self._rotation = state.ee_rotation.copy()
@@ -187,7 +156,7 @@ class ScriptedHandDriver:
             self._begin(state, back)
         self._live = live
         wanted = np.zeros(7)
-        if self.enabled() and self._path:
+        if self.view.coupled() and self._path:
             wanted = self._spring(state)
         step = np.clip(wanted - self._tau, -s.slew, s.slew)
         return np.clip(self._tau + step, -s.max_tau, s.max_tau)

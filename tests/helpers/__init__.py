@@ -1,0 +1,1 @@
+"""Test-only helpers that the product never imports: drivers that wrap a robot's (``arm_wraps``)."""
