@@ -1,5 +1,12 @@
 """Exception hierarchy: every error haptwin raises on purpose is a ``HaptwinError``."""
 
+from __future__ import annotations
+
+import enum
+from typing import TypeVar
+
+E = TypeVar("E", bound=enum.Enum)
+
 
 class HaptwinError(Exception):
     """Root of haptwin's own errors."""
@@ -11,6 +18,18 @@ class ConfigError(HaptwinError, ValueError):
     def __init__(self, parameter: str, message: str) -> None:
         self.parameter = parameter
         super().__init__(f"{parameter}: {message}")
+
+
+def one_of(cls: type[E], value: object, parameter: str) -> E:
+    """The member of the enum ``cls`` that is ``value`` or has it as its value;
+    ``ConfigError`` on ``parameter``, listing the valid values, otherwise."""
+    if isinstance(value, cls):
+        return value
+    try:
+        return cls(value)
+    except ValueError:
+        valid = ", ".join(str(m.value) for m in cls)
+        raise ConfigError(parameter, f"unknown {parameter} {value!r}; valid: {valid}") from None
 
 
 class AssetError(HaptwinError, FileNotFoundError):

@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from haptwin.errors import ConfigError
+
 
 @dataclass(frozen=True)
 class Range:
@@ -37,3 +39,10 @@ class Range:
     def pydantic(self) -> dict[str, float]:
         """The bounds as pydantic ``Field`` arguments (``ge``/``gt`` and ``le``)."""
         return {"gt" if self.low_open else "ge": self.low, "le": self.high}
+
+
+def require_finite(name: str, *values: object) -> None:
+    """``ConfigError`` on ``name`` unless every value is a finite int or float (not a bool)."""
+    for v in values:
+        if not (isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)):
+            raise ConfigError(name, f"must be a finite number, got {v!r}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import json
 import math
 from typing import Any
 
@@ -28,3 +29,8 @@ def to_jsonable(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
+
+
+def print_json(value: Any) -> None:
+    """Print ``value`` (``to_jsonable``) as one line of strict JSON: a command's ``--json``."""
+    print(json.dumps(to_jsonable(value)))

@@ -9,13 +9,9 @@ components to a population file (default ``<study>/population.json``), which
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
 
-from haptwin.cli.analyze import pick_study
-from haptwin.serialize import to_jsonable
-from haptwin.study.db import Database, resolve
-from haptwin.study.service import StudyService
+from haptwin.cli.study_source import add_source_arguments, open_study
+from haptwin.serialize import print_json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -23,12 +19,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "calibrate", help="fit a pilot study's variance components into a population file"
     )
-    p.add_argument("source", type=Path, help="study folder or its SQLite database")
-    p.add_argument("--study", default=None, help="study name or id (default: the newest)")
-    p.add_argument(
-        "--out", type=Path, default=None, help="population file (default: <study>/population.json)"
+    add_source_arguments(
+        p,
+        "population file (default: <study>/population.json)",
+        "print the population as one JSON object",
     )
-    p.add_argument("--json", action="store_true", help="print the population as one JSON object")
     p.set_defaults(func=main)
 
 
@@ -36,18 +31,12 @@ def main(args: argparse.Namespace) -> int:
     from haptwin.study.analysis.dataset import load  # pandas and pingouin: slow to import
     from haptwin.study.population import population, write_population
 
-    path = resolve(args.source)
-    db = Database(path, create=False)
-    try:
-        service = StudyService(db)
-        study = pick_study(service, args.study)
+    with open_study(args.source, args.study) as (path, service, study):
         data = load(service, study["id"])
-    finally:
-        db.close()
     content = population(data.trials, f"{path} (study {study['name']})")
     out = write_population(content, args.out or path.parent / "population.json")
     if args.json:
-        print(json.dumps(to_jsonable({**content, "file": str(out)})))
+        print_json({**content, "file": str(out)})
         return 0
     print(f"study {study['name']}: population file {out}")
     for name, m in content["measures"].items():

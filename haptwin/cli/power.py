@@ -28,7 +28,7 @@ from tqdm import tqdm
 
 from haptwin.cli.study import add_run_arguments, run_simulated_study
 from haptwin.errors import ConfigError
-from haptwin.serialize import to_jsonable
+from haptwin.serialize import print_json, to_jsonable
 from haptwin.study.backends import check_backend
 from haptwin.study.population import ALPHA as MIXED_ALPHA
 from haptwin.study.population import MEASURE_COLUMNS, mixed_power, read_population
@@ -129,7 +129,7 @@ def mixed_main(args: argparse.Namespace, sizes: list[int]) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "power.json").write_text(json.dumps(to_jsonable(result), indent=2))
     if args.json:
-        print(json.dumps(to_jsonable(result)))
+        print_json(result)
         return 0
     print(
         f"mixed-model power at α = {MIXED_ALPHA} for {args.measure} {100 * args.effect:+g} % "
@@ -194,7 +194,7 @@ def main(args: argparse.Namespace) -> int:
     result["rehearsal"], result["note"] = True, REHEARSAL
     (args.out / "power.json").write_text(json.dumps(to_jsonable(result), indent=2))
     if args.json:
-        print(json.dumps(to_jsonable(result)))
+        print_json(result)
         return 0
     print(f"{REHEARSAL}.")
     print(

@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import datetime as dt
-import json
 import os
 import sys
 import time
@@ -26,7 +25,7 @@ from tqdm import tqdm
 from haptwin.control.config import Condition, CouplingConfig
 from haptwin.errors import ConfigError
 from haptwin.runtime.config_file import Settings, add_config_option, load_settings
-from haptwin.serialize import to_jsonable
+from haptwin.serialize import print_json, to_jsonable
 from haptwin.sim.participant import Spread
 from haptwin.sim.world import SimConfig
 from haptwin.study.backends import BACKENDS, check_backend, run_all
@@ -349,7 +348,7 @@ def main(args: argparse.Namespace) -> int:
     )
     summary = json_summary(result)
     if args.json:
-        print(json.dumps(to_jsonable(summary)))
+        print_json(summary)
     else:
         print(
             f"study {summary['study']}: {summary['completed_trials']} completed, "

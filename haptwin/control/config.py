@@ -14,7 +14,7 @@ import numpy as np
 from haptwin.control.limits import TorqueLimits
 from haptwin.control.master_cap import MasterCap
 from haptwin.control.slave_saturation import SaturationConfig
-from haptwin.errors import ConfigError
+from haptwin.errors import ConfigError, one_of
 from haptwin.ranges import Range
 
 
@@ -31,11 +31,7 @@ class Condition(enum.StrEnum):
     @classmethod
     def parse(cls, value: str | Condition) -> Condition:
         """The condition named ``value``; ``ConfigError`` lists the valid names otherwise."""
-        try:
-            return cls(value)
-        except ValueError:
-            valid = ", ".join(c.value for c in cls)
-            raise ConfigError("condition", f"unknown condition {value!r}; valid: {valid}") from None
+        return one_of(cls, value, "condition")
 
 
 def _vector(name: str, values: tuple[float, ...], *, positive: bool = True) -> None:

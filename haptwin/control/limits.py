@@ -71,6 +71,10 @@ class TorqueLimits:
         return max(self.rate_max - RATE_MARGIN, 0.5 * self.rate_max) * dt
 
 
+#: A joint vector [N·m], (7,): an array, or anything ``np.asarray`` makes one of.
+Vector = np.ndarray | tuple[float, ...]
+
+
 def clamp_and_rate_limit_reference(
     tau: np.ndarray,
     tau_last: np.ndarray,
@@ -103,11 +107,7 @@ def clamp_and_rate_limit_reference(
 
 
 def clamp_and_rate_limit(
-    tau: np.ndarray,
-    tau_last: np.ndarray,
-    tau_max: np.ndarray,
-    max_step: float,
-    tau_min: np.ndarray | None = None,
+    tau: Vector, tau_last: Vector, tau_max: Vector, max_step: float, tau_min: Vector | None = None
 ) -> np.ndarray:
     """``clamp_and_rate_limit_reference`` (same arguments, same result, a new array),
     through its compiled twin ``kernels.clamp_and_rate_limit`` for (7,) float vectors."""

@@ -57,7 +57,7 @@ from typing import Protocol
 import numpy as np
 
 from haptwin.control.passivity_tank import TankPort
-from haptwin.errors import ConfigError, StateConflict
+from haptwin.errors import ConfigError, StateConflict, one_of
 
 
 class PassivityMode(enum.Enum):
@@ -70,13 +70,7 @@ class PassivityMode(enum.Enum):
     @classmethod
     def parse(cls, value: PassivityMode | str) -> PassivityMode:
         """``value`` as a mode; ``ConfigError`` for an unknown name."""
-        if isinstance(value, cls):
-            return value
-        try:
-            return cls(value)
-        except ValueError:
-            names = ", ".join(m.value for m in cls)
-            raise ConfigError("passivity", f"must be one of {names}, got {value!r}") from None
+        return one_of(cls, value, "passivity")
 
 
 class EnergyPort(Protocol):

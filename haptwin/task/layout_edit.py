@@ -5,17 +5,11 @@ obstacles, for the simulated session and for real arms alike (the console's comm
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 
-from haptwin.errors import ConfigError, HaptwinError, StateConflict
+from haptwin.errors import HaptwinError, StateConflict
+from haptwin.ranges import require_finite
 from haptwin.task.layout import ObstacleConfig, TaskLayout
-
-
-def _finite(name: str, *values: float) -> None:
-    for v in values:
-        if not (isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)):
-            raise ConfigError(name, f"must be a finite number, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -29,7 +23,7 @@ class AddObstacle:
     height: float = 0.06
 
     def __post_init__(self) -> None:
-        _finite("obstacle", self.x, self.y, self.radius, self.height)
+        require_finite("obstacle", self.x, self.y, self.radius, self.height)
 
 
 @dataclass(frozen=True)
@@ -43,10 +37,10 @@ class MoveObstacle:
     height: float | None = None
 
     def __post_init__(self) -> None:
-        _finite("obstacle", self.x, self.y)
+        require_finite("obstacle", self.x, self.y)
         for v in (self.radius, self.height):
             if v is not None:
-                _finite("obstacle", v)
+                require_finite("obstacle", v)
 
 
 @dataclass(frozen=True)

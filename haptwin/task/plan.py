@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from haptwin.errors import ConfigError
+from haptwin.errors import one_of
 from haptwin.task.layout import TaskLayout
 
 #: Height [m] above a block or puck top at which the peg travels between holes.
@@ -41,11 +41,7 @@ class Direction(enum.StrEnum):
     @classmethod
     def parse(cls, value: object) -> Direction:
         """A ``Direction`` from itself or its name; ``ConfigError`` otherwise."""
-        try:
-            return cls(value)
-        except ValueError:
-            names = ", ".join(d.value for d in cls)
-            raise ConfigError("direction", f"must be one of {names}, got {value!r}") from None
+        return one_of(cls, value, "direction")
 
     @classmethod
     def of_trial(cls, index: int) -> Direction:

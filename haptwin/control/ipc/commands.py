@@ -8,7 +8,6 @@ gives a ``Reply`` with ``ok=False`` and the reason, and nothing changes.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -16,19 +15,13 @@ from haptwin.control.config import ChannelWeights, Condition, FixtureConfig
 from haptwin.control.link import LinkConfig
 from haptwin.control.passivity import PassivityMode
 from haptwin.errors import ConfigError
-from haptwin.ranges import Range
+from haptwin.ranges import Range, require_finite
 from haptwin.task.layout_edit import AddObstacle as AddObstacle
 from haptwin.task.layout_edit import MoveObstacle as MoveObstacle
 from haptwin.task.layout_edit import RemoveObstacle as RemoveObstacle
 
 #: A trial's time limit and its longest armed wait [s] (the API's schemas use it too).
 TRIAL_TIME_S = Range(0.0, 3600.0, low_open=True, unit="s")
-
-
-def _finite(name: str, *values: float) -> None:
-    for v in values:
-        if not (isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)):
-            raise ConfigError(name, f"must be a finite number, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -66,7 +59,7 @@ class SetHandTarget:
     z: float
 
     def __post_init__(self) -> None:
-        _finite("hand_target", self.x, self.y, self.z)
+        require_finite("hand_target", self.x, self.y, self.z)
 
 
 @dataclass(frozen=True)
@@ -137,7 +130,7 @@ class SetLink:
     passivity: str = "off"
 
     def __post_init__(self) -> None:
-        _finite("link", self.delay_ms, self.jitter_ms, self.loss)
+        require_finite("link", self.delay_ms, self.jitter_ms, self.loss)
         self.link_config()
         PassivityMode.parse(self.passivity)
 
@@ -156,7 +149,7 @@ class LinkOutage:
     seconds: float
 
     def __post_init__(self) -> None:
-        _finite("seconds", self.seconds)
+        require_finite("seconds", self.seconds)
         if not 0 < self.seconds <= 10:
             raise ConfigError("seconds", f"must be in (0, 10] s, got {self.seconds!r}")
 

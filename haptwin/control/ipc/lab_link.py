@@ -26,7 +26,7 @@ from multiprocessing import shared_memory
 import numpy as np
 
 from haptwin.control.ipc import obstacle_record
-from haptwin.control.ipc.segment import HeaderedSegment
+from haptwin.control.ipc.segment import HeaderedSegment, HeaderWord
 from haptwin.errors import HaptwinError
 
 MAGIC = 0x4C41424C  # "LABL"
@@ -233,26 +233,11 @@ class LabLink(HeaderedSegment):
         self._int[_CONFIRMED] = int(motion)
         self._int[_CONFIRMS] += 1
 
-    @property
-    def confirms(self) -> int:
-        return int(self._int[_CONFIRMS])
-
-    @property
-    def confirmed(self) -> Motion:
-        """The motion of the last confirmation."""
-        return Motion(int(self._int[_CONFIRMED]))
-
-    @property
-    def estops(self) -> int:
-        return int(self._int[_ESTOPS])
-
-    @property
-    def resets(self) -> int:
-        return int(self._int[_RESETS])
-
-    @property
-    def shutdown(self) -> bool:
-        return bool(self._int[_SHUTDOWN])
+    confirms = HeaderWord(_CONFIRMS, doc="Confirmations the console gave.")
+    confirmed = HeaderWord(_CONFIRMED, Motion, doc="The motion of the last confirmation.")
+    estops = HeaderWord(_ESTOPS, doc="E-stops the console asked for.")
+    resets = HeaderWord(_RESETS, doc="Resets the console asked for.")
+    shutdown = HeaderWord(_SHUTDOWN, bool, doc="Whether the console asked both arms to stop.")
 
     def close(self) -> None:
         """Unmap; the owner also removes the segment."""

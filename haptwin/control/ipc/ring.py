@@ -22,7 +22,7 @@ from multiprocessing import shared_memory
 import numpy as np
 
 from haptwin.control.ipc.layout import WIDTH
-from haptwin.control.ipc.segment import HeaderedSegment
+from haptwin.control.ipc.segment import HeaderedSegment, HeaderWord
 from haptwin.errors import HaptwinError
 
 MAGIC = 0x48415054  # "HAPT"
@@ -130,21 +130,8 @@ class TelemetryRing(HeaderedSegment):
             )
         return int(self._int[_SEQ])
 
-    @property
-    def pid(self) -> int:
-        return int(self._int[_PID])
-
-    @pid.setter
-    def pid(self, value: int) -> None:
-        self._int[_PID] = value
-
-    @property
-    def state(self) -> int:
-        return int(self._int[_STATE])
-
-    @state.setter
-    def state(self, value: int) -> None:
-        self._int[_STATE] = value
+    pid = HeaderWord(_PID, doc="The loop's process id.", writable=True)
+    state = HeaderWord(_STATE, doc="The loop's ``ProcessState``.", writable=True)
 
     # -- the console's e-stop word ---------------------------------------------------
 
@@ -154,10 +141,7 @@ class TelemetryRing(HeaderedSegment):
         self._int[_ESTOPS] += 1
         return int(self._int[_ESTOPS])
 
-    @property
-    def estops(self) -> int:
-        """E-stops the console asked for since the ring was created."""
-        return int(self._int[_ESTOPS])
+    estops = HeaderWord(_ESTOPS, doc="E-stops the console asked for since the ring was created.")
 
     def ack_estop(self, count: int, tick: int) -> None:
         """The loop acted on e-stop ``count``: rows from ``tick`` on show the latch
@@ -165,15 +149,10 @@ class TelemetryRing(HeaderedSegment):
         self._int[_ESTOP_TICK] = tick
         self._int[_ESTOPS_SEEN] = count
 
-    @property
-    def estops_seen(self) -> int:
-        """The e-stop count the loop last acted on."""
-        return int(self._int[_ESTOPS_SEEN])
-
-    @property
-    def estop_tick(self) -> int:
-        """The tick whose row first showed the e-stop the loop last acted on."""
-        return int(self._int[_ESTOP_TICK])
+    estops_seen = HeaderWord(_ESTOPS_SEEN, doc="The e-stop count the loop last acted on.")
+    estop_tick = HeaderWord(
+        _ESTOP_TICK, doc="The tick whose row first showed the e-stop the loop last acted on."
+    )
 
     # -- the console's heartbeat during start-up (``control.console_watch``) ----------
 

@@ -16,6 +16,28 @@ import numpy as np
 HEARTBEAT_SLOT = 0
 
 
+class HeaderWord:
+    """One int64 word of a segment's header as an attribute: read as ``kind`` (``int``,
+    ``bool``, an ``IntEnum``), and written as an int where ``writable``."""
+
+    def __init__(self, index: int, kind: type = int, doc: str = "", writable: bool = False):
+        self.index, self.kind, self.writable = index, kind, writable
+        self.__doc__ = doc
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, segment, owner: type | None = None):
+        if segment is None:
+            return self
+        return self.kind(int(segment._int[self.index]))
+
+    def __set__(self, segment, value: int) -> None:
+        if not self.writable:
+            raise AttributeError(f"{self.name} is the loop's to count, not to set")
+        segment._int[self.index] = value
+
+
 class HeaderedSegment:
     """A mapped segment with ``ints`` int64 words, then ``floats`` float64 words.
 

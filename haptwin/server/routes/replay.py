@@ -90,48 +90,45 @@ def _rrd(path: Path, name: str) -> FileResponse:
     )
 
 
-@router.get(
+def _replays(path: str, find, what: str, summary: str) -> None:
+    """Two routes: ``path`` (a redirect to the viewer, which opens the recording) and
+    ``path/replay.rrd`` (the recording ``find(console, trial_id)`` names)."""
+    recording = f"{what.replace('-', '_')}_recording"
+
+    @router.get(
+        path,
+        name=f"replay_{what.replace('-', '_')}",
+        description=summary,
+        status_code=303,
+        response_class=RedirectResponse,
+        responses={**TO_VIEWER, **NO_RECORDING},
+    )
+    def page(trial_id: s.RowId, request: Request, c: Auth) -> RedirectResponse:
+        find(c, trial_id)
+        return _to_viewer(request, recording)
+
+    @router.get(
+        f"{path}/replay.rrd",
+        name=recording,
+        response_class=FileResponse,
+        responses={**RRD_FILE, **NO_RECORDING},
+    )
+    def rrd(trial_id: s.RowId, c: Auth) -> FileResponse:
+        return _rrd(find(c, trial_id), f"{what.replace('_', '-')}{trial_id}.rrd")
+
+
+_replays(
     "/trials/{trial_id}",
-    status_code=303,
-    response_class=RedirectResponse,
-    responses={**TO_VIEWER, **NO_RECORDING},
+    _console_recording,
+    "trial",
+    "Replay the trial the console numbered ``trial_id`` in Rerun's web viewer.",
 )
-def replay_trial(trial_id: s.RowId, request: Request, c: Auth) -> RedirectResponse:
-    """Replay the trial the console numbered ``trial_id`` in Rerun's web viewer."""
-    _console_recording(c, trial_id)
-    return _to_viewer(request, "trial_recording")
-
-
-@router.get(
-    "/trials/{trial_id}/replay.rrd",
-    name="trial_recording",
-    response_class=FileResponse,
-    responses={**RRD_FILE, **NO_RECORDING},
-)
-def trial_recording(trial_id: s.RowId, c: Auth) -> FileResponse:
-    return _rrd(_console_recording(c, trial_id), f"trial{trial_id}.rrd")
-
-
-@router.get(
+_replays(
     "/study-trials/{trial_id}",
-    status_code=303,
-    response_class=RedirectResponse,
-    responses={**TO_VIEWER, **NO_RECORDING},
+    _study_recording,
+    "study-trial",
+    "Replay study trial ``trial_id`` in Rerun's web viewer.",
 )
-def replay_study_trial(trial_id: s.RowId, request: Request, c: Auth) -> RedirectResponse:
-    """Replay study trial ``trial_id`` in Rerun's web viewer."""
-    _study_recording(c, trial_id)
-    return _to_viewer(request, "study_trial_recording")
-
-
-@router.get(
-    "/study-trials/{trial_id}/replay.rrd",
-    name="study_trial_recording",
-    response_class=FileResponse,
-    responses={**RRD_FILE, **NO_RECORDING},
-)
-def study_trial_recording(trial_id: s.RowId, c: Auth) -> FileResponse:
-    return _rrd(_study_recording(c, trial_id), f"study-trial{trial_id}.rrd")
 
 
 @router.get(

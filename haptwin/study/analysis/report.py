@@ -85,28 +85,22 @@ def _measure_section(key: str, entry: dict, conditions: list[str], fig: dict) ->
                 ],
             )
         )
-    if entry.get("games_howell"):
-        parts.append("<h3>Games-Howell pairwise tests</h3>")
-        parts.append(
-            _table(
-                ["manipulation", "A", "B", "mean diff", "p"],
-                [
-                    [r["manipulation"], r["A"], r["B"], _fmt(r["diff"]), _p(r["p"])]
-                    for r in entry["games_howell"]
-                ],
-            )
-        )
-    if entry.get("bonferroni"):
-        parts.append("<h3>Bonferroni-corrected paired tests (participant means)</h3>")
-        parts.append(
-            _table(
-                ["manipulation", "A", "B", "T", "p (Bonferroni)"],
-                [
-                    [r["manipulation"], r["A"], r["B"], _fmt(r["T"]), _p(r["p_corrected"])]
-                    for r in entry["bonferroni"]
-                ],
-            )
-        )
+    for key, title, stat, p_key in (
+        ("games_howell", "Games-Howell pairwise tests", ("mean diff", "diff"), ("p", "p")),
+        (
+            "bonferroni",
+            "Bonferroni-corrected paired tests (participant means)",
+            ("T", "T"),
+            ("p (Bonferroni)", "p_corrected"),
+        ),
+    ):
+        if entry.get(key):
+            parts.append(f"<h3>{title}</h3>")
+            rows = [
+                [r["manipulation"], r["A"], r["B"], _fmt(r[stat[1]]), _p(r[p_key[1]])]
+                for r in entry[key]
+            ]
+            parts.append(_table(["manipulation", "A", "B", stat[0], p_key[0]], rows))
     if entry.get("notes"):
         items = "".join(f"<li>{html.escape(n)}</li>" for n in entry["notes"])
         parts.append(f"<div class='notes'><h3>Assumptions</h3><ul>{items}</ul></div>")

@@ -89,17 +89,18 @@ def games_howell(long: pd.DataFrame, dv: str) -> list[dict[str, Any]]:
         if data["condition"].nunique() < 2:
             continue
         table = pg.pairwise_gameshowell(data=data, dv=dv, between="condition")
-        for _, r in table.iterrows():
-            rows.append(
-                {
-                    "manipulation": region,
-                    "A": r["A"],
-                    "B": r["B"],
-                    "diff": _num(r["diff"]),
-                    "p": _num(_p(r)),
-                }
-            )
+        rows += _pairs(region, table, diff=lambda r: r["diff"], p=_p)
     return rows
+
+
+def _pairs(region: str, table: pd.DataFrame, **values) -> list[dict[str, Any]]:
+    """One row per pair of conditions of a pairwise table: the manipulation type, the
+    conditions ``A`` and ``B``, and ``values`` (name: the number of a table row)."""
+    return [
+        {"manipulation": region, "A": r["A"], "B": r["B"]}
+        | {name: _num(value(r)) for name, value in values.items()}
+        for _, r in table.iterrows()
+    ]
 
 
 def bonferroni(long: pd.DataFrame, dv: str) -> list[dict[str, Any]]:
@@ -117,16 +118,12 @@ def bonferroni(long: pd.DataFrame, dv: str) -> list[dict[str, Any]]:
         table = pg.pairwise_tests(
             data=means, dv=dv, within="condition", subject="participant", padjust="bonf"
         )
-        for _, r in table.iterrows():
-            rows.append(
-                {
-                    "manipulation": region,
-                    "A": r["A"],
-                    "B": r["B"],
-                    "T": _num(r["T"]),
-                    "p_corrected": _num(r["p_corr"] if "p_corr" in r else r["p-corr"]),
-                }
-            )
+        rows += _pairs(
+            region,
+            table,
+            T=lambda r: r["T"],
+            p_corrected=lambda r: r["p_corr"] if "p_corr" in r else r["p-corr"],
+        )
     return rows
 
 
