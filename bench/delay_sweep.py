@@ -2,7 +2,7 @@
 with and without passivity, for both couplings (issue 17).
 
 Each point is one headless trial (``sim.headless_trial``; world seed = participant seed =
-``--seed``) over the seeded link of ``control.link``. It prints one JSON object: per
+``--seed``) over the seeded link of ``control.link.delay``. It prints one JSON object: per
 coupling, passivity mode and delay, whether the trial completed, its completion time [s],
 the torque error of the measures (mean |τ_ext,m + τ_ext,s| [N·m], all ticks of the
 running trial), the RMS joint velocity of both arms [rad/s], the lowest observed energy of
@@ -24,7 +24,7 @@ import time
 
 import numpy as np
 
-from haptwin.control.link import LinkConfig
+from haptwin.control.link.delay import LinkConfig
 from haptwin.sim.headless_trial import TrialSpec, run_trial
 from haptwin.study.measures import torque_error
 

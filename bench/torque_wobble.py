@@ -81,7 +81,7 @@ def null_share(q: np.ndarray, tau: np.ndarray, dt: float, every: int = 20) -> fl
 @contextlib.contextmanager
 def variant(name: str):
     """Patch this process for one variant; undo afterwards."""
-    from haptwin.control import master_side
+    from haptwin.control.arm import master_side
     from haptwin.sim import session, world
 
     saved = []

@@ -7,7 +7,7 @@ import ast
 import pathlib
 import re
 
-from haptwin.control.arm_loop import ArmLoop
+from haptwin.control.arm.arm_loop import ArmLoop
 from haptwin.control.ipc.lab_link import Phase
 from haptwin.sim.session import SimSession
 

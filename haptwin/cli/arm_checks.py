@@ -12,10 +12,10 @@ from __future__ import annotations
 
 from typing import Any
 
+from haptwin.control.arm.startup import measure_at_rest
 from haptwin.control.drivers.factory import make_driver
 from haptwin.control.lab_config import LabConfig
 from haptwin.control.limits import JointLimits
-from haptwin.control.startup import measure_at_rest
 from haptwin.runtime.arm_process import ArmProcessConfig, check_ready, lab_models
 from haptwin.runtime.process import ProcessConfig
 

@@ -25,13 +25,13 @@ from typing import Any
 
 import numpy as np
 
-from haptwin.control import dedicated_core
 from haptwin.control.config import Condition, CouplingConfig, FixtureConfig
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import WIDTH, field
 from haptwin.control.ipc.ring import TelemetryReader, TelemetryRing
-from haptwin.control.pacing import DEDICATED, SHARED
-from haptwin.control.teleop import Teleoperation
+from haptwin.control.link.teleop import Teleoperation
+from haptwin.runtime import dedicated_core
+from haptwin.runtime.pacing import DEDICATED, SHARED
 from haptwin.runtime.process import ProcessConfig
 from haptwin.runtime.supervisor import ControlSupervisor
 from haptwin.sim.operator import Status
@@ -248,7 +248,7 @@ def _poll_at_60hz(ring_name: str, seconds: float, out) -> None:
 
 def live(seconds: float, pacing: str = SHARED) -> dict:
     """A live control process with the autopilot running trials, read at 60 Hz, paced
-    ``pacing`` (``control.pacing``)."""
+    ``pacing`` (``runtime.pacing``)."""
     ctx = mp.get_context("spawn")
     with ControlSupervisor(ProcessConfig(live=True, pacing=pacing)) as sup:
         # A start-up stall may have latched an overrun, which only a reset clears.

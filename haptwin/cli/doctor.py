@@ -13,8 +13,8 @@ import pinocchio
 
 from haptwin import __version__
 from haptwin.cli.realtime_checks import format_checks, realtime_checks, realtime_ok, refusal
-from haptwin.control import dedicated_core
 from haptwin.control.lab_config import EXTRAS, ROBOT_TYPES, LabConfig
+from haptwin.runtime import dedicated_core
 from haptwin.sim.consistency import gravity_disagreement, median_step_us
 from haptwin.sim.world import SimConfig, TwinWorld
 

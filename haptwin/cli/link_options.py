@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from haptwin.control.link import LinkConfig
-from haptwin.control.passivity import PassivityMode
+from haptwin.control.link.delay import LinkConfig
+from haptwin.control.link.passivity import PassivityMode
 
 
 def add_link_options(p: argparse.ArgumentParser) -> None:

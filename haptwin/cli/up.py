@@ -14,13 +14,13 @@ from pathlib import Path
 from haptwin.cli.link_options import add_link_options, link_from_args
 from haptwin.cli.realtime_checks import realtime_checks
 from haptwin.cli.realtime_checks import refusal as realtime_refusal
-from haptwin.control import dedicated_core
-from haptwin.control.dedicated_core import DedicatedCoreRefused
 from haptwin.control.drivers.realtime_mode import WARNING
-from haptwin.control.link import LinkConfig
-from haptwin.control.pacing import OVERRUN_POLICIES, PACING_MODES
+from haptwin.control.link.delay import LinkConfig
 from haptwin.errors import ConfigError
+from haptwin.runtime import dedicated_core
 from haptwin.runtime.config_file import add_config_option, load_settings
+from haptwin.runtime.dedicated_core import DedicatedCoreRefused
+from haptwin.runtime.pacing import OVERRUN_POLICIES, PACING_MODES
 from haptwin.runtime.supervisor import ControlSupervisor
 from haptwin.server import layout_store
 

@@ -11,9 +11,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from haptwin.control.laws.master_cap import MasterCap
+from haptwin.control.laws.slave_saturation import SaturationConfig
 from haptwin.control.limits import TorqueLimits
-from haptwin.control.master_cap import MasterCap
-from haptwin.control.slave_saturation import SaturationConfig
 from haptwin.errors import ConfigError, one_of
 from haptwin.ranges import Range
 
@@ -90,7 +90,7 @@ class KalmanNoise:
     The state per joint is [τ, τ̇] with a constant-rate model; ``process`` is the
     spectral density of the white torque acceleration [(N·m)²/s³] that spreads Q, and
     ``measurement`` the sensor variance [(N·m)²] on the diagonal of R. Estimated from a
-    sample of sensor data by ``control.torque_filter.calibrate``. The defaults are what
+    sample of sensor data by ``control.laws.torque_filter.calibrate``. The defaults are what
     it estimates for the simulated sensor (0.08 N·m noise on joints 1-4, 0.04 on 5-7)
     at a 20 Hz filter bandwidth.
     """
@@ -214,9 +214,9 @@ class CouplingConfig:
         weight_rate: fastest change of a channel weight [1/s] (ramp, no torque step).
         switch_time: cross-fade [s] of the real channel when the condition changes.
         master_cap: bounds on the master's rendered torque and handle force
-            (``control.master_cap``).
+            (``control.laws.master_cap``).
         saturation: bounds on the slave's reference: joint velocity, acceleration and
-            contact force (``control.slave_saturation``).
+            contact force (``control.laws.slave_saturation``).
     """
 
     condition: Condition = Condition.TORQUE

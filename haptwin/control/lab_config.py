@@ -12,11 +12,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from haptwin.control.arm_watch import LOST_S
+from haptwin.control.arm.arm_watch import LOST_S
+from haptwin.control.arm.safety import JOINT_MARGIN
 from haptwin.control.config import JOINT_KD, JOINT_KP
 from haptwin.control.limits import JointLimits
 from haptwin.control.payload import Payload
-from haptwin.control.safety import JOINT_MARGIN
 from haptwin.errors import ConfigError
 
 #: Robot types and the Python package that drives each.
@@ -44,7 +44,7 @@ KEEP_OUT_REACH_M = 3.0
 class KeepOutBox:
     """A box the master's start-up moves keep clear of (the person's side), in the
     master's base frame [m]: every checked point of the arm stays out of it
-    (``control.path_check``).
+    (``control.arm.path_check``).
 
     Attributes:
         min: its lowest corner (x, y, z).
@@ -181,7 +181,8 @@ def _positive(name: str, value: float, high: float) -> None:
 
 @dataclass(frozen=True)
 class StartupConfig:
-    """The start-up sequence and the per-tick watch (``control.startup``, ``control.arm_watch``).
+    """The start-up sequence and the per-tick watch (``control.arm.startup``,
+    ``control.arm.arm_watch``).
 
     Attributes:
         neutral_q: the neutral pose [rad], (7,), of both arms; ``None``: the task layout's
@@ -208,9 +209,9 @@ class StartupConfig:
         descent_step: distance [m] between the descent's inverse-kinematics points.
         clearance: distance [m] the slave's start-up motions keep from the table, the
             blocks and the obstacles, and the master's from its table, its base and its
-            keep-out box (``control.path_check``).
+            keep-out box (``control.arm.path_check``).
         push_torque: external torque τ_ext = τ_J − g [N·m], (7,), on any joint of the
-            master above which its start-up move pauses (``control.startup.PushWatch``):
+            master above which its start-up move pauses (``control.arm.startup.PushWatch``):
             about 16 N at the handle on the shoulder and elbow joints (0.5 m), 24 N on
             the wrist's (0.125 m). The move resumes on the console's word.
     """

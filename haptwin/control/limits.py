@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from haptwin.control.compiled import kernels
+from haptwin.control.laws.compiled import kernels
 from haptwin.errors import ConfigError
 
 #: Margin [N·m/s] kept under the robot's torque rate limit, as libfranka's ``kLimitEps``

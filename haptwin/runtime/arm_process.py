@@ -40,11 +40,15 @@ from multiprocessing.connection import Connection
 
 import numpy as np
 
-from haptwin.control.arm_loop import ArmLoop
-from haptwin.control.arm_record import fill_record, write_layout
-from haptwin.control.arm_state import ArmMode, ArmState
+from haptwin.control.arm.arm_loop import ArmLoop
+from haptwin.control.arm.arm_record import fill_record, write_layout
+from haptwin.control.arm.arm_state import ArmMode, ArmState
+from haptwin.control.arm.console_watch import ConsoleWatch
+from haptwin.control.arm.path_check import master_keepout
+from haptwin.control.arm.safety import JOINT_MARGIN, Fault
+from haptwin.control.arm.startup import measure_at_rest, unregistered_neutral
+from haptwin.control.arm.stop_ramp import STOP_TICKS, StopRamp
 from haptwin.control.config import CouplingConfig
-from haptwin.control.console_watch import ConsoleWatch
 from haptwin.control.drivers.base import ArmDriver
 from haptwin.control.drivers.errors import DriverError
 from haptwin.control.drivers.factory import make_driver
@@ -59,10 +63,6 @@ from haptwin.control.ipc.ring import ProcessState, TelemetryRing
 from haptwin.control.lab_config import LabConfig
 from haptwin.control.limits import JointLimits
 from haptwin.control.model import ArmModel
-from haptwin.control.path_check import master_keepout
-from haptwin.control.safety import JOINT_MARGIN, Fault
-from haptwin.control.startup import measure_at_rest, unregistered_neutral
-from haptwin.control.stop_ramp import STOP_TICKS, StopRamp
 from haptwin.errors import HaptwinError
 from haptwin.runtime.arm_realtime import prepare_realtime
 from haptwin.runtime.lab_commands import LabCommands
@@ -139,7 +139,7 @@ def neutral_pose(config: ArmProcessConfig, slave_model: ArmModel) -> np.ndarray:
     if config.lab.startup.neutral_q is not None:
         neutral = np.asarray(config.lab.startup.neutral_q, dtype=float)
     else:
-        from haptwin.control.neutral import neutral_q
+        from haptwin.control.arm.neutral import neutral_q
 
         neutral = neutral_q(layout, slave_model)
     if config.lab.registered:

@@ -6,7 +6,7 @@ Run once at start-up, before torque control begins (``arm_process``), never per 
   scheduler never moves it, ideally onto an isolated CPU (``isolcpus``);
 - ``SCHED_FIFO`` at ``FIFO_PRIORITY``: nothing at normal priority delays its tick, and
   the loop blocks in the driver's read between ticks, so it never starves the machine;
-- ``mlockall`` (``control.realtime.lock_memory``): no page fault inside a tick.
+- ``mlockall`` (``runtime.realtime.lock_memory``): no page fault inside a tick.
 
 Where real time is enforced (the default), each of the three that fails refuses the
 start, named with how to fix it. With ``allow_no_rt`` (``--allow-no-rt``, franky-sim or
@@ -23,7 +23,7 @@ from collections.abc import Callable
 from typing import Any
 
 from haptwin.control.drivers.errors import DriverError
-from haptwin.control.realtime import fifo_priority, lock_memory
+from haptwin.runtime.realtime import fifo_priority, lock_memory
 
 #: The arm processes' ``SCHED_FIFO`` priority (libfranka's own loop uses 99).
 FIFO_PRIORITY = 80

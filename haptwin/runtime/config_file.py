@@ -44,7 +44,7 @@ drives the robots instead of the simulation (``control.lab_config``)::
     kd = [20, 20, 20, 20, 12, 10, 6]
     [coupling.position]           # kp, kd of the joint angle coupling
     [coupling.torque]             # k_tau, squash_threshold
-    [coupling.master_cap]         # tau_max (7) [N·m], force_max [N] (control.master_cap)
+    [coupling.master_cap]         # tau_max (7) [N·m], force_max [N] (control.laws.master_cap)
     [limits]                      # tau_max (7), rate_max [N·m/s], watchdog_s, stop_damping (7),
                                   # each within the robot's own (control.robot_bounds)
     [payload]                     # what the slave carries (default: the task's peg)
@@ -56,7 +56,7 @@ drives the robots instead of the simulation (``control.lab_config``)::
     max_delay_ms = 10             # longest expected one-way delay: the watchdog waits longer;
                                   # above 20, condition "torque" needs passivity (below)
     key_file = "link.key"         # the link key (>= 32 hex digits); default $HAPTWIN_LINK_KEY
-    passivity = "two-layer"       # top level: off | tdpa | two-layer (control.passivity),
+    passivity = "two-layer"       # top level: off | tdpa | two-layer (control.link.passivity),
                                   # both arms' energy accounting, simulated or real
     [layout]                      # task layout fields, e.g. table_height = -0.1,
     start_hole = { xy = [0.5, -0.3] }   # start_hole, finish_hole, puck, peg as tables
@@ -105,13 +105,13 @@ from haptwin.control.lab_config import (
     NetLinkConfig,
     StartupConfig,
 )
+from haptwin.control.laws.master_cap import FORCE_MAX_N, TAU_MAX_BOUND, MasterCap
 from haptwin.control.limits import TorqueLimits
-from haptwin.control.master_cap import FORCE_MAX_N, TAU_MAX_BOUND, MasterCap
-from haptwin.control.pacing import LATCH, OVERRUN_POLICIES, REPORT
-from haptwin.control.passivity import PassivityMode, check_torque_delay
+from haptwin.control.link.passivity import PassivityMode, check_torque_delay
 from haptwin.control.payload import Payload
 from haptwin.errors import ConfigError
 from haptwin.runtime import config_values as v
+from haptwin.runtime.pacing import LATCH, OVERRUN_POLICIES, REPORT
 from haptwin.runtime.process import ProcessConfig
 from haptwin.sim.world import SimConfig
 from haptwin.task.layout import (
@@ -281,7 +281,7 @@ def _coupling(table: object) -> CouplingConfig:
 
 
 def _master_cap(current: MasterCap, table: object) -> MasterCap:
-    """``[coupling.master_cap]``, within what protects the hand (``control.master_cap``):
+    """``[coupling.master_cap]``, within what protects the hand (``control.laws.master_cap``):
     ``force_max`` ≤ ISO/TS 15066's 140 N, each ``tau_max`` ≤ the default cap at 140 N."""
     where = "coupling.master_cap"
     table = _only(table, {"tau_max", "force_max"}, where)

@@ -85,7 +85,7 @@ class HeartbeatProcess:
 class ConsoleHeartbeat:
     """The console's side: its heartbeat process for ``words`` and the thread that
     pulses it every ``BEAT_S`` (at ``priority``: SCHED_FIFO, else the nice value, as
-    ``control.realtime.raise_this_thread`` takes them). Should the process not start
+    ``runtime.realtime.raise_this_thread`` takes them). Should the process not start
     or end on its own, the thread calls ``fallback`` (each word's own ``beat``) instead."""
 
     def __init__(
@@ -113,7 +113,7 @@ class ConsoleHeartbeat:
             self._thread.start()
 
     def _pulse(self) -> None:
-        from haptwin.control.realtime import raise_this_thread
+        from haptwin.runtime.realtime import raise_this_thread
 
         raise_this_thread(*self.priority)
         while self._running.is_set():

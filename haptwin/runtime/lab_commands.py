@@ -21,12 +21,12 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from haptwin.control.design_commands import apply_design
+from haptwin.control.arm.design_commands import apply_design
+from haptwin.control.arm.latched import latched_faults, moves_an_arm, refuse_while_latched
+from haptwin.control.arm.master_side import MasterSide
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import ERROR_BITS, FAULT_BITS, TrialState, unbits
 from haptwin.control.ipc.refusal import CommandRefused, StateRefused
-from haptwin.control.latched import latched_faults, moves_an_arm, refuse_while_latched
-from haptwin.control.master_side import MasterSide
 from haptwin.control.model import ArmModel
 from haptwin.task.layout import TaskLayout
 from haptwin.task.layout_edit import edited_layout

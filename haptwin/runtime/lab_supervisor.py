@@ -26,7 +26,7 @@ import multiprocessing as mp
 import threading
 import time
 
-from haptwin.control.arm_record import ARM_MODES
+from haptwin.control.arm.arm_record import ARM_MODES
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.lab_link import RECORD, ROLES, LabLink, Motion, Phase
 from haptwin.control.ipc.layout import FAULT_BITS, unbits
@@ -42,7 +42,6 @@ from haptwin.runtime.supervisor import (
     children_ignore_sigint,
     loop_status,
     rejected,
-    ring_latched,
 )
 from haptwin.runtime.supervisor_base import SupervisorBase
 
@@ -220,10 +219,6 @@ class LabSupervisor(SupervisorBase):
             self._remote_seen[role] = seen = (tick, now)
         return now - seen[1] < REMOTE_FRESH_S
 
-    def latched(self) -> list[str]:
-        """The stops latched on either arm in the newest telemetry row."""
-        return ring_latched(self.ring)
-
     def reason(self) -> str:
         """Why an arm process is not running ("" while both run)."""
         if self.alive:
@@ -266,10 +261,9 @@ class LabSupervisor(SupervisorBase):
 
     def reader(self, role: str | None = None) -> TelemetryReader:
         """A telemetry reader at the newest row of ``role``'s ring (default: ``ring``)."""
-        ring = self.rings.get(role) if role is not None else self.ring
-        if ring is None:
-            raise ControlProcessDown("no arm process was started")
-        return TelemetryReader(ring)
+        return self._reader_of(
+            self.rings.get(role) if role is not None else self.ring, "arm process"
+        )
 
     # -- commands --------------------------------------------------------------------
 

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from haptwin.control.arm_loop import ArmLoop
+from haptwin.control.arm.arm_loop import ArmLoop
+from haptwin.control.arm.master_side import MasterOutput, MasterSide
 from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH, ROW_FIELDS
 from haptwin.control.ipc.layout import (
     CONDITION_CODES,
@@ -20,7 +21,6 @@ from haptwin.control.ipc.layout import (
     SLICES,
     WIDTH,
 )
-from haptwin.control.master_side import MasterOutput, MasterSide
 from haptwin.task.trial import Trial
 
 _SL = {name: slice(a, b) for (name, _), (a, b) in zip(FIELDS, SLICES, strict=True)}

@@ -31,15 +31,19 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 
+from haptwin.control.arm.console_watch import STARTUP_GRACE_S, ConsoleWatch
+from haptwin.control.arm.safety import Fault
+from haptwin.control.arm.stop_ramp import STOP_TICKS, StopRamp
 from haptwin.control.config import CouplingConfig
-from haptwin.control.console_watch import STARTUP_GRACE_S, ConsoleWatch
-from haptwin.control.dedicated_core import DedicatedCore
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import INDEX
 from haptwin.control.ipc.refusal import refusal
 from haptwin.control.ipc.ring import ProcessState, TelemetryRing
-from haptwin.control.link import LinkConfig
-from haptwin.control.pacing import (
+from haptwin.control.link.delay import LinkConfig
+from haptwin.control.link.passivity import PassivityMode, check_torque_delay
+from haptwin.errors import ConfigError, HaptwinError
+from haptwin.runtime.dedicated_core import DedicatedCore
+from haptwin.runtime.pacing import (
     DEDICATED,
     LATCH,
     OVERRUN_POLICIES,
@@ -48,11 +52,7 @@ from haptwin.control.pacing import (
     SHARED,
     Pacer,
 )
-from haptwin.control.passivity import PassivityMode, check_torque_delay
-from haptwin.control.realtime import CpuLatencyRequest, fifo_priority, lock_memory
-from haptwin.control.safety import Fault
-from haptwin.control.stop_ramp import STOP_TICKS, StopRamp
-from haptwin.errors import ConfigError, HaptwinError
+from haptwin.runtime.realtime import CpuLatencyRequest, fifo_priority, lock_memory
 from haptwin.runtime.stop_signals import StopSignals
 from haptwin.sim.world import SimConfig
 
@@ -81,18 +81,18 @@ class ProcessConfig:
             stopped, before it exits.
         startup_grace_s: seconds from the loop's first tick in which a late console
             heartbeat is counted and reported (the supervisor's status), not latched: a
-            console still starting on a busy machine (``control.console_watch``).
+            console still starting on a busy machine (``control.arm.console_watch``).
         max_ticks: stop after this many ticks (benchmarks), or ``None``.
         spin_s: live pacing's spin window before each deadline [s]; ``None`` spins the
-            whole wait (``control.pacing``). A SCHED_FIFO task that never sleeps is
+            whole wait (``runtime.pacing``). A SCHED_FIFO task that never sleeps is
             throttled by the kernel for 50 ms of every second (sched_rt_runtime_us):
             sleeping until 300 µs before each deadline keeps it under that budget.
-        lock_memory: lock the process's memory (``control.realtime.lock_memory``).
+        lock_memory: lock the process's memory (``runtime.realtime.lock_memory``).
         cpu_latency_qos: hold a 0 µs CPU wake-up latency request while the loop runs
-            (``control.realtime.CpuLatencyRequest``).
+            (``runtime.realtime.CpuLatencyRequest``).
         pacing: ``"shared"`` (sleep, then spin ``spin_s``) or ``"dedicated"``: SCHED_FIFO,
             pinned to ``dedicated_cpu``, spinning the whole wait, with the real-time
-            throttle lifted or on an isolated CPU (``control.dedicated_core``; the
+            throttle lifted or on an isolated CPU (``runtime.dedicated_core``; the
             process refuses to start when the machine allows neither). Live only.
         dedicated_cpu: the CPU of the dedicated mode; ``None``: the first isolated
             CPU, else the last one.
@@ -101,9 +101,9 @@ class ProcessConfig:
             endangers nobody; the console shows a warning with the count);
             ``"latch"``: they latch ``overrun`` on both arms, as the robot's library
             aborts a loop that misses its packets (real arms always latch).
-        link: the simulated link between the sides (``control.link``; ``None``: none),
+        link: the simulated link between the sides (``control.link.delay``; ``None``: none),
             changed live by ``SetLink``.
-        passivity: both sides' energy accounting (``control.passivity``), likewise.
+        passivity: both sides' energy accounting (``control.link.passivity``), likewise.
         autoconfirm: the simulated arms' loops give themselves the word for each start-up
             motion (the default); off, each waits for the console's confirm button, as a
             real arm's does (``haptwin up --confirm-motions``).
@@ -239,7 +239,7 @@ def control_main(
     def ramp_down() -> int:
         """Latch the e-stop, the hand holding still, and end ``STOP_TICKS`` ticks from
         now at the earliest (or as planned), once the arms are at rest
-        (``control.stop_ramp``)."""
+        (``control.arm.stop_ramp``)."""
         session.pair.estop()
         session.hold_still()
         ring.state = ProcessState.STOPPING

@@ -19,17 +19,17 @@ import threading
 import time
 from collections.abc import Iterator
 
+from haptwin.control.arm.latched import StopLatched
+from haptwin.control.arm.stop_ramp import NOT_AT_REST, ramp_words
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.lab_link import Motion, Phase
-from haptwin.control.ipc.layout import FAULT_BITS, field, unbits
+from haptwin.control.ipc.layout import field
 from haptwin.control.ipc.ring import ProcessState, TelemetryReader, TelemetryRing
-from haptwin.control.latched import StopLatched, latched_faults
-from haptwin.control.link import LinkConfig
-from haptwin.control.stop_ramp import NOT_AT_REST, ramp_words
+from haptwin.control.link.delay import LinkConfig
 from haptwin.errors import HaptwinError, StateConflict
 from haptwin.runtime.heartbeat import BEAT_S
 from haptwin.runtime.process import ProcessConfig, Resume, control_main
-from haptwin.runtime.supervisor_base import ControlProcessDown, SupervisorBase
+from haptwin.runtime.supervisor_base import ControlProcessDown, SupervisorBase, row_latched
 
 log = logging.getLogger(__name__)
 
@@ -50,19 +50,6 @@ class CommandConflict(CommandRejected, StateConflict):
 
 class StillRunning(HaptwinError):
     """A restart was asked for while the control process runs; nothing changed."""
-
-
-def row_latched(row) -> list[str]:
-    """The faults latched on either arm in telemetry ``row`` (master's first)."""
-    if row is None:
-        return []
-    master, slave = (unbits(field(row, f"faults_{s}"), FAULT_BITS) for s in ("m", "s"))
-    return latched_faults(master, slave)[0]
-
-
-def ring_latched(ring: TelemetryRing | None) -> list[str]:
-    """The stops latched on either arm in ``ring``'s newest row (none without a ring)."""
-    return row_latched(TelemetryReader(ring).latest() if ring is not None else None)
 
 
 def row_phases(row) -> dict[str, dict[str, str]]:
@@ -222,10 +209,6 @@ class ControlSupervisor(SupervisorBase):
     def exitcode(self) -> int | None:
         return None if self.process is None else self.process.exitcode
 
-    def latched(self) -> list[str]:
-        """The stops latched on either arm in the newest telemetry row."""
-        return ring_latched(self.ring)
-
     def reason(self) -> str:
         """Why the control process is not running ("" while it runs)."""
         if self.alive:
@@ -253,9 +236,7 @@ class ControlSupervisor(SupervisorBase):
 
     def reader(self) -> TelemetryReader:
         """A new telemetry reader positioned at the newest row."""
-        if self.ring is None:
-            raise ControlProcessDown("no control process was started")
-        return TelemetryReader(self.ring)
+        return self._reader_of(self.ring, "control process")
 
     # -- commands --------------------------------------------------------------------
 

@@ -1,21 +1,39 @@
-"""What the simulation's supervisor (``supervisor.ControlSupervisor``, one control process)
-and the lab's (``lab_supervisor.LabSupervisor``, one process per arm) do alike: beat the
-console's heartbeat into the words their loops watch, end a child process, and run as a
-context manager that always ends through ``stop`` (the loops' damped-stop ramp)."""
+"""What the console needs of whatever runs the arms' loops (``Supervisor``), and what the
+simulation's supervisor (``supervisor.ControlSupervisor``, one control process) and the
+lab's (``lab_supervisor.LabSupervisor``, one process per arm) do alike
+(``SupervisorBase``): beat the console's heartbeat into the words their loops watch, send
+a command and wait for its reply, read the ring the console shows, end a child process,
+and run as a context manager that always ends through ``stop`` (the loops' damped-stop
+ramp)."""
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import time
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Protocol
 
+from haptwin.control.arm.latched import latched_faults
 from haptwin.control.ipc import commands as cmd
+from haptwin.control.ipc.layout import FAULT_BITS, field, unbits
+from haptwin.control.ipc.ring import TelemetryReader, TelemetryRing
 from haptwin.errors import HaptwinError
 from haptwin.runtime.heartbeat import ConsoleHeartbeat
+
+if TYPE_CHECKING:
+    from haptwin.runtime.process import ProcessConfig
 
 #: The heartbeat's SCHED_FIFO priority (below the loops' 50) and fallback nice value: a
 #: console starved by a loaded machine must not look dead to its loops.
 HEARTBEAT_FIFO, HEARTBEAT_NICE = 5, -5
+
+
+def row_latched(row) -> list[str]:
+    """The faults latched on either arm in telemetry ``row`` (master's first)."""
+    if row is None:
+        return []
+    master, slave = (unbits(field(row, f"faults_{s}"), FAULT_BITS) for s in ("m", "s"))
+    return latched_faults(master, slave)[0]
 
 
 class ControlProcessDown(HaptwinError):
@@ -23,19 +41,59 @@ class ControlProcessDown(HaptwinError):
     are refused."""
 
 
+class Supervisor(Protocol):
+    """What the console (``server.app.create_app``), the recorder and the CLI use of the
+    processes that run the arms: the simulation's or the lab's, alike."""
+
+    #: the coupling and the task (``config.sim.scene``), for the console's first state
+    config: ProcessConfig
+
+    def start(self, timeout: float = ...) -> None: ...
+    def stop(self, timeout: float = ...) -> None: ...
+    def restart(self, timeout: float = ...) -> dict: ...
+    @property
+    def alive(self) -> bool: ...
+    @property
+    def exitcode(self) -> int | None: ...
+    @property
+    def ring(self) -> TelemetryRing | None: ...
+    def latched(self) -> list[str]: ...
+    def reason(self) -> str: ...
+    def status(self) -> dict: ...
+    def reader(self) -> TelemetryReader: ...
+    def send(self, command: object, timeout: float = ...) -> cmd.Reply: ...
+    def estop(self, timeout: float = ...) -> cmd.Reply: ...
+    def link_settings(self) -> dict | None: ...
+    def stop_heartbeat(self) -> None: ...
+
+
 class SupervisorBase:
-    """The console's side of the processes that run the arms' loops.
+    """The console's side of the processes that run the arms' loops (a ``Supervisor``).
 
     A subclass that takes commands sets ``_ids`` (an ``itertools.count``) and the pipe
-    ends ``_commands`` (to its process) and ``_replies`` (from it)."""
+    ends ``_commands`` (to its process) and ``_replies`` (from it), and gives ``ring``,
+    the telemetry ring the console shows."""
 
     _heartbeat: ConsoleHeartbeat | None = None
+    ring: TelemetryRing | None
 
     def start(self, timeout: float = 60.0) -> None:
         raise NotImplementedError
 
     def stop(self, timeout: float = 5.0) -> None:
         raise NotImplementedError
+
+    def latched(self) -> list[str]:
+        """The stops latched on either arm in the newest telemetry row of ``ring``."""
+        ring = self.ring
+        return row_latched(TelemetryReader(ring).latest() if ring is not None else None)
+
+    def _reader_of(self, ring: TelemetryRing | None, what: str) -> TelemetryReader:
+        """A new telemetry reader of ``ring`` at its newest row; ``ControlProcessDown``
+        ("no ``what`` was started") without one."""
+        if ring is None:
+            raise ControlProcessDown(f"no {what} was started")
+        return TelemetryReader(ring)
 
     def _beat_into(self, words: Sequence[tuple[str, int]], beat_here: Callable[[], None]) -> None:
         """Beat into ``words`` (segment, offset) from the heartbeat process, started anew

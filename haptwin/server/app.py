@@ -24,7 +24,7 @@ from fastapi import FastAPI
 
 from haptwin.errors import HaptwinError
 from haptwin.runtime.config_file import STREAM_CLIENTS
-from haptwin.runtime.supervisor import ControlSupervisor
+from haptwin.runtime.supervisor_base import Supervisor
 from haptwin.server.console import Console
 from haptwin.server.guard import ConsoleGuard
 from haptwin.server.routes import control, obstacles, pages, replay, stream, study, trials
@@ -35,7 +35,7 @@ from haptwin.server.scene_view import SceneView
 
 
 def create_app(
-    supervisor: ControlSupervisor,
+    supervisor: Supervisor,
     token: str,
     view: bool | int = False,
     host: str = "127.0.0.1",

@@ -15,12 +15,8 @@ from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import TrialState, field
 from haptwin.errors import HaptwinError
 from haptwin.runtime.config_file import STREAM_CLIENTS
-from haptwin.runtime.supervisor import (
-    CommandConflict,
-    CommandRejected,
-    ControlProcessDown,
-    ControlSupervisor,
-)
+from haptwin.runtime.supervisor import CommandConflict, CommandRejected, ControlProcessDown
+from haptwin.runtime.supervisor_base import Supervisor
 from haptwin.server import obstacle_store
 from haptwin.server import schemas as s
 from haptwin.server.auth import token_matches
@@ -43,7 +39,7 @@ class Console:
 
     def __init__(
         self,
-        supervisor: ControlSupervisor,
+        supervisor: Supervisor,
         token: str,
         view: SceneView | None,
         data_dir: Path | None = None,

@@ -10,8 +10,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from haptwin.control.config import FIXTURE_DISTANCE_M, FIXTURE_GAIN_N, WEIGHT, Condition
 from haptwin.control.ipc.commands import TRIAL_TIME_S
 from haptwin.control.ipc.lab_link import Motion
-from haptwin.control.link import LINK_DELAY_MS, LINK_JITTER_MS, LINK_LOSS
-from haptwin.control.passivity import PassivityMode
+from haptwin.control.link.delay import LINK_DELAY_MS, LINK_JITTER_MS, LINK_LOSS
+from haptwin.control.link.passivity import PassivityMode
 from haptwin.task.layout import OBSTACLE_COORDINATE_M, OBSTACLE_HEIGHT_M, OBSTACLE_RADIUS_M
 from haptwin.task.registration import POINTS
 

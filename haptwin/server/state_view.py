@@ -76,7 +76,7 @@ def row_state(row: np.ndarray) -> dict:
         "layout_version": int(field(row, "layout_version")),
         # factor the master cap scaled the rendered torque by; below 1 while it bites
         "master_cap": round(float(field(row, "master_cap")), 4),
-        # what bounded the slave's reference this tick (control.slave_saturation), and
+        # what bounded the slave's reference this tick (control.laws.slave_saturation), and
         # on how many ticks so far
         "saturation": {
             "flags": [
@@ -106,7 +106,7 @@ def row_state(row: np.ndarray) -> dict:
         },
         "puck": _vec(row, "puck"),
         "hand_reference": _vec(row, "x_ref"),
-        # the link between the sides as each receiving side measured it (control.link),
+        # the link between the sides as each receiving side measured it (control.link.delay),
         # and each port's passivity energies (zeros with passivity off)
         "link": {
             "delay_ms": _per_side(row, "link_delay", 1000.0),

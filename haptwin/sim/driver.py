@@ -25,9 +25,9 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
-from haptwin.control.arm_state import ArmMode, ArmState
-from haptwin.control.compiled import kernels
+from haptwin.control.arm.arm_state import ArmMode, ArmState
 from haptwin.control.finite import all_finite
+from haptwin.control.laws.compiled import kernels
 from haptwin.control.limits import TorqueLimits, clamp_and_rate_limit
 from haptwin.control.model import ArmModel
 from haptwin.control.urdf import ARM_JOINTS
@@ -88,7 +88,7 @@ class SimulatedFranka:
         reflex_margin: float,
         true_gravity: TrueGravity | None = None,
     ) -> None:
-        kernels()  # loaded before any tick (``control.compiled``)
+        kernels()  # loaded before any tick (``control.laws.compiled``)
         self.name = name
         self.model = model
         self.limits = limits

@@ -18,11 +18,11 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from haptwin.control.arm_state import ArmState
-from haptwin.control.ik import ik_step
-from haptwin.control.min_jerk import min_jerk, min_jerk_duration
+from haptwin.control.arm.arm_state import ArmState
+from haptwin.control.arm.ik import ik_step
+from haptwin.control.arm.neutral import preferred_posture
+from haptwin.control.laws.min_jerk import min_jerk, min_jerk_duration
 from haptwin.control.model import ArmModel
-from haptwin.control.neutral import preferred_posture
 from haptwin.sim.normal_blocks import NormalBlocks
 from haptwin.sim.participant import Participant
 

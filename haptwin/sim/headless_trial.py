@@ -12,11 +12,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from haptwin.control.arm.stop_ramp import StopRamp
 from haptwin.control.config import Condition, CouplingConfig
 from haptwin.control.ipc.layout import TrialState
-from haptwin.control.link import LinkConfig
-from haptwin.control.passivity import PassivityMode
-from haptwin.control.stop_ramp import StopRamp
+from haptwin.control.link.delay import LinkConfig
+from haptwin.control.link.passivity import PassivityMode
 from haptwin.errors import ConfigError
 from haptwin.sim.operator import Status
 from haptwin.sim.participant import Spread
@@ -42,8 +42,8 @@ class TrialSpec:
             the layout in ``direction``).
         coupling: coupling configuration (its condition is replaced by ``condition``).
         trial_id: the trial's number in its telemetry rows (a study's database id).
-        link: the simulated link between the sides (``control.link``).
-        passivity: ``off``, ``tdpa`` or ``two-layer`` (``control.passivity``).
+        link: the simulated link between the sides (``control.link.delay``).
+        passivity: ``off``, ``tdpa`` or ``two-layer`` (``control.link.passivity``).
         session_trial: the participant's n-th trial of the session (practice:
             ``Participant.practice``); 1: the first.
         spread: how the simulated population spreads (``sim.participant.Spread``).
@@ -195,7 +195,7 @@ def run_trial(spec: TrialSpec) -> tuple[TrialOutcome, TrialRecord]:
 def _ramp_down(session: SimSession, record: TrialRecord) -> None:
     """An arm failed: both arms ramp to the damped stop (the e-stop latched on both
     loops, the hands holding still) until they are at rest, as a control process that
-    ends does (``control.stop_ramp``); every tick of it is recorded."""
+    ends does (``control.arm.stop_ramp``); every tick of it is recorded."""
     session.hold_still()
     session.pair.estop()
     ramp = StopRamp(0)

@@ -30,10 +30,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from haptwin.control.arm_state import ArmState
+from haptwin.control.arm.arm_state import ArmState
 from haptwin.control.config import Condition, CouplingConfig
+from haptwin.control.laws.torque_filter import observation, steady_state, transition
 from haptwin.control.model import ArmModel
-from haptwin.control.torque_filter import observation, steady_state, transition
 from haptwin.sim.hand import ELBOW_FRAME, Hand
 from haptwin.sim.participant import Participant
 from haptwin.sim.scene import SceneConfig

@@ -73,8 +73,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from haptwin.control.arm_state import ArmState
-from haptwin.control.min_jerk import min_jerk, min_jerk_duration
+from haptwin.control.arm.arm_state import ArmState
+from haptwin.control.laws.min_jerk import min_jerk, min_jerk_duration
 from haptwin.control.model import ArmModel
 from haptwin.sim.hand import ElbowPlanner, Hand
 from haptwin.sim.normal_blocks import NormalBlocks

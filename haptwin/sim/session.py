@@ -2,9 +2,9 @@
 hands, the commands that change them, and one telemetry row per tick.
 
 Each simulated arm is a driver (``sim.driver.SimulatedFranka``) under the one arm loop
-every arm runs (``control.arm_loop.ArmLoop``: start-up phases, watch, safety stage,
+every arm runs (``control.arm.arm_loop.ArmLoop``: start-up phases, watch, safety stage,
 faults latched until an explicit reset); the two loops talk over the in-process lockstep
-carrier (``control.lockstep.ArmPair``). The simulation's conveniences are options of
+carrier (``control.link.lockstep.ArmPair``). The simulation's conveniences are options of
 that loop: ``autoconfirm`` gives the word for each start-up motion (the default; off,
 the console's confirm buttons give it, as in the lab), and a trial's start places both
 arms at the neutral pose, so that their loops find nothing to move and go on to align.
@@ -20,8 +20,12 @@ from collections.abc import Generator
 
 import numpy as np
 
+from haptwin.control.arm.design_commands import apply_design
+from haptwin.control.arm.latched import latched_faults, moves_an_arm, refuse_while_latched
+from haptwin.control.arm.path_check import CHECKS_PER_TICK, Keepout, PathCheck, align_walk
+from haptwin.control.arm.safety import JOINT_MARGIN, Fault
+from haptwin.control.arm.startup import VerticalDescent, start_hole_descent
 from haptwin.control.config import Condition, CouplingConfig
-from haptwin.control.design_commands import apply_design
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.lab_link import RECORD, Motion
 from haptwin.control.ipc.layout import (
@@ -37,15 +41,11 @@ from haptwin.control.ipc.layout import (
 )
 from haptwin.control.ipc.refusal import CommandRefused, StateRefused
 from haptwin.control.lab_config import StartupConfig
-from haptwin.control.latched import latched_faults, moves_an_arm, refuse_while_latched
+from haptwin.control.laws.torque_filter import calibrate
 from haptwin.control.limits import JointLimits
-from haptwin.control.link import LinkConfig
-from haptwin.control.lockstep import ArmPair
-from haptwin.control.passivity import PassivityMode, check_torque_delay
-from haptwin.control.path_check import CHECKS_PER_TICK, Keepout, PathCheck, align_walk
-from haptwin.control.safety import JOINT_MARGIN, Fault
-from haptwin.control.startup import VerticalDescent, start_hole_descent
-from haptwin.control.torque_filter import calibrate
+from haptwin.control.link.delay import LinkConfig
+from haptwin.control.link.lockstep import ArmPair
+from haptwin.control.link.passivity import PassivityMode, check_torque_delay
 from haptwin.errors import ConfigError
 from haptwin.sim.hand import ELBOW_FRAME, Hand, InteractiveHand
 from haptwin.sim.normal_blocks import NormalBlocks
@@ -183,7 +183,7 @@ class SimSession:
         autopilot: start with the simulated operator driving (else the interactive hand).
         segment_timeout: the autopilot's patience per task segment [s].
         link: the simulated link's delay, jitter and loss (none when ``None``).
-        passivity: the energy accounting of both sides (``control.passivity``).
+        passivity: the energy accounting of both sides (``control.link.passivity``).
         session_trial: which trial of the participant's session the operator is on
             (``Participant.practice``); 1: the first.
         spread: how the simulated population spreads (``Participant.draw``); ``None``:
@@ -412,7 +412,7 @@ class SimSession:
 
     def walk_check(self, q_master: np.ndarray, q_slave: np.ndarray) -> PathCheck:
         """The path check of the slave's align walk from ``q_slave`` to ``q_master``
-        against the layout (``control.path_check``), not yet run: a reset advances it a
+        against the layout (``control.arm.path_check``), not yet run: a reset advances it a
         few samples at a time (``rebuild_steps``) to see whether the arms can align from
         where they stand."""
         keepout = Keepout.of(self.layout, self.startup.clearance)

@@ -9,9 +9,9 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from haptwin.control.arm.neutral import neutral_q
 from haptwin.control.limits import TorqueLimits
 from haptwin.control.model import ArmModel
-from haptwin.control.neutral import neutral_q
 from haptwin.control.payload import peg_payload
 from haptwin.errors import ConfigError
 from haptwin.sim.driver import SimulatedFranka

@@ -23,10 +23,10 @@ import pytest
 from fastapi.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
 
+from haptwin.control.arm.stop_ramp import REST_SPEED
 from haptwin.control.config import SafetyConfig
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import FAULT_BITS, TrialState, field, unbits
-from haptwin.control.stop_ramp import REST_SPEED
 from haptwin.runtime.process import ProcessConfig
 from haptwin.runtime.supervisor import ControlSupervisor
 from haptwin.server.app import create_app

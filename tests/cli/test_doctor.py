@@ -53,7 +53,7 @@ def test_doctor_with_a_lab_file_says_which_driver_package_is_missing(tmp_path, c
 
 def test_doctor_says_what_dedicated_core_pacing_would_get_here():
     from haptwin.cli.doctor import format_dedicated_core
-    from haptwin.control.dedicated_core import CoreOptions
+    from haptwin.runtime.dedicated_core import CoreOptions
 
     def line(**kw):
         base = {"online": (0, 1, 2, 3), "isolated": (), "rt_runtime_us": 950000, "can_lift": False}

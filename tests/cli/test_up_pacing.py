@@ -2,7 +2,7 @@
 
 from haptwin.cli import up
 from haptwin.cli.main import main
-from haptwin.control.dedicated_core import CoreOptions
+from haptwin.runtime.dedicated_core import CoreOptions
 
 
 def test_dedicated_pacing_is_refused_before_anything_starts(monkeypatch, capsys):

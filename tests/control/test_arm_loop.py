@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
-from haptwin.control.arm_loop import ArmLoop
-from haptwin.control.arm_state import ArmState
+from haptwin.control.arm.arm_loop import ArmLoop
+from haptwin.control.arm.arm_state import ArmState
+from haptwin.control.arm.safety import Fault
 from haptwin.control.config import CouplingConfig
 from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH, Motion, Phase
 from haptwin.control.ipc.layout import FAULT_BITS, bits
 from haptwin.control.lab_config import StartupConfig
 from haptwin.control.model import ArmModel
-from haptwin.control.safety import Fault
 from haptwin.errors import ConfigError
 
 NEUTRAL = np.array([0.0, 0.3, 0.0, -2.0, 0.0, 2.3, 0.785])
@@ -254,7 +254,7 @@ def test_lost_commands_seen_in_tau_J_d_latch_before_the_robot_gives_up(model):
 
 
 def test_one_reset_recovers_both_arms_while_one_of_them_runs_its_error_recovery(model):
-    from haptwin.control.arm_record import fill_record
+    from haptwin.control.arm.arm_record import fill_record
 
     master_driver, slave_driver = RobotClockDriver(model), RobotClockDriver(model)
     master = ArmLoop("master", master_driver, CouplingConfig(), StartupConfig(), NEUTRAL)

@@ -2,8 +2,8 @@ import dataclasses
 
 import numpy as np
 
-from haptwin.control.arm_state import ArmMode, ArmState
-from haptwin.control.arm_watch import ArmWatch
+from haptwin.control.arm.arm_state import ArmMode, ArmState
+from haptwin.control.arm.arm_watch import ArmWatch
 
 OK = ArmState(0.0, np.zeros(7), np.zeros(7), np.zeros(7), np.zeros(7), np.zeros(3), np.eye(3))
 

@@ -1,13 +1,12 @@
-"""The compiled kernels load with a loop's parts, and only there (``control.compiled``)."""
+"""The compiled kernels load with a loop's parts, and only there (``control.laws.compiled``)."""
 
 import subprocess
 import sys
 
 import pytest
 
-CHECK = (
-    "import sys; {setup}; print('numba' in sys.modules, 'haptwin.control.kernels' in sys.modules)"
-)
+KERNELS = "haptwin.control.laws.kernels"
+CHECK = "import sys; {setup}; print('numba' in sys.modules, '" + KERNELS + "' in sys.modules)"
 
 
 def _loaded(setup: str) -> str:
@@ -33,9 +32,9 @@ def test_the_console_and_the_command_line_do_not_import_numba():
     "setup",
     [
         "from haptwin.control.config import SafetyConfig; "
-        "from haptwin.control.safety import SafetyStage; SafetyStage(SafetyConfig(), 0.001)",
+        "from haptwin.control.arm.safety import SafetyStage; SafetyStage(SafetyConfig(), 0.001)",
         "from haptwin.control.config import KalmanNoise; "
-        "from haptwin.control.torque_filter import TorqueKalmanFilter; "
+        "from haptwin.control.laws.torque_filter import TorqueKalmanFilter; "
         "TorqueKalmanFilter(KalmanNoise(), 0.001)",
         "from haptwin.control.drivers.coriolis import CoriolisFeed; CoriolisFeed()",
     ],

@@ -3,7 +3,7 @@ settings are never touched (affinity and FIFO are fakes too)."""
 
 import pytest
 
-from haptwin.control.dedicated_core import (
+from haptwin.runtime.dedicated_core import (
     FIFO_PRIORITY,
     DedicatedCore,
     DedicatedCoreRefused,

@@ -2,12 +2,12 @@
 
 import pytest
 
+from haptwin.control.arm.design_commands import apply_design
+from haptwin.control.arm.master_side import MasterSide
 from haptwin.control.config import Condition, CouplingConfig
-from haptwin.control.design_commands import apply_design
 from haptwin.control.ipc import commands as cmd
-from haptwin.control.master_side import MasterSide
+from haptwin.control.link.passivity import make_port
 from haptwin.control.model import ArmModel
-from haptwin.control.passivity import make_port
 from haptwin.errors import ConfigError
 
 

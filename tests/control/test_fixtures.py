@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from haptwin.control.fixtures import fixture_torque, repulsive_force
+from haptwin.control.laws.fixtures import fixture_torque, repulsive_force
 from haptwin.control.model import ArmModel
 
 

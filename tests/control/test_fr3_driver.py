@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from haptwin.control.arm_state import ArmMode
+from haptwin.control.arm.arm_state import ArmMode
 from haptwin.control.drivers.errors import DriverError
 from haptwin.control.model import ArmModel
 from tests.control import fake_pylibfranka as fake
@@ -97,7 +97,7 @@ def test_allow_no_rt_connects_without_real_time_and_says_so_loudly(robot, capsys
 def test_a_lost_link_outside_control_gives_the_last_state_with_its_clock_stopped(
     robot, monkeypatch
 ):
-    from haptwin.control.arm_watch import ArmWatch
+    from haptwin.control.arm.arm_watch import ArmWatch
     from haptwin.control.drivers.libfranka_state import CLOCK_STOPPED
 
     driver = make_driver()
@@ -115,7 +115,7 @@ def test_a_lost_link_outside_control_gives_the_last_state_with_its_clock_stopped
 
 
 def test_coriolis_is_added_within_the_rate_limit_of_what_the_robot_received(robot):
-    from haptwin.control.arm_watch import ArmWatch
+    from haptwin.control.arm.arm_watch import ArmWatch
 
     driver = make_driver()
     driver._robot_model = driver._robot.load_model()  # as configure loads it
@@ -143,7 +143,7 @@ def test_coriolis_is_added_within_the_rate_limit_of_what_the_robot_received(robo
 
 
 def test_the_filter_is_calibrated_from_the_sensor_at_rest_and_refused_when_the_arm_moves(robot):
-    from haptwin.control.startup import calibrate_at_rest
+    from haptwin.control.arm.startup import calibrate_at_rest
     from haptwin.errors import ConfigError
 
     driver = make_driver()

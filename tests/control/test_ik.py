@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from haptwin.control.ik import IKDidNotConverge, solve_ik
+from haptwin.control.arm.ik import IKDidNotConverge, solve_ik
+from haptwin.control.arm.neutral import READY_Q
 from haptwin.control.model import ArmModel
-from haptwin.control.neutral import READY_Q
 
 
 def test_reaches_a_pose_in_front_of_the_arm():

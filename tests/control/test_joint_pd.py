@@ -1,7 +1,7 @@
 import numpy as np
 
 from haptwin.control.config import position_coupling_gains, slave_gains
-from haptwin.control.joint_pd import position_coupling_torque, slave_tracking_torque
+from haptwin.control.laws.joint_pd import position_coupling_torque, slave_tracking_torque
 
 # Distinct errors per joint so that every gain element shows in the result.
 Q_M = np.array([0.1, -0.2, 0.3, -1.5, 0.05, 1.9, -0.4])

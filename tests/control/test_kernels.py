@@ -4,23 +4,23 @@ the laws stay readable, a compiled twin only where a profile shows overhead)."""
 import numpy as np
 import pytest
 
-from haptwin.control import kernels
 from haptwin.control.config import KalmanNoise
-from haptwin.control.limits import (
-    TorqueLimits,
-    clamp_and_rate_limit,
-    clamp_and_rate_limit_reference,
-)
-from haptwin.control.master_cap import (
+from haptwin.control.laws import kernels
+from haptwin.control.laws.master_cap import (
     _REGULARISATION,
     MasterCap,
     cap_master_torque,
     cap_scale_reference,
     handle_force,
 )
+from haptwin.control.laws.slave_saturation import SaturationConfig, bounds_reference
+from haptwin.control.laws.torque_filter import TorqueKalmanFilter
+from haptwin.control.limits import (
+    TorqueLimits,
+    clamp_and_rate_limit,
+    clamp_and_rate_limit_reference,
+)
 from haptwin.control.model import ArmModel
-from haptwin.control.slave_saturation import SaturationConfig, bounds_reference
-from haptwin.control.torque_filter import TorqueKalmanFilter
 
 RNG_SEED = 18
 CAP = np.asarray(MasterCap().tau_max)

@@ -121,10 +121,10 @@ def test_a_confirmation_reaches_only_an_arm_that_waits_for_that_motion(link):
 
 
 def test_a_confirmation_is_refused_while_a_stop_is_latched(link):
+    from haptwin.control.arm.latched import StopLatched
     from haptwin.control.ipc import commands as cmd
     from haptwin.control.ipc.lab_link import Motion
     from haptwin.control.ipc.layout import FAULT_BITS, bits
-    from haptwin.control.latched import StopLatched
 
     supervisor = lab_without_processes(link)
     slave = np.zeros(RECORD_WIDTH)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from haptwin.control.arm_loop import ArmLoop
+from haptwin.control.arm.arm_loop import ArmLoop
 from haptwin.control.config import CouplingConfig
 from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH, Phase
 from haptwin.control.ipc.layout import WIDTH, TrialState, field
@@ -59,8 +59,8 @@ def test_each_arms_phase_reaches_the_row_from_its_record(loop):
 
 
 def test_saturation_of_a_real_slave_reaches_its_record_and_the_master_s_row(loop):
-    from haptwin.control.arm_record import fill_record
-    from haptwin.control.arm_state import ArmState
+    from haptwin.control.arm.arm_record import fill_record
+    from haptwin.control.arm.arm_state import ArmState
 
     model = ArmModel()
     slave = ArmLoop("slave", FakeDriver(model), CouplingConfig(), StartupConfig(), NEUTRAL)

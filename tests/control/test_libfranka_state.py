@@ -5,7 +5,7 @@ import importlib.util
 import numpy as np
 import pytest
 
-from haptwin.control.arm_state import ArmMode
+from haptwin.control.arm.arm_state import ArmMode
 from haptwin.control.drivers.errors import DriverError, connect_message
 from haptwin.control.drivers.factory import make_driver
 from haptwin.control.drivers.libfranka_state import error_names, mode_of

@@ -82,7 +82,7 @@ def test_a_pose_near_a_limit_is_named_by_joint_and_robot():
 
 
 def test_the_model_takes_the_robot_s_limits_and_its_ik_keeps_to_them():
-    from haptwin.control.ik import ik_step
+    from haptwin.control.arm.ik import ik_step
     from haptwin.control.limits import JointLimits
 
     model = ArmModel()

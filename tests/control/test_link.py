@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from haptwin.control.link import DelayedChannel, LinkConfig, link_watchdog
+from haptwin.control.link.delay import DelayedChannel, LinkConfig, link_watchdog
 from haptwin.errors import ConfigError
 
 

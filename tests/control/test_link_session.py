@@ -10,7 +10,8 @@ import hmac
 import numpy as np
 import pytest
 
-from haptwin.control.arm_loop import ArmLoop
+from haptwin.control.arm.arm_loop import ArmLoop
+from haptwin.control.arm.safety import Fault
 from haptwin.control.config import CouplingConfig
 from haptwin.control.ipc.hkdf import hkdf
 from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH, Phase
@@ -24,7 +25,6 @@ from haptwin.control.ipc.link_session import (
 )
 from haptwin.control.lab_config import StartupConfig
 from haptwin.control.model import ArmModel
-from haptwin.control.safety import Fault
 from haptwin.errors import ConfigError
 from tests.control.test_arm_loop import NEUTRAL, FakeDriver, run_to, state
 from tests.control.test_arm_loop import record as arm_record

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
+from haptwin.control.arm.master_side import MasterSide
 from haptwin.control.config import Condition, CouplingConfig
-from haptwin.control.master_cap import MasterCap, cap_master_torque, handle_force
-from haptwin.control.master_side import MasterSide
+from haptwin.control.laws.master_cap import MasterCap, cap_master_torque, handle_force
+from haptwin.control.link.packets import SlavePacket
 from haptwin.control.model import ArmModel
-from haptwin.control.packets import SlavePacket
 from haptwin.errors import ConfigError
 from tests.control.test_sides import DT, Q0, state
 

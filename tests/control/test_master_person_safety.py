@@ -5,7 +5,7 @@ the robot under the arm loop, and the hand is a spring on the handle."""
 import numpy as np
 import pytest
 
-from haptwin.control.arm_loop import ArmLoop
+from haptwin.control.arm.arm_loop import ArmLoop
 from haptwin.control.config import Condition, CouplingConfig
 from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH, Motion, Phase
 from haptwin.control.lab_config import (
@@ -13,7 +13,7 @@ from haptwin.control.lab_config import (
     MASTER_JOINT_SPEED_MAX,
     StartupConfig,
 )
-from haptwin.control.master_cap import MasterCap, handle_force
+from haptwin.control.laws.master_cap import MasterCap, handle_force
 from haptwin.sim.world import SimConfig, TwinWorld
 
 #: The hand: a spring [N/m] and damper [N·s/m] on the handle, its rest point ``DEPTH``
@@ -189,7 +189,7 @@ class StillDriver:
 
 
 def standing(q, t):
-    from haptwin.control.arm_state import ArmState
+    from haptwin.control.arm.arm_state import ArmState
 
     z = np.zeros(7)
     return ArmState(t, np.asarray(q, float), z, z, z, np.zeros(3), np.eye(3))
@@ -207,9 +207,9 @@ def run_check(keepout, start, neutral, ticks=300):
 
 
 def test_the_master_path_check_refuses_a_move_through_the_keep_out_box_and_its_table():
+    from haptwin.control.arm.path_check import Keepout, master_keepout
+    from haptwin.control.arm.safety import Fault
     from haptwin.control.lab_config import ArmSpec, KeepOutBox
-    from haptwin.control.path_check import Keepout, master_keepout
-    from haptwin.control.safety import Fault
 
     neutral = np.array([0.0, 0.3, 0.0, -2.0, 0.0, 2.3, 0.785])
     start = neutral + np.array([1.0, 0, 0, 0, 0, 0, 0])  # the handle sweeps round the base
@@ -230,7 +230,7 @@ def test_the_master_path_check_refuses_a_move_through_the_keep_out_box_and_its_t
 
 
 def test_the_master_keeps_clear_of_its_own_base():
-    from haptwin.control.path_check import BASE_RADIUS, Keepout
+    from haptwin.control.arm.path_check import BASE_RADIUS, Keepout
 
     keepout = Keepout.of_master(table_z=-0.1)
     radii = np.array([0.04])

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from haptwin.control.min_jerk import min_jerk, min_jerk_duration
+from haptwin.control.laws.min_jerk import min_jerk, min_jerk_duration
 
 A, B = np.array([0.0, 0.0, 0.0]), np.array([0.3, -0.1, 0.2])
 

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from haptwin.control.config import ChannelWeights
-from haptwin.control.negotiation import RampedWeights, negotiate
+from haptwin.control.laws.negotiation import RampedWeights, negotiate
 from haptwin.errors import ConfigError
 
 

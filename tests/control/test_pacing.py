@@ -2,8 +2,8 @@
 
 import pytest
 
-from haptwin.control import pacing
-from haptwin.control.pacing import OVERRUN_LATE_TICKS, OVERRUN_WINDOW, Pacer
+from haptwin.runtime import pacing
+from haptwin.runtime.pacing import OVERRUN_LATE_TICKS, OVERRUN_WINDOW, Pacer
 
 
 class FakeClock:

@@ -5,8 +5,8 @@ import re
 import numpy as np
 import pytest
 
-from haptwin.control.arm_state import ArmMode
-from haptwin.control.arm_watch import ArmWatch
+from haptwin.control.arm.arm_state import ArmMode
+from haptwin.control.arm.arm_watch import ArmWatch
 from haptwin.control.drivers.errors import DriverError
 from haptwin.control.model import ArmModel
 from tests.control import fake_panda_py as fake

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from haptwin.control.passivity import PassivityMode, TdpaPort, make_port
-from haptwin.control.passivity_tank import TankPort
+from haptwin.control.link.passivity import PassivityMode, TdpaPort, make_port
+from haptwin.control.link.passivity_tank import TankPort
 from haptwin.errors import ConfigError
 
 DT = 0.1

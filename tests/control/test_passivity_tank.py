@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from haptwin.control.passivity_tank import TankPort
+from haptwin.control.link.passivity_tank import TankPort
 from haptwin.errors import ConfigError
 
 DT = 0.1

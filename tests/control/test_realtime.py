@@ -2,14 +2,14 @@ import struct
 import subprocess
 import sys
 
-from haptwin.control import realtime
-from haptwin.control.realtime import CpuLatencyRequest
+from haptwin.runtime import realtime
+from haptwin.runtime.realtime import CpuLatencyRequest
 
 
 def test_lock_memory_locks_pages_or_says_it_could_not():
     # In a child process: a lock would otherwise stay on the test runner.
     code = (
-        "from haptwin.control.realtime import lock_memory; ok = lock_memory(); "
+        "from haptwin.runtime.realtime import lock_memory; ok = lock_memory(); "
         "lck = [l for l in open('/proc/self/status') if l.startswith('VmLck')][0].split()[1]; "
         "print(ok, int(lck))"
     )
@@ -52,7 +52,7 @@ def test_raise_this_thread_raises_only_the_calling_thread():
     # In a child process: the test runner's threads stay as they are.
     code = """
 import os, threading
-from haptwin.control.realtime import raise_this_thread
+from haptwin.runtime.realtime import raise_this_thread
 seen = {}
 def child():
     seen["child"] = os.sched_getscheduler(threading.get_native_id())

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from haptwin.control.arm_loop import ArmLoop
+from haptwin.control.arm.arm_loop import ArmLoop
 from haptwin.control.config import CouplingConfig
 from haptwin.control.ipc.lab_link import RECORD, RECORD_FIELDS, RECORD_WIDTH, ROW_FIELDS, LabLink
 from haptwin.control.ipc.layout import FIELDS, WIDTH, column_names

@@ -1,8 +1,8 @@
 """One refusal for every loop (``control.ipc.refusal``) and the status the console gives it."""
 
+from haptwin.control.arm.latched import StopLatched
 from haptwin.control.ipc.refusal import refusal
-from haptwin.control.latched import StopLatched
-from haptwin.control.passivity import check_torque_delay
+from haptwin.control.link.passivity import check_torque_delay
 from haptwin.errors import ConfigError
 from haptwin.runtime.supervisor import CommandConflict, CommandRejected, rejected
 from haptwin.task.trial import TrialRefused

@@ -4,8 +4,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from haptwin.control.arm.safety import Fault, SafetyStage
 from haptwin.control.config import SafetyConfig
-from haptwin.control.safety import Fault, SafetyStage
 
 DT = 0.001
 TAU_MAX = np.array([87.0] * 4 + [12.0] * 3)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from haptwin.control.arm_state import ArmState
+from haptwin.control.arm.arm_state import ArmState
 from haptwin.control.ipc.layout import TrialState
 from haptwin.control.model import ArmModel
 from haptwin.errors import ConfigError

@@ -1,14 +1,14 @@
 import numpy as np
 import pytest
 
-from haptwin.control.arm_state import ArmState
+from haptwin.control.arm.arm_state import ArmState
+from haptwin.control.arm.master_side import MasterSide
+from haptwin.control.arm.safety import Fault
+from haptwin.control.arm.slave_side import SlaveSide
 from haptwin.control.config import ChannelWeights, Condition, CouplingConfig, FixtureConfig
-from haptwin.control.master_side import MasterSide
+from haptwin.control.laws.squash import squash
+from haptwin.control.link.packets import MasterPacket, SlavePacket
 from haptwin.control.model import ArmModel
-from haptwin.control.packets import MasterPacket, SlavePacket
-from haptwin.control.safety import Fault
-from haptwin.control.slave_side import SlaveSide
-from haptwin.control.squash import squash
 from haptwin.errors import ConfigError
 
 DT = 0.001

@@ -5,7 +5,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from haptwin.control.arm_loop import ArmLoop
+from haptwin.control.arm.arm_loop import ArmLoop
+from haptwin.control.arm.neutral import READY_Q, neutral_q
+from haptwin.control.arm.safety import Fault
 from haptwin.control.config import CouplingConfig
 from haptwin.control.ipc.lab_link import RECORD, Motion, Phase
 from haptwin.control.ipc.obstacle_record import (
@@ -15,8 +17,6 @@ from haptwin.control.ipc.obstacle_record import (
     write_obstacles,
 )
 from haptwin.control.lab_config import StartupConfig
-from haptwin.control.neutral import READY_Q, neutral_q
-from haptwin.control.safety import Fault
 from haptwin.errors import ConfigError
 from haptwin.sim.scene import SceneConfig
 from haptwin.sim.world import arm_models

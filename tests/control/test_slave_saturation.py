@@ -1,16 +1,16 @@
-"""The slave's saturated reference (``control.slave_saturation``), by hand."""
+"""The slave's saturated reference (``control.laws.slave_saturation``), by hand."""
 
 import numpy as np
 import pytest
 
-from haptwin.control.model import ArmModel
-from haptwin.control.slave_saturation import (
+from haptwin.control.laws.slave_saturation import (
     Saturation,
     SaturationConfig,
     SlaveReference,
     ramp,
     saturate_and_limit,
 )
+from haptwin.control.model import ArmModel
 from haptwin.errors import ConfigError
 
 Q = np.array([0.0, 0.3, 0.0, -2.0, 0.0, 2.3, 0.785])

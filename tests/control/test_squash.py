@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from haptwin.control.squash import squash
+from haptwin.control.laws.squash import squash
 
 
 def test_eq6_at_the_papers_points():

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from haptwin.control.startup import MIN_MOVE_S, AlignReference, JointMove, hold_torque
+from haptwin.control.arm.startup import MIN_MOVE_S, AlignReference, JointMove, hold_torque
 from haptwin.errors import ConfigError
 
 Q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 1.9, 0.785])
@@ -53,8 +53,8 @@ def test_hold_torque_is_a_joint_pd():
 
 
 def test_a_move_of_the_base_joint_lasts_long_enough_for_the_handle_speed_cap():
+    from haptwin.control.arm.startup import handle_speed_duration
     from haptwin.control.model import ArmModel
-    from haptwin.control.startup import handle_speed_duration
 
     model = ArmModel()
     q0 = np.array([0.0, 0.3, 0.0, -2.0, 0.0, 2.3, 0.785])
@@ -70,7 +70,7 @@ def test_a_move_of_the_base_joint_lasts_long_enough_for_the_handle_speed_cap():
 
 
 def test_a_push_is_a_torque_beyond_the_threshold_held_for_twenty_milliseconds():
-    from haptwin.control.startup import PUSH_S, PushWatch
+    from haptwin.control.arm.startup import PUSH_S, PushWatch
 
     watch = PushWatch(np.array([8.0, 8, 8, 8, 3, 3, 3]))
     g = np.full(7, 1.0)

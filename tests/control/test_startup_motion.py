@@ -3,16 +3,16 @@
 import numpy as np
 import pytest
 
-from haptwin.control.arm_loop import ArmLoop
+from haptwin.control.arm.arm_loop import ArmLoop
+from haptwin.control.arm.ik import solve_ik
+from haptwin.control.arm.neutral import READY_Q, downward_rotation, neutral_q
+from haptwin.control.arm.path_check import Keepout, PathCheck, align_walk, joint_line
+from haptwin.control.arm.safety import Fault
+from haptwin.control.arm.startup import VerticalDescent
 from haptwin.control.config import CouplingConfig
-from haptwin.control.ik import solve_ik
 from haptwin.control.ipc.lab_link import RECORD, Motion, Phase
 from haptwin.control.lab_config import StartupConfig
 from haptwin.control.limits import JointLimits
-from haptwin.control.neutral import READY_Q, downward_rotation, neutral_q
-from haptwin.control.path_check import Keepout, PathCheck, align_walk, joint_line
-from haptwin.control.safety import Fault
-from haptwin.control.startup import VerticalDescent
 from haptwin.sim.scene import SceneConfig
 from haptwin.sim.world import arm_models
 from haptwin.task.layout import TaskLayout
@@ -194,8 +194,8 @@ def test_the_start_up_motion_settings_are_checked(name, value):
 def test_unregistered_layout_stops_at_approach_height_and_a_registered_one_descends(
     slave_model, neutral
 ):
-    from haptwin.control.safety import JOINT_MARGIN
-    from haptwin.control.startup import unregistered_neutral
+    from haptwin.control.arm.safety import JOINT_MARGIN
+    from haptwin.control.arm.startup import unregistered_neutral
     from haptwin.task.registration import registered
 
     loop = ArmLoop(

@@ -1,8 +1,8 @@
-"""The damped-stop ramp's end (``control.stop_ramp``): at rest, or bounded, and said."""
+"""The damped-stop ramp's end (``control.arm.stop_ramp``): at rest, or bounded, and said."""
 
 import numpy as np
 
-from haptwin.control.stop_ramp import (
+from haptwin.control.arm.stop_ramp import (
     AT_REST,
     NOT_AT_REST,
     REST_SPEED,

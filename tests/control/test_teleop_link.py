@@ -4,13 +4,13 @@ receivers' measures reach the telemetry row."""
 import numpy as np
 import pytest
 
-from haptwin.control.arm_state import ArmState
+from haptwin.control.arm.arm_state import ArmState
+from haptwin.control.arm.safety import Fault
 from haptwin.control.config import CouplingConfig
 from haptwin.control.ipc.layout import INDEX, WIDTH
-from haptwin.control.link import LinkConfig
+from haptwin.control.link.delay import LinkConfig
+from haptwin.control.link.teleop import Teleoperation
 from haptwin.control.model import ArmModel
-from haptwin.control.safety import Fault
-from haptwin.control.teleop import Teleoperation
 
 DT = 0.001
 Q0 = np.array([-0.3, 0.3, -0.3, -2.3, 0.2, 2.6, 0.0])

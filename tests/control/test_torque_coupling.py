@@ -1,8 +1,8 @@
 import numpy as np
 
 from haptwin.control.config import TorqueCouplingConfig
-from haptwin.control.squash import squash
-from haptwin.control.torque_coupling import torque_coupling_torque
+from haptwin.control.laws.squash import squash
+from haptwin.control.laws.torque_coupling import torque_coupling_torque
 
 
 def test_scaled_squashed_and_reversed_by_hand():

@@ -3,7 +3,7 @@ import pytest
 from filterpy.kalman import KalmanFilter
 
 from haptwin.control.config import KalmanNoise
-from haptwin.control.torque_filter import (
+from haptwin.control.laws.torque_filter import (
     TorqueKalmanFilter,
     bandwidth_hz,
     calibrate,

@@ -1,7 +1,7 @@
 """Passivity on real-arm processes, against franky-sim (``pytest -m fci``).
 
 The arm processes run the same energy accounting between their laws and their safety
-stages as the simulation (``control.passivity``): here the two-layer tanks, over the
+stages as the simulation (``control.link.passivity``): here the two-layer tanks, over the
 shared-memory link. Each arm's port energy travels in its record to the other arm and
 reaches both telemetry rings.
 """

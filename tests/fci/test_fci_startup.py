@@ -13,13 +13,13 @@ import time
 import numpy as np
 import pytest
 
+from haptwin.control.arm.path_check import Keepout, PathCheck, joint_line
+from haptwin.control.arm.safety import JOINT_MARGIN
+from haptwin.control.arm.startup import start_hole_descent
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import field
 from haptwin.control.lab_config import StartupConfig
 from haptwin.control.limits import JointLimits
-from haptwin.control.path_check import Keepout, PathCheck, joint_line
-from haptwin.control.safety import JOINT_MARGIN
-from haptwin.control.startup import start_hole_descent
 from haptwin.errors import HaptwinError
 from haptwin.runtime.arm_process import ArmProcessConfig, lab_models, neutral_pose
 from haptwin.runtime.lab_supervisor import LabSupervisor

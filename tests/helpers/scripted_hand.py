@@ -30,10 +30,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from haptwin.control.arm_state import ArmState
-from haptwin.control.arm_watch import ECHO_TOLERANCE_NM
+from haptwin.control.arm.arm_state import ArmState
+from haptwin.control.arm.arm_watch import ECHO_TOLERANCE_NM
 from haptwin.control.ipc.layout import TrialState
-from haptwin.control.min_jerk import min_jerk_progress
+from haptwin.control.laws.min_jerk import min_jerk_progress
 from haptwin.errors import ConfigError
 from haptwin.runtime.arm_process import LoopView
 

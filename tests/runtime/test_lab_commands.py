@@ -4,14 +4,14 @@ and the trial it runs on the slave's joint angles as the lab link brings them.""
 import numpy as np
 import pytest
 
+from haptwin.control.arm.ik import solve_ik
+from haptwin.control.arm.latched import StopLatched
+from haptwin.control.arm.safety import Fault
 from haptwin.control.config import CouplingConfig
-from haptwin.control.ik import solve_ik
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import ERROR_BITS, FAULT_BITS, TrialState, bits
 from haptwin.control.ipc.refusal import CommandRefused
-from haptwin.control.latched import StopLatched
-from haptwin.control.safety import Fault
-from haptwin.control.teleop import Teleoperation
+from haptwin.control.link.teleop import Teleoperation
 from haptwin.errors import HaptwinError
 from haptwin.runtime.lab_commands import LabCommands
 from haptwin.task.trial import TrialRefused

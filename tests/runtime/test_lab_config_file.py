@@ -183,7 +183,7 @@ def test_torque_coupling_over_a_slow_lab_link_needs_passivity(tmp_path, head, co
 
 def test_a_simulated_link_slower_than_20_ms_under_torque_coupling_needs_passivity():
     from haptwin.control.config import CouplingConfig
-    from haptwin.control.link import LinkConfig
+    from haptwin.control.link.delay import LinkConfig
     from haptwin.runtime.process import ProcessConfig
 
     torque = CouplingConfig(condition="torque")

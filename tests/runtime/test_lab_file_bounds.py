@@ -6,9 +6,9 @@ import math
 
 import pytest
 
+from haptwin.control.arm.safety import JOINT_MARGIN
+from haptwin.control.laws.master_cap import FORCE_MAX_N, TAU_MAX_BOUND, MasterCap
 from haptwin.control.limits import JOINT_POSITION_LIMITS
-from haptwin.control.master_cap import FORCE_MAX_N, TAU_MAX_BOUND, MasterCap
-from haptwin.control.safety import JOINT_MARGIN
 from haptwin.errors import ConfigError
 from haptwin.runtime.config_file import load_config
 

@@ -4,8 +4,8 @@ descends into a hole whose place was never measured and the arms couple above th
 
 import numpy as np
 
+from haptwin.control.arm.neutral import neutral_q
 from haptwin.control.lab_config import ArmSpec, LabConfig
-from haptwin.control.neutral import neutral_q
 from haptwin.runtime.arm_process import ArmProcessConfig, lab_models, neutral_pose
 from haptwin.runtime.process import ProcessConfig
 

@@ -7,9 +7,9 @@ import time
 import numpy as np
 import pytest
 
+from haptwin.control.arm.stop_ramp import REST_SPEED
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import FAULT_BITS, field, unbits
-from haptwin.control.stop_ramp import REST_SPEED
 from haptwin.runtime.process import ProcessConfig
 from haptwin.runtime.supervisor import ControlProcessDown, ControlSupervisor
 from tests.server.stop_paths import assert_damped_stop_ramp

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from haptwin.control.ik import solve_ik
-from haptwin.control.neutral import downward_rotation
+from haptwin.control.arm.ik import solve_ik
+from haptwin.control.arm.neutral import downward_rotation
 from haptwin.sim.world import TwinWorld
 
 # The paper's slave gains (§IV-A).

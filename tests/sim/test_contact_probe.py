@@ -5,8 +5,8 @@ puck is Coulomb's μ times what presses the puck on the table."""
 import numpy as np
 import pytest
 
-from haptwin.control.ik import solve_ik
-from haptwin.control.neutral import downward_rotation
+from haptwin.control.arm.ik import solve_ik
+from haptwin.control.arm.neutral import downward_rotation
 from haptwin.sim.scene import SceneConfig
 from haptwin.sim.sensor import SensorConfig
 from haptwin.sim.world import SimConfig, TwinWorld

@@ -5,7 +5,7 @@ import pinocchio as pin
 import pytest
 
 from haptwin.control.config import CouplingConfig
-from haptwin.control.teleop import Teleoperation
+from haptwin.control.link.teleop import Teleoperation
 from haptwin.sim.world import SimConfig, TwinWorld
 
 PUSH_N = 8.0  # operator's push on the master's end effector, +x

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from haptwin.control.arm_state import ArmMode
-from haptwin.control.ik import solve_ik
-from haptwin.control.neutral import downward_rotation
+from haptwin.control.arm.arm_state import ArmMode
+from haptwin.control.arm.ik import solve_ik
+from haptwin.control.arm.neutral import downward_rotation
 from haptwin.sim.driver import (
     COMMAND_NOT_FINITE,
     JOINT_POSITION_LIMITS_VIOLATION,

@@ -76,8 +76,8 @@ def test_a_peg_that_friction_stops_part_way_down_a_hole_is_pushed_to_the_bottom(
 def test_a_driver_that_fails_mid_trial_stops_both_arms_and_the_trial_keeps_its_rows(
     monkeypatch,
 ):
+    from haptwin.control.arm.stop_ramp import STOP_TICKS
     from haptwin.control.limits import TorqueLimits
-    from haptwin.control.stop_ramp import STOP_TICKS
     from haptwin.sim.session import SimSession
 
     real_tick = SimSession.tick

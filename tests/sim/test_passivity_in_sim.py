@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from haptwin.control.config import CouplingConfig
-from haptwin.control.link import LinkConfig
-from haptwin.control.teleop import Teleoperation
+from haptwin.control.link.delay import LinkConfig
+from haptwin.control.link.teleop import Teleoperation
 from haptwin.errors import ConfigError
 from haptwin.sim.world import SimConfig, TwinWorld
 

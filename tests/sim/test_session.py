@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
+from haptwin.control.arm.latched import StopLatched
+from haptwin.control.arm.safety import Fault
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import TrialState, field
-from haptwin.control.latched import StopLatched
-from haptwin.control.safety import Fault
 from haptwin.errors import HaptwinError
 from haptwin.sim.session import SimSession
 

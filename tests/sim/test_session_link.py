@@ -4,10 +4,10 @@ arms align again, a latched stop stays latched, and a refused change changes not
 import numpy as np
 import pytest
 
+from haptwin.control.arm.safety import Fault
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.lab_link import Phase
 from haptwin.control.ipc.layout import field
-from haptwin.control.safety import Fault
 from haptwin.errors import HaptwinError
 from haptwin.sim.session import SimSession
 

@@ -1,15 +1,15 @@
-"""The simulated pair under the one arm loop (``control.arm_loop``, ``control.lockstep``):
-start-up phases, the lab's align walk (``control.align``), confirmations and the cap."""
+"""The simulated pair under the one arm loop (``control.arm.arm_loop``, ``control.link.lockstep``):
+start-up phases, the lab's align walk (``control.arm.align``), confirmations and the cap."""
 
 import numpy as np
 import pytest
 
-from haptwin.control.ik import solve_ik
+from haptwin.control.arm.ik import solve_ik
+from haptwin.control.arm.latched import StopLatched
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.lab_link import Phase
 from haptwin.control.ipc.layout import TrialState, field
 from haptwin.control.lab_config import StartupConfig
-from haptwin.control.latched import StopLatched
 from haptwin.sim.session import SimSession
 
 STARTUP = StartupConfig()
@@ -200,7 +200,7 @@ def test_a_refused_or_cancelled_rebuild_changes_nothing():
 
 
 def test_cap_every_phase_in_simulation_the_master_s_align_hold_passes_its_cap(session):
-    from haptwin.control.master_cap import MasterCap, handle_force
+    from haptwin.control.laws.master_cap import MasterCap, handle_force
 
     world = session.world
     q_slave, q_master = lifted(world)

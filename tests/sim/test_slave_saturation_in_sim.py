@@ -3,13 +3,13 @@ coupling, it keeps to its velocity bound and yields at its contact force limit."
 
 import numpy as np
 
+from haptwin.control.arm.ik import solve_ik
+from haptwin.control.arm.slave_side import SlaveSide
 from haptwin.control.config import Condition, CouplingConfig
-from haptwin.control.ik import solve_ik
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import field
-from haptwin.control.packets import MasterPacket
-from haptwin.control.slave_saturation import Saturation, SaturationConfig
-from haptwin.control.slave_side import SlaveSide
+from haptwin.control.laws.slave_saturation import Saturation, SaturationConfig
+from haptwin.control.link.packets import MasterPacket
 from haptwin.sim.session import SimSession
 from haptwin.sim.world import SimConfig, TwinWorld
 

@@ -6,7 +6,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from haptwin.control.arm_state import ArmState
+from haptwin.control.arm.arm_state import ArmState
 from haptwin.control.model import ArmModel
 
 

@@ -23,8 +23,8 @@ from collections import deque
 
 import numpy as np
 
-from haptwin.control.compiled import kernels
 from haptwin.control.finite import all_finite
+from haptwin.control.laws.compiled import kernels
 from haptwin.control.limits import TorqueLimits, clamp_and_rate_limit
 
 #: Commands remembered for the ``tau_J_d`` lookup: more than the 20 lost in a row after
@@ -44,7 +44,7 @@ class CoriolisFeed:
     """
 
     def __init__(self, limits: TorqueLimits | None = None, dt: float = 0.001) -> None:
-        kernels()  # loaded before any tick (``control.compiled``)
+        kernels()  # loaded before any tick (``control.laws.compiled``)
         limits = limits or TorqueLimits()
         self._tau_max = limits.tau_max_array
         self._tau_min = limits.tau_min_array

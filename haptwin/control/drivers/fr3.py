@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from haptwin.control.arm_state import ArmMode, ArmState
+from haptwin.control.arm.arm_state import ArmMode, ArmState
 from haptwin.control.drivers.errors import DriverError
 from haptwin.control.drivers.libfranka_arm import LibfrankaArm
 from haptwin.control.drivers.libfranka_arm import words as _words

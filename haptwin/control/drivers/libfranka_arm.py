@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from haptwin.control.arm_state import ArmState
+from haptwin.control.arm.arm_state import ArmState
 from haptwin.control.drivers.coriolis import CoriolisFeed
 from haptwin.control.drivers.errors import DriverError, connect_message
 from haptwin.control.drivers.libfranka_state import to_arm_state

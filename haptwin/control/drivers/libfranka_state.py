@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from haptwin.control.arm_state import ArmMode, ArmState
+from haptwin.control.arm.arm_state import ArmMode, ArmState
 from haptwin.control.model import ArmModel
 
 _BY_NAME = {

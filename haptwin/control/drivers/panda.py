@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from haptwin.control.arm_state import ArmState
+from haptwin.control.arm.arm_state import ArmState
 from haptwin.control.drivers.callback_loop import TIMEOUT_S, CallbackLoop
 from haptwin.control.drivers.errors import DriverError
 from haptwin.control.drivers.libfranka_arm import LibfrankaArm

@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from haptwin.control.config import ChannelWeights, Condition, FixtureConfig
-from haptwin.control.link import LinkConfig
-from haptwin.control.passivity import PassivityMode
+from haptwin.control.link.delay import LinkConfig
+from haptwin.control.link.passivity import PassivityMode
 from haptwin.errors import ConfigError
 from haptwin.ranges import Range, require_finite
 from haptwin.task.layout_edit import AddObstacle as AddObstacle
@@ -119,7 +119,7 @@ class GetTrial:
 class SetLink:
     """The simulated link between the sides and both sides' passivity mode (issue 17):
     one-way ``delay_ms`` and ``jitter_ms`` [ms] and the loss probability ``loss``, the
-    same both ways (``control.link.LinkConfig``), and ``passivity`` (``off``, ``tdpa``,
+    same both ways (``control.link.delay.LinkConfig``), and ``passivity`` (``off``, ``tdpa``,
     ``two-layer``). The sides are rebuilt on the new link and the arms align from where
     they stand, as after a reset, with any latched fault kept. Refused while a trial is
     armed or running."""

@@ -15,7 +15,7 @@ act on a change of count, so a word is never lost and never acted on twice.
 
 Times are ``time.monotonic()`` [s], one clock for every process on the machine. The
 age of the other side's record is counted by the reader in its own ticks (``tick``
-not moving), see ``control.arm_loop``.
+not moving), see ``control.arm.arm_loop``.
 """
 
 from __future__ import annotations
@@ -59,7 +59,7 @@ RECORD_FIELDS: tuple[tuple[str, int], ...] = (
     ("link_delay", 1),  # the network link as this arm received it (net_peer): delay [s],
     ("link_jitter", 1),  # its jitter [s]
     ("link_loss", 1),  # and the fraction lost; 0 over shared memory
-    # passivity (control.passivity), zeros when off: what this arm's port tells the other
+    # passivity (control.link.passivity), zeros when off: what this arm's port tells the other
     # (its cumulative energy, the packet's ``energy``), its observed energy and what its
     # controller dissipated [J]
     ("energy_out", 7),

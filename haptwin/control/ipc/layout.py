@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from haptwin.control.arm.safety import Fault
 from haptwin.control.ipc.lab_link import RECORD_FIELDS, ROW_FIELDS
-from haptwin.control.safety import Fault
 from haptwin.task.trial_state import TrialState as TrialState
 
 _RECORD_WIDTHS = dict(RECORD_FIELDS)
@@ -76,7 +76,7 @@ FIELDS: tuple[tuple[str, int], ...] = (
     ("late_ticks", 1),  # ticks more than 500 µs late, since start
     ("missed_ticks", 1),  # deadlines skipped entirely, since start
     ("master_cap", 1),  # factor the master cap scaled its rendered torque by, 1 when not biting
-    # -- the link as each receiver measured it (control.link.LinkStats) -----------------
+    # -- the link as each receiver measured it (control.link.delay.LinkStats) -----------------
     _arm("link_delay", "m"),  # one-way delay of the latest slave → master arrival [s]
     _arm("link_jitter", "m"),  # its interarrival jitter [s]
     _arm("link_loss", "m"),  # fraction of slave → master packets lost
@@ -85,7 +85,7 @@ FIELDS: tuple[tuple[str, int], ...] = (
     _arm("link_loss", "s"),
     _arm("link_refused", "m"),  # network link messages the master's end refused, by LINK_REFUSALS
     _arm("link_refused", "s"),  # the same at the slave's end (counts since its process started)
-    # -- passivity per joint (control.passivity): zeros when off ------------------------
+    # -- passivity per joint (control.link.passivity): zeros when off ------------------------
     _arm("energy_obs", "m"),  # master port's observed energy [J] (TDPA: W; two-layer: tank level)
     _arm("energy_obs", "s"),  # slave port's observed energy [J]
     _arm("energy_diss", "m"),  # energy the master's passivity controller dissipated so far [J]
@@ -99,7 +99,7 @@ FIELDS: tuple[tuple[str, int], ...] = (
     _arm("phase", "s"),
     _arm("awaiting", "m"),  # lab_link.Motion code of the start-up motion waiting for the word
     _arm("awaiting", "s"),
-    # -- the slave's saturation (control.slave_saturation) ----------------------------
+    # -- the slave's saturation (control.laws.slave_saturation) ----------------------------
     _arm("saturation", "s"),  # what bounded its reference: 1 velocity, 2 accel., 4 contact
     _arm("saturation_count", "s"),  # ticks with any of them since the process started
 )

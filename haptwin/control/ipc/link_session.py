@@ -53,7 +53,7 @@ from haptwin.control.ipc.hkdf import hkdf
 from haptwin.control.ipc.lab_link import RECORD_WIDTH, ROLES
 from haptwin.control.ipc.lab_link import VERSION as LAB_LINK_VERSION
 from haptwin.control.ipc.layout import LINK_REFUSALS
-from haptwin.control.link import LinkStats
+from haptwin.control.link.delay import LinkStats
 from haptwin.errors import ConfigError
 
 MAGIC = b"HTWL"

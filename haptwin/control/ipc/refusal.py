@@ -3,8 +3,8 @@ the simulation's control process and from each arm process."""
 
 from __future__ import annotations
 
+from haptwin.control.arm.latched import StopLatched
 from haptwin.control.ipc.commands import Reply
-from haptwin.control.latched import StopLatched
 from haptwin.errors import HaptwinError, StateConflict
 
 

@@ -154,7 +154,7 @@ class TelemetryRing(HeaderedSegment):
         _ESTOP_TICK, doc="The tick whose row first showed the e-stop the loop last acted on."
     )
 
-    # -- the console's heartbeat during start-up (``control.console_watch``) ----------
+    # -- the console's heartbeat during start-up (``control.arm.console_watch``) ----------
 
     def report_late_beats(self, late: int, worst_age_s: float) -> None:
         """The loop's count of late console heartbeats during its start-up grace, and
@@ -171,7 +171,7 @@ class TelemetryRing(HeaderedSegment):
             "worst_age_s": int(self._int[_WORST_BEAT_MS]) / 1e3,
         }
 
-    # -- how the process's damped-stop ramp ended (``control.stop_ramp``) -------------
+    # -- how the process's damped-stop ramp ended (``control.arm.stop_ramp``) -------------
 
     def report_ramp(self, outcome: int, ticks: int, speed: float) -> None:
         """The loop's last word: its ramp's outcome code, length [ticks] and the

@@ -15,8 +15,8 @@ from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
+from haptwin.control.arm.latched import StopLatched
 from haptwin.control.ipc.ring import RingClosed
-from haptwin.control.latched import StopLatched
 from haptwin.errors import ConfigError, StateConflict
 from haptwin.study.db import StorageError
 

@@ -17,8 +17,8 @@ from pathlib import Path
 from fastapi import APIRouter, HTTPException
 from fastapi.responses import FileResponse
 
+from haptwin.control.arm.latched import StopLatched
 from haptwin.control.ipc import commands as cmd
-from haptwin.control.latched import StopLatched
 from haptwin.errors import ConfigError, StateConflict
 from haptwin.server import schemas as s
 from haptwin.server.auth import Auth

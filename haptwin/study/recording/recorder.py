@@ -23,7 +23,7 @@ write failure is kept in ``storage_error`` for ``/api/health``.
 
 The recorder's thread asks for a priority above the rest of a loaded machine and below
 the control loop's (``SCHED_FIFO`` ``RECORDER_FIFO``, else nice ``RECORDER_NICE``:
-``control.realtime.raise_this_thread``), so that the ring
+``runtime.realtime.raise_this_thread``), so that the ring
 (``control.ipc.ring.RING_ROWS``) does not lap it; ``priority`` says which it got, and
 ``max_lag_rows`` is the largest backlog a poll found in the ring.
 """
@@ -47,9 +47,9 @@ import numpy as np
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import CONDITION_CODES, INDEX, TrialState
 from haptwin.control.ipc.ring import RingClosed
-from haptwin.control.realtime import raise_this_thread
 from haptwin.errors import HaptwinError
-from haptwin.runtime.supervisor import ControlSupervisor
+from haptwin.runtime.realtime import raise_this_thread
+from haptwin.runtime.supervisor_base import Supervisor
 from haptwin.serialize import to_jsonable
 from haptwin.study.disk_probe import has_room
 from haptwin.study.recording import finalize_worker
@@ -108,7 +108,7 @@ class TrialRecorder:
 
     def __init__(
         self,
-        supervisor: ControlSupervisor,
+        supervisor: Supervisor,
         out_dir: Path,
         period_s: float = DEFAULT_PERIOD_S,
         on_finished: Callable[[FinishedTrial], None] | None = None,

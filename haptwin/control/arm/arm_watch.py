@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from haptwin.control.arm_state import ArmMode, ArmState
+from haptwin.control.arm.arm_state import ArmMode, ArmState
 
 #: Longest time [s] on the robot's clock without a confirmed command: 15 robot ticks,
 #: three quarters of the 20 lost commands in a row after which the robot stops.

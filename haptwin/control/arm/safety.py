@@ -35,9 +35,9 @@ import math
 
 import numpy as np
 
-from haptwin.control.compiled import kernels
 from haptwin.control.config import SafetyConfig
 from haptwin.control.finite import all_finite
+from haptwin.control.laws.compiled import kernels
 from haptwin.control.limits import JointLimits, clamp_and_rate_limit
 
 #: Bound [rad/s] on the velocity the damped stop acts on.
@@ -82,7 +82,7 @@ class SafetyStage:
     """
 
     def __init__(self, config: SafetyConfig, dt: float) -> None:
-        kernels()  # loaded before any tick (``control.compiled``)
+        kernels()  # loaded before any tick (``control.laws.compiled``)
         self.config = config
         self.dt = dt
         self._damping = np.asarray(config.stop_damping, dtype=float)

@@ -8,10 +8,10 @@ on the master side alike in simulation (``sim.session``) and on real arms
 
 from __future__ import annotations
 
+from haptwin.control.arm.master_side import MasterSide
 from haptwin.control.config import ChannelWeights, Condition, FixtureConfig
 from haptwin.control.ipc import commands as cmd
-from haptwin.control.master_side import MasterSide
-from haptwin.control.passivity import PassivityMode, check_torque_delay
+from haptwin.control.link.passivity import PassivityMode, check_torque_delay
 
 
 def apply_design(master: MasterSide, command: object, link_delay_s: float = 0.0) -> bool:

@@ -1,7 +1,7 @@
 """A CPU of its own for the live loop: the dedicated-core pacing mode's set-up.
 
 In this mode the loop runs at ``SCHED_FIFO``, pinned to one CPU, and spins to each
-deadline without ever sleeping (``control.pacing``). Sleeping is what costs the late
+deadline without ever sleeping (``runtime.pacing``). Sleeping is what costs the late
 ticks on a virtual machine: the timer that wakes an idle CPU can fire 1-2 ms late,
 while a busy loop that never leaves the CPU sees no such gaps (PLATFORM-NOTES).
 
@@ -36,8 +36,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from haptwin.control.realtime import fifo_priority
 from haptwin.errors import HaptwinError
+from haptwin.runtime.realtime import fifo_priority
 
 RT_RUNTIME = Path("/proc/sys/kernel/sched_rt_runtime_us")
 ISOLATED = Path("/sys/devices/system/cpu/isolated")

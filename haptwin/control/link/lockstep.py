@@ -5,7 +5,7 @@ hardware): each simulated arm is a driver (``sim.driver.SimulatedFranka``) under
 ``ArmLoop``, and the two loops talk through the same record (``ipc.lab_link.RECORD``,
 written by ``arm_record.fill_record``) that the lab's arm processes exchange over shared
 memory (``ipc.lab_link``) or the network (``ipc.net_peer``). Here the record travels
-through the link's two seeded delayed channels (``control.link``: delay, jitter, loss),
+through the link's two seeded delayed channels (``control.link.delay``: delay, jitter, loss),
 so that batch trials and studies are deterministic.
 
 Per tick: both records are written from this tick's states, sent, and each loop steps
@@ -21,19 +21,19 @@ import dataclasses
 
 import numpy as np
 
-from haptwin.control.arm_loop import ArmLoop
-from haptwin.control.arm_record import fill_record, write_layout
-from haptwin.control.arm_state import ArmState
+from haptwin.control.arm.arm_loop import ArmLoop
+from haptwin.control.arm.arm_record import fill_record, write_layout
+from haptwin.control.arm.arm_state import ArmState
+from haptwin.control.arm.master_side import MasterSide
+from haptwin.control.arm.slave_side import SlaveSide
+from haptwin.control.arm.startup import VerticalDescent
 from haptwin.control.config import CouplingConfig
 from haptwin.control.drivers.base import ArmDriver
 from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH, Phase
 from haptwin.control.ipc.layout import INDEX
 from haptwin.control.lab_config import StartupConfig
-from haptwin.control.link import DelayedChannel, LinkConfig, LinkStats, link_watchdog
-from haptwin.control.master_side import MasterSide
-from haptwin.control.passivity import PassivityMode
-from haptwin.control.slave_side import SlaveSide
-from haptwin.control.startup import VerticalDescent
+from haptwin.control.link.delay import DelayedChannel, LinkConfig, LinkStats, link_watchdog
+from haptwin.control.link.passivity import PassivityMode
 from haptwin.task.layout import TaskLayout
 
 _DELAY, _JITTER, _LOSS = RECORD["link_delay"], RECORD["link_jitter"], RECORD["link_loss"]

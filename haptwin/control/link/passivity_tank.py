@@ -14,7 +14,7 @@ with the port's power into the arm p(n) = τ(n) q̇(n):
   protocol: a tank above its desired level H_d shares the surplus), as a cumulative sum
   that only grows, so a lost or overtaken packet only delays the peer's ΔH_recv;
 - the command is saturated so that the tank never falls below H_low plus the reserve
-  that the torque-rate limit's ramp to zero would spend (as in ``control.passivity``):
+  that the torque-rate limit's ramp to zero would spend (as in ``control.link.passivity``):
   when Δt p_d(n) exceeds what is left, τ = τ_d · (H − H_low − R) / (Δt p_d);
 - a tank below full extracts energy from its arm by a damping b · λ on the joint, with
   λ = 1 up to H_d, falling linearly to 0 at H_max (on the master: from the operator,

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from haptwin.control.arm_state import ArmMode, ArmState
+from haptwin.control.arm.arm_state import ArmMode, ArmState
 from haptwin.control.ipc.lab_link import RECORD
 from haptwin.control.ipc.layout import ERROR_BITS, bits
 from haptwin.control.ipc.obstacle_record import write_obstacles
@@ -17,7 +17,7 @@ from haptwin.task.layout import TaskLayout
 
 TYPE_CHECKING = False
 if TYPE_CHECKING:
-    from haptwin.control.arm_loop import ArmLoop
+    from haptwin.control.arm.arm_loop import ArmLoop
 
 ARM_MODES = tuple(ArmMode)
 

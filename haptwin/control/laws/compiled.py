@@ -1,4 +1,4 @@
-"""The loop's compiled kernels (``control.kernels``), imported when a loop's parts are built.
+"""The loop's compiled kernels (``control.laws.kernels``), imported when a loop's parts are built.
 
 numba's import and the load of its cached kernels take about a second per process
 (``python -X importtime``: 1.07 s of the 1.3 s that ``import haptwin.cli.main`` took
@@ -20,10 +20,10 @@ _module: ModuleType | None = None
 
 
 def kernels() -> ModuleType:
-    """``haptwin.control.kernels``, imported (and its kernels loaded) on the first call."""
+    """``haptwin.control.laws.kernels``, imported (and its kernels loaded) on the first call."""
     global _module
     if _module is None:
-        from haptwin.control import kernels as module
+        from haptwin.control.laws import kernels as module
 
         _module = module
     return _module

@@ -14,7 +14,7 @@ deadlines already past when a tick starts count as missed and are skipped.
 Two live pacing modes (``PACING_MODES``): ``shared`` (the default) sleeps, then spins
 the last ``spin`` seconds, and shares its CPU; ``dedicated`` spins the whole wait
 (``spin=None``) at ``SCHED_FIFO`` on a CPU of its own with the kernel's real-time
-throttle lifted or on an isolated CPU (``control.dedicated_core``): it never sleeps,
+throttle lifted or on an isolated CPU (``runtime.dedicated_core``): it never sleeps,
 so no late timer wake-up can make it late.
 """
 

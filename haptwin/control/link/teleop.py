@@ -7,15 +7,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from haptwin.control.arm_state import ArmState
+from haptwin.control.arm.arm_state import ArmState
+from haptwin.control.arm.master_side import MasterOutput, MasterSide
+from haptwin.control.arm.slave_side import SlaveOutput, SlaveSide
 from haptwin.control.config import CouplingConfig
 from haptwin.control.ipc.layout import INDEX
-from haptwin.control.link import DelayedChannel, LinkConfig, LinkStats, link_watchdog
-from haptwin.control.master_side import MasterOutput, MasterSide
+from haptwin.control.link.delay import DelayedChannel, LinkConfig, LinkStats, link_watchdog
+from haptwin.control.link.packets import MasterPacket, SlavePacket
+from haptwin.control.link.passivity import PassivityMode, make_port
 from haptwin.control.model import ArmModel
-from haptwin.control.packets import MasterPacket, SlavePacket
-from haptwin.control.passivity import PassivityMode, make_port
-from haptwin.control.slave_side import SlaveOutput, SlaveSide
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,7 +39,7 @@ class Teleoperation:
         obstacles: obstacle centres [m], (N, 3), slave base frame.
         link: the link's impairments (none when ``None``); with a delay, each side's
             watchdog counts from the worst delay the link delivers (``link_watchdog``).
-        passivity: the energy accounting both sides run (``control.passivity``).
+        passivity: the energy accounting both sides run (``control.link.passivity``).
     """
 
     def __init__(

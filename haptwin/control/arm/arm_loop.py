@@ -2,8 +2,8 @@
 
 Every arm, simulated or real, runs under an ``ArmLoop``. Each arm process
 (``runtime.arm_process``) owns one; the simulation steps two in one process, one per
-simulated arm, over the in-process lockstep carrier (``control.lockstep``). Per tick it gets the
-arm's state and the other arm's latest record from the shared-memory link
+simulated arm, over the in-process lockstep carrier (``control.link.lockstep``). Per tick
+it gets the arm's state and the other arm's latest record from the shared-memory link
 (``control.ipc.lab_link``) and returns the torque to command. Every torque, in every
 phase, leaves through the side's one ``SafetyStage``: finite, clamped to 87/12 N·m and
 rate-limited from the command the robot last received, damped stop while a fault is
@@ -65,9 +65,29 @@ import dataclasses
 
 import numpy as np
 
-from haptwin.control.align import AlignStatus, AlignWalk
-from haptwin.control.arm_state import ArmState
-from haptwin.control.arm_watch import ArmWatch
+from haptwin.control.arm.align import AlignStatus, AlignWalk
+from haptwin.control.arm.arm_state import ArmState
+from haptwin.control.arm.arm_watch import ArmWatch
+from haptwin.control.arm.master_side import MasterOutput, MasterSide
+from haptwin.control.arm.path_check import (
+    ARM_POINTS,
+    CHECKS_PER_TICK,
+    MASTER_POINTS,
+    Keepout,
+    PathCheck,
+    align_walk,
+    joint_line,
+)
+from haptwin.control.arm.safety import JOINT_MARGIN, Fault
+from haptwin.control.arm.slave_side import SlaveOutput, SlaveSide
+from haptwin.control.arm.startup import (
+    JointMove,
+    PushWatch,
+    VerticalDescent,
+    handle_speed_duration,
+    hold_torque,
+    start_hole_descent,
+)
 from haptwin.control.config import Condition, CouplingConfig, KalmanNoise
 from haptwin.control.drivers.base import ArmDriver
 from haptwin.control.drivers.errors import DriverError
@@ -79,30 +99,10 @@ from haptwin.control.lab_config import (
     MASTER_JOINT_SPEED_MAX,
     StartupConfig,
 )
+from haptwin.control.laws.torque_filter import TorqueKalmanFilter
 from haptwin.control.limits import JointLimits
-from haptwin.control.master_side import MasterOutput, MasterSide
-from haptwin.control.packets import MasterPacket, SlavePacket
-from haptwin.control.passivity import TORQUE_DELAY_LIMIT_S, PassivityMode, make_port
-from haptwin.control.path_check import (
-    ARM_POINTS,
-    CHECKS_PER_TICK,
-    MASTER_POINTS,
-    Keepout,
-    PathCheck,
-    align_walk,
-    joint_line,
-)
-from haptwin.control.safety import JOINT_MARGIN, Fault
-from haptwin.control.slave_side import SlaveOutput, SlaveSide
-from haptwin.control.startup import (
-    JointMove,
-    PushWatch,
-    VerticalDescent,
-    handle_speed_duration,
-    hold_torque,
-    start_hole_descent,
-)
-from haptwin.control.torque_filter import TorqueKalmanFilter
+from haptwin.control.link.packets import MasterPacket, SlavePacket
+from haptwin.control.link.passivity import TORQUE_DELAY_LIMIT_S, PassivityMode, make_port
 from haptwin.errors import HaptwinError
 from haptwin.task.layout import TaskLayout
 
@@ -147,7 +147,7 @@ class ArmLoop:
             (``startup.calibrate_at_rest``), published in its record; the master's filter
             of the slave's torque takes the slave's when coupling engages.
         passivity: the energy accounting this arm's side runs between its law and its
-            safety stage (``control.passivity``), as in simulation; its port's energy
+            safety stage (``control.link.passivity``), as in simulation; its port's energy
             travels in the record (``energy_out``) to the other arm's port.
         keepout: what the master's move to the neutral pose keeps clear of (its table,
             its base, the person's side: ``Keepout.of_master``); ``None``: unchecked.

@@ -2,7 +2,7 @@
 
 Every way a loop process ends (a shutdown, a signal, a lost console) latches the e-stop:
 each arm's command ramps, rate limited, to the damped stop τ = −D·q̇
-(``control.safety``). The process then ticks on for at least ``STOP_TICKS`` ticks and
+(``control.arm.safety``). The process then ticks on for at least ``STOP_TICKS`` ticks and
 after that until every joint of every arm it drives is slower than ``REST_SPEED``, or
 for at most ``REST_WAIT_TICKS`` more ticks; either way ``StopRamp`` says how it ended
 (``outcome``, ``words``), and the process writes that to its telemetry ring

@@ -3,7 +3,7 @@
 The master moves to the neutral pose along a minimum-jerk joint trajectory tracked by a
 joint PD (gravity is the robot's job). The slave, whose peg ends inside the start hole,
 moves the same way to a pose above the hole, then straight down into it
-(``VerticalDescent``); ``control.path_check`` checks its joint paths against the table,
+(``VerticalDescent``); ``control.arm.path_check`` checks its joint paths against the table,
 the blocks and the obstacles before they run. Then the slave converges slowly to the master:
 its PD reference walks from where it stands toward the master's joint angles at no more
 than ``align_speed``, while the master holds still, and coupling engages only once the
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from haptwin.control.min_jerk import MIN_JERK_PEAK, min_jerk_progress
+from haptwin.control.laws.min_jerk import MIN_JERK_PEAK, min_jerk_progress
 from haptwin.errors import ConfigError
 
 #: Peak speed of a minimum-jerk profile relative to its mean speed.
@@ -212,7 +212,7 @@ class VerticalDescent:
         limits,
         limit_margin: float,
     ) -> None:
-        from haptwin.control.ik import IKDidNotConverge, solve_ik
+        from haptwin.control.arm.ik import IKDidNotConverge, solve_ik
 
         if not (lift > 0 and step > 0 and speed > 0):
             raise ConfigError("startup.descent", "lift, step and speed must be positive")
@@ -322,7 +322,7 @@ def measure_at_rest(driver, seconds: float = CALIBRATION_S, dt: float = 0.001):
     Raises ``ConfigError`` naming the joint when the arm moved (faster than
     ``REST_SPEED``) meanwhile: its motion would pass for sensor noise and offset.
     """
-    from haptwin.control.torque_filter import calibrate
+    from haptwin.control.laws.torque_filter import calibrate
 
     n = round(seconds / dt)
     samples = np.empty((n, 7))

@@ -1,7 +1,7 @@
 """The align phase's walk: the slave converges slowly to the master before coupling engages.
 
 One implementation for both runtimes: the slave's arm process in the lab
-(``control.arm_loop``, once its path is checked and the console confirmed it) and the
+(``control.arm.arm_loop``, once its path is checked and the console confirmed it) and the
 simulated twin (``sim.session``, after every reset and every trial's start). The slave's
 PD reference walks from where the slave stands toward the master's joint angles at no
 more than ``speed`` (``startup.AlignReference``), with the slave's joint PD gains
@@ -18,7 +18,7 @@ import enum
 
 import numpy as np
 
-from haptwin.control.startup import AlignReference, hold_torque
+from haptwin.control.arm.startup import AlignReference, hold_torque
 
 
 class AlignStatus(enum.Enum):

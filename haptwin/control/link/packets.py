@@ -15,7 +15,7 @@ class MasterPacket:
         time: master's clock when sent [s].
         q: master joint angles [rad], (7,). dq: master joint velocities [rad/s], (7,).
         energy: the master port's cumulative energy for the slave's passivity accounting
-            [J], (7,) (``control.passivity``), ``None`` when passivity is off.
+            [J], (7,) (``control.link.passivity``), ``None`` when passivity is off.
     """
 
     time: float

@@ -1,5 +1,5 @@
 """The slave side: joint PD toward the master (§IV-A) on a saturated reference
-(``control.slave_saturation``: joint velocity, acceleration and contact force, as
+(``control.laws.slave_saturation``: joint velocity, acceleration and contact force, as
 franka_ros's teleoperation example bounds its follower), then the safety stage."""
 
 from __future__ import annotations
@@ -8,14 +8,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from haptwin.control.arm_state import ArmState
+from haptwin.control.arm.arm_state import ArmState
+from haptwin.control.arm.safety import Fault, SafetyStage
 from haptwin.control.config import CouplingConfig
-from haptwin.control.joint_pd import slave_tracking_torque
+from haptwin.control.laws.joint_pd import slave_tracking_torque
+from haptwin.control.laws.slave_saturation import SlaveReference
+from haptwin.control.link.packets import MasterPacket, SlavePacket
+from haptwin.control.link.passivity import EnergyPort
 from haptwin.control.model import ArmModel
-from haptwin.control.packets import MasterPacket, SlavePacket
-from haptwin.control.passivity import EnergyPort
-from haptwin.control.safety import Fault, SafetyStage
-from haptwin.control.slave_saturation import SlaveReference
 
 
 @dataclass(slots=True)

@@ -56,7 +56,7 @@ from typing import Protocol
 
 import numpy as np
 
-from haptwin.control.passivity_tank import TankPort
+from haptwin.control.link.passivity_tank import TankPort
 from haptwin.errors import ConfigError, StateConflict, one_of
 
 

@@ -10,7 +10,7 @@ rate limit's four ufunc calls on 7 numbers.
 
 The kernels are compiled for their one signature when this module is imported, from
 numba's cache when it has them (``cache=True``). It is imported through
-``control.compiled``, by the constructors of the loop's parts, so no first call inside
+``control.laws.compiled``, by the constructors of the loop's parts, so no first call inside
 the 1 kHz loop waits for a compiler, and a process that runs no loop never imports numba.
 
 | kernel | pure definition |

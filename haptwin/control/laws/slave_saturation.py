@@ -50,8 +50,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from haptwin.control.compiled import kernels
-from haptwin.control.master_cap import _REGULARISATION
+from haptwin.control.laws.compiled import kernels
+from haptwin.control.laws.master_cap import _REGULARISATION
 from haptwin.errors import ConfigError
 
 #: Largest gap [rad] between the saturated reference and the master's at which the
@@ -184,7 +184,7 @@ class SlaveReference:
         self._gain = np.asarray(c.drift_gain)
         self._bounds = np.zeros((2, 7))
         self._limits = np.array([self._dq_lo, self._dq_hi, self._ddq_lo, self._ddq_hi])
-        kernels()  # loaded before any tick (``control.compiled``)
+        kernels()  # loaded before any tick (``control.laws.compiled``)
         #: Steps at which something bounded the reference, since construction.
         self.count = 0
         self.reset()

@@ -6,18 +6,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from haptwin.control.arm_state import ArmState
+from haptwin.control.arm.arm_state import ArmState
+from haptwin.control.arm.safety import Fault, SafetyStage
 from haptwin.control.config import ChannelWeights, Condition, CouplingConfig, FixtureConfig
-from haptwin.control.fixtures import fixture_torque, repulsive_force
-from haptwin.control.joint_pd import position_coupling_torque
-from haptwin.control.master_cap import cap_master_torque
+from haptwin.control.laws.fixtures import fixture_torque, repulsive_force
+from haptwin.control.laws.joint_pd import position_coupling_torque
+from haptwin.control.laws.master_cap import cap_master_torque
+from haptwin.control.laws.negotiation import RampedWeights, negotiate
+from haptwin.control.laws.torque_coupling import torque_coupling_torque
+from haptwin.control.laws.torque_filter import TorqueKalmanFilter
+from haptwin.control.link.packets import MasterPacket, SlavePacket
+from haptwin.control.link.passivity import EnergyPort
 from haptwin.control.model import ArmModel
-from haptwin.control.negotiation import RampedWeights, negotiate
-from haptwin.control.packets import MasterPacket, SlavePacket
-from haptwin.control.passivity import EnergyPort
-from haptwin.control.safety import Fault, SafetyStage
-from haptwin.control.torque_coupling import torque_coupling_torque
-from haptwin.control.torque_filter import TorqueKalmanFilter
 from haptwin.errors import ConfigError
 
 _ZERO7 = np.zeros(7)

@@ -18,9 +18,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 import scipy.linalg
 
-from haptwin.control.compiled import kernels
 from haptwin.control.config import KalmanNoise
 from haptwin.control.finite import all_finite
+from haptwin.control.laws.compiled import kernels
 from haptwin.errors import ConfigError
 
 if TYPE_CHECKING:  # filterpy imports scipy.stats (about 1 s): only the reference needs it
@@ -116,7 +116,7 @@ class TorqueKalmanFilter:
     """
 
     def __init__(self, noise: KalmanNoise, dt: float) -> None:
-        kernels()  # loaded before any tick (``control.compiled``)
+        kernels()  # loaded before any tick (``control.laws.compiled``)
         self.noise = noise
         self.dt = dt
         self.gain, self.prior_covariance, self.posterior_covariance = steady_state(noise, dt)

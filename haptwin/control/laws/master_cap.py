@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from haptwin.control.compiled import kernels
+from haptwin.control.laws.compiled import kernels
 from haptwin.control.robot_bounds import TAU_MAX as ROBOT_TAU_MAX
 from haptwin.errors import ConfigError
 from haptwin.ranges import Range

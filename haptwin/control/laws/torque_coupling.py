@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from haptwin.control.squash import squash
+from haptwin.control.laws.squash import squash
 
 
 def torque_coupling_torque(

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from haptwin.control.ik import solve_ik
+from haptwin.control.arm.ik import solve_ik
 from haptwin.control.model import ArmModel
 from haptwin.task.layout import TaskLayout
 
