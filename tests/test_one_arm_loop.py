@@ -53,7 +53,7 @@ def test_the_lab_s_arm_process_and_the_simulation_call_the_same_loop_step():
     assert re.search(r"loop = ArmLoop\(", arm_process)
     assert "step" in _calls_in(ROOT / "runtime" / "arm_process.py", "arm_main")
     assert "step" in _calls_in(ROOT / "sim" / "session.py", "tick")
-    lockstep = _calls_in(ROOT / "control" / "lockstep.py", "step")
+    lockstep = _calls_in(ROOT / "control" / "link" / "lockstep.py", "step")
     assert "step" in lockstep and "fill_record" not in lockstep  # a function, not a method
 
 

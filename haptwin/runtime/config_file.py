@@ -301,29 +301,44 @@ def _master_cap(current: MasterCap, table: object) -> MasterCap:
 def _limits(coupling: CouplingConfig, table: object) -> CouplingConfig:
     """The ``[limits]`` table, every value within the robot's own (``control.robot_bounds``)."""
     table = _only(table, _LIMITS, "limits")
-    old = coupling.safety
-
-    def read(name, default, low, high, *, n=None, low_open=True, unit=""):
-        value, where = table.get(name, default), f"limits.{name}"
-        if n is None:
-            return v.number(where, value, low, high, low_open=low_open, unit=unit)
-        return v.numbers(where, value, n, low, high, low_open=low_open, unit=unit)
-
+    safety = coupling.safety
+    tau_max = v.numbers(
+        "limits.tau_max",
+        table.get("tau_max", safety.limits.tau_max),
+        7,
+        0.0,
+        bounds.TAU_MAX,
+        low_open=True,
+        unit="N·m",
+    )
+    rate_max = v.number(
+        "limits.rate_max",
+        table.get("rate_max", safety.limits.rate_max),
+        0.0,
+        bounds.RATE_MAX,
+        low_open=True,
+        unit="N·m/s",
+    )
+    watchdog_s = v.number(
+        "limits.watchdog_s",
+        table.get("watchdog_s", safety.watchdog_s),
+        0.0,
+        bounds.WATCHDOG_MAX_S,
+        low_open=True,
+        unit="s",
+    )
+    stop_damping = v.numbers(
+        "limits.stop_damping",
+        table.get("stop_damping", safety.stop_damping),
+        7,
+        bounds.STOP_DAMPING_MIN,
+        bounds.STOP_DAMPING_MAX,
+        unit="N·m·s/rad (below the least, a stop coasts: control.robot_bounds)",
+    )
     safety = SafetyConfig(
-        limits=TorqueLimits(
-            tau_max=read("tau_max", old.limits.tau_max, 0.0, bounds.TAU_MAX, n=7, unit="N·m"),
-            rate_max=read("rate_max", old.limits.rate_max, 0.0, bounds.RATE_MAX, unit="N·m/s"),
-        ),
-        watchdog_s=read("watchdog_s", old.watchdog_s, 0.0, bounds.WATCHDOG_MAX_S, unit="s"),
-        stop_damping=read(
-            "stop_damping",
-            old.stop_damping,
-            bounds.STOP_DAMPING_MIN,
-            bounds.STOP_DAMPING_MAX,
-            n=7,
-            low_open=False,
-            unit="N·m·s/rad (below the least, a stop coasts: control.robot_bounds)",
-        ),
+        limits=TorqueLimits(tau_max=tau_max, rate_max=rate_max),
+        watchdog_s=watchdog_s,
+        stop_damping=stop_damping,
     )
     return dataclasses.replace(coupling, safety=safety)
 

@@ -162,24 +162,22 @@ class MasterSide:
             real = torque_coupling_torque(tau_f, self._k_tau, self._theta)
         return real, virtual
 
+    def _command(self, torque: np.ndarray, state: ArmState, age: float | None) -> np.ndarray:
+        """``torque`` through the safety stage (``age``: the packet's [s], ``None``
+        without one), its energy accounted at the port (passivity)."""
+        tau = self.safety.apply(torque, state.dq, age, state.tau_J_d)
+        if self.port is not None:
+            self.port.account(tau, state.dq)
+        return tau
+
     def step(self, state: ArmState, packet: SlavePacket | None, now: float) -> MasterOutput:
         """The master's command for this tick."""
         w_real, w_virtual = self.weights.advance(self.dt)
         if packet is None:
-            tau = self.safety.apply(_ZERO7, state.dq, None, state.tau_J_d)
-            if self.port is not None:
-                self.port.account(tau, state.dq)
+            tau, z = self._command(_ZERO7, state, None), _ZERO7
+            faults = self.safety.faults
             return MasterOutput(
-                tau,
-                _ZERO7,
-                _ZERO7,
-                _ZERO7,
-                _ZERO7,
-                np.zeros(3),
-                w_real,
-                w_virtual,
-                self.condition,
-                self.safety.faults,
+                tau, z, z, z, z, np.zeros(3), w_real, w_virtual, self.condition, faults
             )
         if self._last_packet_time is None:
             self.filter.reset(packet.tau_ext)
@@ -212,9 +210,7 @@ class MasterSide:
             capped, scale = cap_master_torque(mixed, jacobian, self._cap_tau, self._cap_force)
         if self.port is not None:
             capped = self.port.shape(capped, state.dq, packet.energy)
-        tau = self.safety.apply(capped, state.dq, now - packet.time, state.tau_J_d)
-        if self.port is not None:
-            self.port.account(tau, state.dq)
+        tau = self._command(capped, state, now - packet.time)
         return MasterOutput(
             tau,
             real,
