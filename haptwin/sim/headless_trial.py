@@ -160,6 +160,12 @@ def run_trial(spec: TrialSpec) -> tuple[TrialOutcome, TrialRecord]:
                 reason = f"{arm} reflex: {', '.join(state.errors)}"
                 _ramp_down(session, record)
                 break
+            if session.trial_state is TrialState.ABORTED and session.latched:
+                # a stop latched (a stale link, a peer's fault): the arms ramp down now
+                # rather than tick on in the damped stop until a segment times out
+                reason = f"aborted: {session.trial_reason}"
+                _ramp_down(session, record)
+                break
             if record.rows > limit_ticks:  # counted in ticks: summed floats drift
                 reason = f"time limit of {spec.max_time:g} s in {operator.segment.label}"
                 break
@@ -193,9 +199,9 @@ def run_trial(spec: TrialSpec) -> tuple[TrialOutcome, TrialRecord]:
 
 
 def _ramp_down(session: SimSession, record: TrialRecord) -> None:
-    """An arm failed: both arms ramp to the damped stop (the e-stop latched on both
-    loops, the hands holding still) until they are at rest, as a control process that
-    ends does (``control.arm.stop_ramp``); every tick of it is recorded."""
+    """An arm failed or a stop latched: both arms ramp to the damped stop (the e-stop
+    latched on both loops, the hands holding still) until they are at rest, as a control
+    process that ends does (``control.arm.stop_ramp``); every tick of it is recorded."""
     session.hold_still()
     session.pair.estop()
     ramp = StopRamp(0)

@@ -106,3 +106,29 @@ def test_a_driver_that_fails_mid_trial_stops_both_arms_and_the_trial_keeps_its_r
     tau = np.column_stack([columns[f"tau_cmd_m_{j}"] for j in range(7)])
     assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= limits + 1e-9)
     assert seen["master_dq"][-1] < 0.05  # the damped stop brought the master to rest
+
+
+def test_a_stop_that_latches_mid_trial_ends_it_through_the_ramp_not_a_segment_timeout(
+    monkeypatch,
+):
+    from haptwin.control.arm.stop_ramp import STOP_TICKS
+    from haptwin.sim.session import SimSession
+
+    real_tick = SimSession.tick
+    seen = {"ticks": 0}
+
+    def tick(self):
+        seen["ticks"] += 1
+        if seen["ticks"] == 3000:  # well into the trial: the link goes silent for 5 s
+            self.pair.link_outage(5.0)
+        return real_tick(self)
+
+    monkeypatch.setattr(SimSession, "tick", tick)
+    outcome, record = run_trial(TrialSpec(condition="torque", max_time=30.0))
+    assert not outcome.completed
+    assert outcome.reason.startswith("aborted: fault:") and "stale_packet" in outcome.reason
+    # the watchdog's wait, then the damped-stop ramp (at most its wait for rest), and
+    # not the 25 s a segment would take to time out
+    assert 3000 + STOP_TICKS <= record.rows == outcome.ticks <= 3000 + STOP_TICKS + 2100
+    columns = record.columns()
+    assert np.all(columns["faults_m"][-100:] > 0) and np.all(columns["faults_s"][-100:] > 0)
