@@ -337,6 +337,7 @@ def arm_main(
     remote = config.lab.link is not None and config.lab.link.here != "both"
     follow_resets = remote and role == "slave"
     mirrored, followed_session = -1, None
+    mismatch_told = False
     loop.resets_seen = resets
     row = np.zeros(WIDTH)
     ring.state = ProcessState.RUNNING  # pinned, SCHED_FIFO, locked: arm_realtime
@@ -416,6 +417,9 @@ def arm_main(
                 peer = link.read(peer_role, out=peer_buf)
             else:
                 peer = net.read(peer_buf)
+                if net.mismatch and not mismatch_told:  # another haptwin on the other host
+                    mismatch_told = True
+                    _tell(status, {"reason": f"{role}: {net.mismatch}"})
                 if remote and peer is not None and net.latest_seq != mirrored:
                     mirrored = net.latest_seq
                     link.publish(peer_role, peer)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import struct
 
 import numpy as np
 import pytest
@@ -21,6 +22,7 @@ from haptwin.control.ipc.link_session import (
     MAC_BYTES,
     MESSAGE_BYTES,
     NO_NONCE,
+    VERSION,
     LinkEnd,
 )
 from haptwin.control.lab_config import StartupConfig
@@ -166,6 +168,25 @@ def test_a_spoiled_message_is_refused_and_changes_nothing(pair, spoil, reason):
     assert master.refused[reason] == 1 and master.rejected == 1
     assert master.latest()[TICK] == 1.0 and master.stats.received == received
     assert carry(slave, master, record(2.0)) == [True]  # the next one is taken
+
+
+@pytest.mark.parametrize("change", ["version", "width"])
+def test_a_record_of_another_version_or_width_is_refused_naming_both(pair, change):
+    (ends, _) = pair
+    master, slave = ends["master"], ends["slave"]
+    message = bytearray(slave.outgoing(record(3.0))[0])
+    if change == "version":
+        struct.pack_into("<H", message, 4, VERSION + 1)
+        theirs = f"version {VERSION + 1}, {MESSAGE_BYTES} bytes"
+    else:
+        message += bytes(16)  # a record two fields wider
+        theirs = f"version {VERSION}, {MESSAGE_BYTES + 16} bytes"
+    assert master.mismatch == ""
+    assert not master.accept(bytes(message))
+    assert master.refused["malformed"] == 1 and master.latest()[TICK] == 0.0
+    assert master.mismatch.startswith(f"the slave's link records are {theirs} a message")
+    assert f"this master's are version {VERSION}, {MESSAGE_BYTES} bytes" in master.mismatch
+    assert carry(slave, master, record(4.0)) == [True]  # a right one is still taken
 
 
 def test_a_message_signed_with_another_key_or_from_the_same_role_is_refused():

@@ -140,6 +140,9 @@ class LinkEnd:
         self._have = False
         #: sessions bound so far (a new one: the other end's process restarted)
         self.sessions = 0
+        #: Why the other end's messages cannot be read, in words, once one came from a
+        #: haptwin whose link records differ (another version or width); ``""`` until then.
+        self.mismatch = ""
         #: messages refused since this end started, by ``LINK_REFUSALS`` reason, (4,)
         self.refusals = np.zeros(len(LINK_REFUSALS))
 
@@ -198,10 +201,13 @@ class LinkEnd:
         """Take one received message: True if it carried a record that is now the newest
         of the session followed; a refused one is counted by its reason."""
         if len(message) != MESSAGE_BYTES:
+            self._note_mismatch(message)
             return self._refuse("malformed")
         magic, version, role, sender, receiver, seq, sent, echo_seq, echo_time, echo_hold = (
             HEADER.unpack_from(message)
         )
+        if magic == MAGIC and version != VERSION:
+            self._note_mismatch(message)
         if magic != MAGIC or version != VERSION or role != 1 - self._role_code:
             return self._refuse("malformed")
         if sender == NO_NONCE:
@@ -250,6 +256,18 @@ class LinkEnd:
             if self._next is None:
                 self._next = _Session(own=secrets.token_bytes(NONCE_BYTES))
             self._next.target, self._next.heard_at = nonce, now
+
+    def _note_mismatch(self, message: bytes) -> None:
+        """A message that starts as haptwin's but is of another version or width: say
+        which, once (``mismatch``); it is refused as ``malformed`` all the same."""
+        if self.mismatch or len(message) < 6 or message[:4] != MAGIC:
+            return
+        (theirs,) = struct.unpack_from("<H", message, 4)
+        self.mismatch = (
+            f"the {self.peer_role}'s link records are version {theirs}, {len(message)} bytes "
+            f"a message; this {self.role}'s are version {VERSION}, {MESSAGE_BYTES} bytes: "
+            "run the same haptwin on both hosts"
+        )
 
     def _refuse(self, reason: str) -> bool:
         self.refusals[_REFUSAL[reason]] += 1
