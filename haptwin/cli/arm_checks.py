@@ -28,7 +28,7 @@ def check_arm(role: str, lab: LabConfig, process: ProcessConfig) -> dict[str, An
     try:
         models = lab_models(ArmProcessConfig(role, lab, process))
         JointLimits.of(lab.arm(role).robot).apply_to(models[role])
-        driver = make_driver(role, lab.arm(role), models[role], lab.allow_no_rt)
+        driver = make_driver(role, lab.arm(role), models[role], lab.allow_no_rt, process.sim)
         check_ready(role, driver.first_state())
         payload = models["slave"].payload if role == "slave" else None
         diff = driver.configure(lab.collision, payload, lab.arm(role).gravity)

@@ -103,7 +103,8 @@ def run_doctor(
     )
     lab_arms = _lab_arms(lab) if lab is not None else None
     realtime = realtime_checks() if lab is not None else None
-    allowed = allow_no_rt or (lab is not None and lab.allow_no_rt)
+    # simulated arms need no real-time machine: nobody is at their master
+    allowed = allow_no_rt or (lab is not None and (lab.allow_no_rt or lab.simulated))
     if lab_arms is not None:
         ok = ok and all(a["found"] for a in lab_arms.values())
     refused = ""

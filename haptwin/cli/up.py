@@ -166,7 +166,7 @@ def main(args: argparse.Namespace) -> int:
     settings = load_settings(args.config)  # a bad file: nothing has started
     token = access_token(args)
     config, lab = settings.process, settings.lab
-    if lab is not None:
+    if lab is not None and not lab.simulated:  # simulated arms need no real-time machine
         allow = lab.allow_no_rt or getattr(args, "allow_no_rt", False)
         lab = dataclasses.replace(lab, allow_no_rt=allow)
         refused = realtime_refusal(realtime_checks())
@@ -185,7 +185,8 @@ def main(args: argparse.Namespace) -> int:
         config = dataclasses.replace(config, sim=dataclasses.replace(config.sim, scene=scene))
         print(f"haptwin: the task layout registered in {args.data} replaces the file's", flush=True)
     if lab is not None:
-        registered = "start_hole" in layout_store.registered_points(args.data)
+        # simulated arms stand at the simulated table: its layout is theirs
+        registered = lab.simulated or "start_hole" in layout_store.registered_points(args.data)
         lab = dataclasses.replace(lab, registered=registered)
         if not registered:
             print(
@@ -200,7 +201,7 @@ def main(args: argparse.Namespace) -> int:
             raise ConfigError("--pacing", "real arms are paced by their driver (libfranka)")
         config = dataclasses.replace(config, pacing=args.pacing)
     if getattr(args, "confirm_motions", False):
-        if lab is not None:
+        if lab is not None and not lab.simulated:
             raise ConfigError("--confirm-motions", "real arms always wait for the console's word")
         config = dataclasses.replace(config, autoconfirm=False)
     if getattr(args, "overrun", None) is not None:
@@ -226,7 +227,8 @@ def main(args: argparse.Namespace) -> int:
         arms = ", ".join(
             f"{r} {lab.arm(r).robot} at {lab.arm(r).address}" for r in supervisor.roles
         )
-        print(f"haptwin: connecting to the real arms ({arms}) ...", flush=True)
+        kind = "simulated" if lab.simulated else "real"
+        print(f"haptwin: connecting to the {kind} arms ({arms}) ...", flush=True)
         if lab.link is not None and lab.link.here != "both":
             if lab.link.here == "master":
                 where = f"listening at {lab.link.listen_endpoint}"

@@ -20,9 +20,11 @@ from haptwin.control.payload import Payload
 from haptwin.errors import ConfigError
 
 #: Robot types and the Python package that drives each.
-ROBOT_TYPES = {"fr3": "pylibfranka", "panda": "panda_py"}
+ROBOT_TYPES = {"fr3": "pylibfranka", "panda": "panda_py", "sim": "mujoco"}
 #: Extras that install each driver's package.
-EXTRAS = {"fr3": ".[fr3]", "panda": ".[panda]"}
+EXTRAS = {"fr3": ".[fr3]", "panda": ".[panda]", "sim": "."}
+#: The robot type of a simulated arm (``sim.lab_arm``): a lab of simulated arms.
+SIMULATED = "sim"
 #: Whose gravity an arm's start-up uses (``ArmSpec.gravity``).
 GRAVITY_SOURCES = ("check", "robot", "haptwin")
 #: Highest CPU number a lab file may name.
@@ -71,9 +73,11 @@ class ArmSpec:
     """One real arm.
 
     Attributes:
-        robot: ``"fr3"`` (Franka Research 3, pylibfranka) or ``"panda"`` (Franka Emika
-            Robot, system 4.x, panda-python with its bundled libfranka 0.9.2).
-        address: the robot controller's IP address or host name (the FCI address).
+        robot: ``"fr3"`` (Franka Research 3, pylibfranka), ``"panda"`` (Franka Emika
+            Robot, system 4.x, panda-python with its bundled libfranka 0.9.2) or
+            ``"sim"`` (a simulated Panda in a world of its own, ``sim.lab_arm``).
+        address: the robot controller's IP address or host name (the FCI address); a
+            simulated arm's is its name (``"sim"`` unless the file names one).
         keep_out: the master only: the box on the person's side that its start-up moves
             keep clear of; ``None``: none (the table and its base are still checked).
         table_z: the master only: height [m] of the top of the table it stands on, in its
@@ -91,7 +95,7 @@ class ArmSpec:
     """
 
     robot: str
-    address: str
+    address: str = ""
     keep_out: KeepOutBox | None = None
     table_z: float | None = None
     cpu: int | None = None
@@ -103,6 +107,8 @@ class ArmSpec:
             raise ConfigError(
                 "robot", f"unknown robot {self.robot!r}; valid: {sorted(ROBOT_TYPES)}"
             )
+        if self.robot == SIMULATED and self.address == "":
+            object.__setattr__(self, "address", "sim")
         if not isinstance(self.address, str) or not self.address.strip():
             raise ConfigError(
                 "address", f"must be a robot's IP address or host name, got {self.address!r}"
@@ -122,6 +128,13 @@ class ArmSpec:
             )
         if not isinstance(self.hand, bool):
             raise ConfigError("hand", f"must be true or false, got {self.hand!r}")
+        if self.hand and self.robot == SIMULATED:
+            raise ConfigError("hand", "a simulated arm has no Franka Hand: leave hand out")
+
+    @property
+    def simulated(self) -> bool:
+        """A simulated arm (``sim.lab_arm``), not a robot."""
+        return self.robot == SIMULATED
 
 
 def _real(value: object) -> bool:
@@ -360,10 +373,17 @@ class LabConfig:
     allow_no_rt: bool = False
     registered: bool = False
 
+    @property
+    def simulated(self) -> bool:
+        """Both arms are simulated (``sim.lab_arm``): their start-up motions may be
+        confirmed automatically (``ProcessConfig.autoconfirm``); a real arm's never."""
+        return self.master.simulated and self.slave.simulated
+
     def __post_init__(self) -> None:
         if not isinstance(self.registered, bool):
             raise ConfigError("registered", "must be true or false")
-        if (self.master.robot, self.master.address) == (self.slave.robot, self.slave.address):
+        same = (self.master.robot, self.master.address) == (self.slave.robot, self.slave.address)
+        if same and not self.master.simulated:  # two simulated arms are two worlds
             raise ConfigError("slave.address", "master and slave must be two different robots")
         if self.master.cpu is not None and self.master.cpu == self.slave.cpu:
             raise ConfigError("slave.cpu", "each arm process needs a CPU of its own")

@@ -140,7 +140,9 @@ JOINT_POSITION_LIMITS: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = 
 }
 
 
-_ROBOT_NAMES = {"panda": "Panda", "fr3": "FR3"}
+# A simulated arm (``sim.lab_arm``) is a Panda from its URDF.
+JOINT_POSITION_LIMITS["sim"] = JOINT_POSITION_LIMITS["panda"]
+_ROBOT_NAMES = {"panda": "Panda", "fr3": "FR3", "sim": "simulated Panda"}
 
 
 @dataclass(frozen=True)

@@ -166,12 +166,15 @@ def check_ready(name: str, state: ArmState) -> None:
 
 def _connect(config: ArmProcessConfig, view: LoopView):
     role = config.role
+    arm = config.lab.arm(role)
     models = lab_models(config)
     for name, model in models.items():  # each robot type's own joint limits
         JointLimits.of(config.lab.arm(name).robot).apply_to(model)
     neutral = neutral_pose(config, models["slave"])
     JointLimits.of(config.lab.arm(role).robot).check_pose(neutral, JOINT_MARGIN, "neutral pose")
-    driver = make_driver(role, config.lab.arm(role), models[role], config.lab.allow_no_rt)
+    driver = make_driver(
+        role, config.lab.arm(role), models[role], config.lab.allow_no_rt, config.process.sim
+    )
     check_ready(role, driver.first_state())
     payload = models["slave"].payload if role == "slave" else None
     diff = driver.configure(config.lab.collision, payload, config.lab.arm(role).gravity)
@@ -179,19 +182,18 @@ def _connect(config: ArmProcessConfig, view: LoopView):
     driver.tau_offset = offset  # removed from every later tau_J
     if config.wrap is not None:
         driver = config.wrap(role, driver, view)
-    arm = config.lab.arm(role)
     gripper = open_hand(role, arm.robot, arm.address) if arm.hand else None
     if gripper is not None:
         gripper.check_now()  # a Franka Hand holding no peg refuses the start
     realtime = prepare_realtime(
         role,
         config.lab.arm(role).cpu,
-        config.lab.allow_no_rt,
+        config.lab.allow_no_rt or arm.simulated,  # a simulated arm needs no real time
         want_fifo=config.process.realtime_priority,
     )
     driver.start()
     info = {**driver.info(), **realtime, "gravity_diff_nm": round(diff, 3)}
-    info["realtime_enforced"] = not config.lab.allow_no_rt
+    info["realtime_enforced"] = not (config.lab.allow_no_rt or arm.simulated)
     info["layout_registered"] = config.lab.registered
     info["noise_std_nm"] = [round(float(v) ** 0.5, 4) for v in noise.measurement]
     info["tau_offset_nm"] = [round(float(v), 4) for v in offset]
@@ -297,6 +299,8 @@ def arm_main(
                 else None
             ),
             registered=config.lab.registered,
+            # the simulation's convenience, never a real arm's: ``LabConfig.simulated``
+            autoconfirm=pc.autoconfirm and config.lab.simulated,
         )
     except Exception as exc:  # haptwin's refusals and the robot library's own errors
         if not isinstance(exc, HaptwinError):

@@ -98,6 +98,7 @@ from haptwin.control.lab_config import (
     GRAVITY_SOURCES,
     KEEP_OUT_REACH_M,
     MAX_CPU,
+    SIMULATED,
     ArmSpec,
     CollisionConfig,
     KeepOutBox,
@@ -383,7 +384,8 @@ def _arm(table: object, where: str) -> ArmSpec:
     # the master's start-up moves are checked against its table and the person's side
     extra = {"keep_out", "table_z"} if where == "master" else set()
     table = _only(table, {"robot", "address", "cpu", "gravity", "hand"} | extra, where)
-    for key in ("robot", "address"):
+    # a simulated arm's address is only its name
+    for key in ("robot",) if table.get("robot") == SIMULATED else ("robot", "address"):
         if key not in table:
             raise ConfigError(f"{where}.{key}", f"is required in [{where}]")
     keep_out = None
@@ -399,7 +401,7 @@ def _arm(table: object, where: str) -> ArmSpec:
     cpu = table.get("cpu")
     return ArmSpec(
         robot=v.string(f"{where}.robot", table["robot"]),
-        address=v.string(f"{where}.address", table["address"]),
+        address=v.string(f"{where}.address", table.get("address", "sim")),
         keep_out=keep_out,
         table_z=(
             None

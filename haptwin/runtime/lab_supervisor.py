@@ -255,7 +255,7 @@ class LabSupervisor(SupervisorBase):
             **loop_status(self),
             "overrun": "latch",
             # False under --allow-no-rt: the console says so in red
-            "realtime_enforced": not self.lab.allow_no_rt,
+            "realtime_enforced": not (self.lab.allow_no_rt or self.lab.simulated),
             "arms": {role: self.arm_status(role) for role in ROLES},
         }
 

@@ -174,7 +174,13 @@ class SimulatedFranka:
             tau_J_d=self._applied,  # likewise
             ee_position=position,
             ee_rotation=rotation,
-            mode=ArmMode.REFLEX if self._held_q is not None else ArmMode.MOVE,
+            mode=(
+                ArmMode.MOVE
+                if self._held_q is None
+                else ArmMode.REFLEX
+                if self._errors
+                else ArmMode.IDLE
+            ),
             errors=self._error_names,
         )
 
@@ -195,6 +201,16 @@ class SimulatedFranka:
         driver that fails mid-trial): the brakes hold, ``error`` (an ``ERROR_BITS``
         name) is reported with every state and commands are ignored until ``recover()``."""
         self._reflex(error)
+
+    def hold(self) -> None:
+        """Hold the arm where it is, as a Franka's own controller does outside torque
+        control: no error, mode idle, commands ignored until ``recover()``."""
+        if self._held_q is None:
+            d = self._world.data
+            self._held_q = d.qpos[self.qpos_index].copy()
+            d.qvel[self.dof_index] = 0.0
+        self._command[:] = 0.0
+        self._applied = np.zeros(7)
 
     def recover(self) -> None:
         """Release the brakes and clear errors; the command restarts from zero torque."""
@@ -289,12 +305,7 @@ class SimulatedFranka:
         if error not in self._errors:
             self._errors.append(error)
             self._error_names = tuple(self._errors)
-        if self._held_q is None:
-            d = self._world.data
-            self._held_q = d.qpos[self.qpos_index].copy()
-            d.qvel[self.dof_index] = 0.0
-        self._command[:] = 0.0
-        self._applied = np.zeros(7)
+        self.hold()  # the brakes, with the error reported
 
     def apply_external(self, tau: np.ndarray) -> None:
         """Generalised joint torques [N·m], (7,), added to the joints' own drive from the

@@ -251,8 +251,10 @@ def obstacle_slot(i: int) -> str:
     return f"obstacle_slot_{i}"
 
 
-def build_scene_spec(config: SceneConfig) -> mujoco.MjSpec:
-    """The whole world as an ``MjSpec``: two arms with motors and torque sensors, and the task."""
+def build_scene_spec(config: SceneConfig, arms: tuple[str, ...] = ARM_NAMES) -> mujoco.MjSpec:
+    """The world as an ``MjSpec``: the task and ``arms`` (both by default), each with its
+    motors and torque sensors. A lab of simulated arms gives each arm's process a world
+    of its own arm (``sim.lab_arm``): the arms never touch, so two worlds are exact."""
     spec = mujoco.MjSpec()
     spec.modelname = "haptwin"
     spec.option.timestep = config.timestep
@@ -278,7 +280,7 @@ def build_scene_spec(config: SceneConfig) -> mujoco.MjSpec:
     _add_task(spec, config.layout)
 
     bases = {"master": config.master_base, "slave": (0.0, 0.0, 0.0)}
-    for arm in ARM_NAMES:
+    for arm in arms:
         arm_spec = _arm_spec(config.armature, config.fingers, config.friction)
         arm_spec.body(TCP_FRAME).add_site(
             name=EE_SITE, pos=[0, 0, config.layout.peg.tip_offset], size=[0.004] * 3
@@ -301,6 +303,6 @@ def build_scene_spec(config: SceneConfig) -> mujoco.MjSpec:
     return spec
 
 
-def build_scene(config: SceneConfig) -> mujoco.MjModel:
-    """Compiled ``MjModel`` of the twin-arm world."""
-    return build_scene_spec(config).compile()
+def build_scene(config: SceneConfig, arms: tuple[str, ...] = ARM_NAMES) -> mujoco.MjModel:
+    """Compiled ``MjModel`` of the world of ``arms`` (``build_scene_spec``)."""
+    return build_scene_spec(config, arms).compile()

@@ -106,14 +106,23 @@ class TwinWorld:
     Call ``step()`` once per 1 ms tick after writing both arms' commands.
     """
 
-    def __init__(self, config: SimConfig | None = None) -> None:
+    #: The arms of a world that holds them (both, unless ``arms`` named one).
+    master: SimulatedFranka
+    slave: SimulatedFranka
+
+    def __init__(self, config: SimConfig | None = None, arms: tuple[str, ...] = ARM_NAMES) -> None:
+        if not arms or any(a not in ARM_NAMES for a in arms) or len(set(arms)) != len(arms):
+            raise ConfigError("arms", f"must name arms among {list(ARM_NAMES)}, got {arms!r}")
         self.config = config or SimConfig()
         scene = self.config.scene
-        self.model = build_scene(scene)
+        self.model = build_scene(scene, arms)
         models = arm_models(scene)
         # Each arm's links as they really are: off from the model by seeded errors
-        # (``sim.gravity_error``), which make its e(q).
-        self.link_errors: dict[str, LinkErrors] = drawn_link_errors(self.config)
+        # (``sim.gravity_error``), which make its e(q). Drawn for both arms whichever
+        # the world holds, so that an arm's errors do not depend on its world.
+        self.link_errors: dict[str, LinkErrors] = {
+            name: errors for name, errors in drawn_link_errors(self.config).items() if name in arms
+        }
         true_gravity: dict[str, TrueGravity | None] = {}
         for name, errors in self.link_errors.items():
             true_gravity[name] = (
@@ -128,6 +137,8 @@ class TwinWorld:
         bases = {"master": np.asarray(scene.master_base, dtype=float), "slave": np.zeros(3)}
         self.arms: dict[str, SimulatedFranka] = {}
         for i, name in enumerate(ARM_NAMES):
+            if name not in arms:
+                continue
             rng = np.random.default_rng([self.config.seed, i])
             self.arms[name] = SimulatedFranka(
                 self,
@@ -139,8 +150,8 @@ class TwinWorld:
                 self.config.reflex_margin,
                 true_gravity[name],
             )
-        self.master = self.arms["master"]
-        self.slave = self.arms["slave"]
+        for name, arm in self.arms.items():
+            setattr(self, name, arm)
         self.neutral_q = neutral_q(scene.layout, models["slave"])
         self._puck_qpos = self.model.jnt_qposadr[self.body_joint("puck")]
         self._puck_bottom = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "puck_bottom")
@@ -193,7 +204,8 @@ class TwinWorld:
     def reset(self, q_master: np.ndarray | None = None, q_slave: np.ndarray | None = None) -> None:
         """Time zero: arms at ``neutral_q`` (or the given angles), puck at its start, no errors."""
         mujoco.mj_resetData(self.model, self.data)
-        for arm, q in ((self.master, q_master), (self.slave, q_slave)):
+        for name, arm in self.arms.items():
+            q = q_master if name == "master" else q_slave
             self.data.qpos[arm.qpos_index] = self.neutral_q if q is None else q
             arm.recover()
             arm.clear_wrenches()

@@ -25,6 +25,26 @@ def franky_lab(master: str, slave: str, **kwargs) -> LabConfig:
     )
 
 
+def wait_for(predicate, timeout: float, period: float = 0.1) -> bool:
+    """True once ``predicate()`` is, polled every ``period`` s; False after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(period)
+    return predicate()
+
+
+def phases(lab) -> dict[str, str]:
+    """Each arm's phase."""
+    return {role: arm.get("phase") for role, arm in lab.status()["arms"].items()}
+
+
+def faults(lab) -> dict[str, list[str]]:
+    """Each arm's latched faults."""
+    return {role: arm.get("faults", []) for role, arm in lab.status()["arms"].items()}
+
+
 def awaiting(lab) -> dict[str, str]:
     """The start-up motion each arm waits for ("none" when it waits for nothing)."""
     return {role: arm.get("awaiting", "none") for role, arm in lab.status()["arms"].items()}

@@ -21,7 +21,7 @@ from haptwin.control.ipc.layout import FAULT_BITS, field, unbits
 from haptwin.control.lab_config import StartupConfig
 from haptwin.runtime.lab_supervisor import LabSupervisor
 from haptwin.runtime.process import ProcessConfig
-from tests.fci.lab_steps import couple, franky_lab
+from tests.fci.lab_steps import couple, faults, franky_lab, phases, wait_for
 
 pytestmark = pytest.mark.fci
 
@@ -56,15 +56,6 @@ def franky_sim_process(**kwargs) -> ProcessConfig:
     return ProcessConfig(coupling=dataclasses.replace(coupling, safety=safety), **kwargs)
 
 
-def wait_for(predicate, timeout: float, period: float = 0.1) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(period)
-    return predicate()
-
-
 @pytest.fixture(scope="module")
 def lab(robot):
     config = franky_lab(
@@ -78,10 +69,6 @@ def lab(robot):
     supervisor.stop()
 
 
-def phases(lab) -> dict[str, str]:
-    return {role: arm.get("phase") for role, arm in lab.status()["arms"].items()}
-
-
 def why(lab) -> dict[str, tuple]:
     """Each arm's phase, faults and the reason its process gave (for failure messages)."""
     arms = lab.status()["arms"]
@@ -89,10 +76,6 @@ def why(lab) -> dict[str, tuple]:
         r: (a.get("phase"), a.get("faults"), a.get("reason"), a.get("rate_hz"))
         for r, a in arms.items()
     }
-
-
-def faults(lab) -> dict[str, list[str]]:
-    return {role: arm.get("faults", []) for role, arm in lab.status()["arms"].items()}
 
 
 def test_both_arms_connect_move_to_neutral_align_and_couple(lab):

@@ -15,7 +15,8 @@ class ArmMode(enum.StrEnum):
     MOVE = "move"
     #: A reflex stopped the arm: brakes hold it, commands are ignored until ``recover()``.
     REFLEX = "reflex"
-    #: Real arms only (libfranka ``RobotMode``): no motion or control running.
+    #: No motion or control running (libfranka ``RobotMode``; a lab's simulated arm
+    #: outside torque control, ``sim.lab_arm``).
     IDLE = "idle"
     #: Hand guiding (the pilot's enabling button is pressed).
     GUIDING = "guiding"

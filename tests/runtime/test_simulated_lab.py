@@ -1,0 +1,212 @@
+"""A lab of simulated arms (``robot = "sim"``): the lab's own arm processes, link, start-up
+and console, each arm a simulated Panda in a world of its own (``sim.lab_arm``)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from haptwin.control.config import SafetyConfig
+from haptwin.control.ipc import commands as cmd
+from haptwin.control.ipc.layout import field
+from haptwin.control.lab_config import ArmSpec, LabConfig
+from haptwin.errors import ConfigError
+from haptwin.runtime.config_file import load_config
+from haptwin.runtime.lab_supervisor import LabSupervisor
+from haptwin.runtime.process import ProcessConfig
+from haptwin.sim.lab_arm import SimulatedLabArm
+from haptwin.sim.world import SimConfig, TwinWorld, arm_models
+from tests.fci.lab_steps import awaiting, couple, faults, phases, wait_for
+
+TAU_MAX = np.array(SafetyConfig().limits.tau_max)
+
+
+# -- the lab file ------------------------------------------------------------------------
+
+
+def test_a_lab_file_of_simulated_arms_needs_no_address(tmp_path):
+    path = tmp_path / "lab.toml"
+    path.write_text('[master]\nrobot = "sim"\n[slave]\nrobot = "sim"\n')
+    _, lab = load_config(path)
+    assert lab is not None and lab.simulated
+    assert (lab.master.robot, lab.master.address) == ("sim", "sim")
+    real = LabConfig(ArmSpec("fr3", "172.16.0.2"), ArmSpec("sim"))
+    assert not real.simulated  # one real arm: nothing is confirmed automatically
+
+
+def test_a_simulated_arm_with_a_hand_or_two_real_arms_at_one_address_are_refused(tmp_path):
+    path = tmp_path / "lab.toml"
+    path.write_text('[master]\nrobot = "sim"\nhand = true\n[slave]\nrobot = "sim"\n')
+    with pytest.raises(ConfigError, match="simulated arm has no Franka Hand"):
+        load_config(path)
+    path.write_text('[master]\nrobot = "fr3"\n[slave]\nrobot = "sim"\n')
+    with pytest.raises(ConfigError, match="master.address"):  # a real arm needs one
+        load_config(path)
+    with pytest.raises(ConfigError, match="two different robots"):
+        LabConfig(ArmSpec("fr3", "172.16.0.2"), ArmSpec("fr3", "172.16.0.2"))
+
+
+# -- the driver --------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def models():
+    return arm_models(SimConfig().scene)
+
+
+def test_each_simulated_arm_lives_in_a_world_of_its_own_arm(models):
+    master = SimulatedLabArm("master", models["master"], SimConfig(), live=False)
+    slave = SimulatedLabArm("slave", models["slave"], SimConfig(), live=False)
+    assert master.world.model.nu == slave.world.model.nu == 7  # one arm's motors each
+    assert not hasattr(master.world, "slave") and not hasattr(slave.world, "master")
+    # one arm's seven joints and the puck's free joint in each; the peg on the slave's
+    assert master.world.model.nv == slave.world.model.nv == 13
+    assert np.allclose(slave.world.peg_tip(), TwinWorld(SimConfig()).peg_tip())
+    # each arm's links are off from the model as they are in the two-arm world
+    both = TwinWorld(SimConfig())
+    q = both.neutral_q
+    assert np.allclose(slave.arm.gravity_error(q), both.slave.gravity_error(q))
+    assert np.allclose(master.arm.gravity_error(q), both.master.gravity_error(q))
+    with pytest.raises(ConfigError, match="arms"):
+        TwinWorld(SimConfig(), arms=("wrist",))
+
+
+def test_the_simulated_arm_holds_until_torque_control_starts_and_after_it_stops(models):
+    arm = SimulatedLabArm("master", models["master"], SimConfig(), live=False)
+    first = arm.first_state()
+    assert first.mode.value == "idle" and not first.errors
+    for _ in range(200):
+        arm.write(np.full(7, 5.0))  # ignored: the robot's own controller holds the arm
+        held = arm.first_state()
+    assert np.array_equal(held.q, first.q) and held.time >= first.time
+    assert arm.elapsed == pytest.approx(0.001) and arm.robot_time == pytest.approx(0.201)
+    arm.start()
+    push = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0])
+    for _ in range(100):
+        state = arm.read()
+        arm.write(push)
+    assert state.mode.value == "move" and state.dq[6] > 0.05  # the command moves joint 7
+    assert np.allclose(state.tau_J_d, push)  # rate-limited to it within 2 ms
+    arm.stop()
+    stopped = arm.read()
+    assert stopped.mode.value == "idle" and np.all(stopped.dq == 0)
+    arm.recover()  # torque control again from the next read
+    assert arm.read().mode.value == "move"
+
+
+def test_a_reflex_holds_the_simulated_arm_with_its_error_until_recover(models):
+    arm = SimulatedLabArm("slave", models["slave"], SimConfig(), live=False)
+    arm.start()
+    arm.read()
+    arm.write(np.array([0.0, 0.0, 0.0, np.nan, 0.0, 0.0, 0.0]))
+    state = arm.read()
+    assert state.mode.value == "reflex" and "command_not_finite" in state.errors
+    arm.recover()
+    state = arm.read()
+    assert state.mode.value == "move" and not state.errors
+
+
+def test_tau_offset_is_removed_from_every_measured_torque(models):
+    arm = SimulatedLabArm("slave", models["slave"], SimConfig(), live=False)
+    for _ in range(50):  # the held arm settles
+        arm.first_state()
+    before = np.mean([arm.first_state().tau_J for _ in range(300)], axis=0)
+    arm.tau_offset = np.full(7, 0.25)
+    after = np.mean([arm.first_state().tau_J for _ in range(300)], axis=0)
+    assert np.allclose(after, before - 0.25, atol=0.03)  # the sensor's noise averaged
+
+
+# -- the lab's processes on simulated arms ------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def lab():
+    config = LabConfig(ArmSpec("sim"), ArmSpec("sim"), registered=True)
+    supervisor = LabSupervisor(ProcessConfig(), config)
+    supervisor.start()
+    yield supervisor
+    supervisor.stop()
+
+
+def test_simulated_arms_start_up_as_real_ones_and_confirm_their_motions_themselves(lab):
+    info = lab.arm_info
+    assert info["master"]["robot"] == info["slave"]["robot"] == "sim"
+    assert all(len(a["tau_offset_nm"]) == 7 for a in info.values())  # measured at rest
+    assert wait_for(lambda: set(phases(lab).values()) == {"coupled"}, 20.0), lab.status()
+    assert faults(lab) == {"master": [], "slave": []}
+    row = lab.reader().latest()
+    assert np.max(np.abs(field(row, "q_m") - field(row, "q_s"))) < 0.03
+
+
+@pytest.mark.parametrize("condition", ["position", "torque"])
+def test_each_condition_couples_simulated_arms_through_the_lab_link(lab, condition):
+    assert set(phases(lab).values()) == {"coupled"}, lab.status()
+    assert lab.send(cmd.SetCondition(condition)).ok
+    master, slave = lab.reader("master"), lab.reader("slave")
+    time.sleep(1.0)
+    for reader, own in ((master, "m"), (slave, "s")):
+        rows = reader.poll()
+        assert len(rows) > 100
+        assert np.all(np.diff(field(rows, "tick")) == 1)  # telemetry of every tick
+        tau = field(rows, f"tau_cmd_{own}")
+        assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= TAU_MAX + 1e-9)
+        assert np.max(np.abs(np.diff(tau, axis=0))) <= 1.0 + 1e-9  # 1 N·m per tick
+        assert not np.any(field(rows, f"faults_{own}"))
+    assert lab.reader().latest() is not None
+    assert np.all(
+        field(master.latest(), "condition") == ["none", "position", "torque"].index(condition)
+    )
+
+
+def test_the_estop_latches_both_simulated_arms_until_an_explicit_reset(lab):
+    assert lab.estop().ok
+    assert wait_for(lambda: all("estop" in f for f in faults(lab).values()), 2.0), faults(lab)
+    time.sleep(1.0)
+    row = lab.reader().latest()
+    damping = np.array(SafetyConfig().stop_damping)
+    for own in ("m", "s"):
+        assert np.max(np.abs(field(row, f"dq_{own}"))) < 0.05  # damped to rest
+        assert np.allclose(
+            field(row, f"tau_cmd_{own}"), -damping * field(row, f"dq_{own}"), atol=0.5
+        )
+    assert all("estop" in f for f in faults(lab).values())  # nothing cleared it
+    assert lab.send(cmd.Reset()).ok
+    assert wait_for(lambda: all("estop" not in f for f in faults(lab).values()), 2.0)
+    # The reset aligns the slave to the master from where they stand. In the damped stop
+    # nobody holds the master, and its links' gravity error lets it sink (its robot
+    # compensates its model's g(q), not the links' own): the slave's path check then
+    # refuses the walk that would put the peg into the start hole's block, as a real
+    # lab's would, until the experimenter guides the master up.
+    arms = lab.status()["arms"]
+    assert wait_for(
+        lambda: (
+            set(phases(lab).values()) == {"coupled"}
+            or "align walk" in lab.status()["arms"]["slave"]["reason"]
+        ),
+        20.0,
+    ), arms
+
+
+def test_killing_one_simulated_arm_s_process_stops_the_other(lab):
+    master = lab.reader("master")
+    os.kill(lab.processes["slave"].pid, signal.SIGKILL)
+    lab.processes["slave"].join(5)
+    assert wait_for(lambda: "stale_packet" in faults(lab)["master"], 1.0), faults(lab)
+    time.sleep(0.5)
+    rows = master.poll()
+    assert lab.processes["master"].is_alive()  # it stays, holding its arm stopped
+    assert np.max(np.abs(field(rows[-1], "dq_m"))) < 0.05
+    assert np.all(np.abs(field(rows, "tau_cmd_m")) <= TAU_MAX + 1e-9)
+
+
+def test_without_autoconfirm_the_simulated_arms_wait_for_the_console_s_word():
+    config = LabConfig(ArmSpec("sim"), ArmSpec("sim"), registered=True)
+    with LabSupervisor(ProcessConfig(autoconfirm=False), config) as lab:
+        assert wait_for(lambda: "align" in awaiting(lab).values(), 20.0), awaiting(lab)
+        time.sleep(0.5)
+        assert "coupled" not in phases(lab).values()  # no word, no motion
+        assert couple(lab, 20.0), lab.status()
