@@ -13,10 +13,9 @@ from __future__ import annotations
 from typing import Any
 
 from haptwin.control.arm.startup import measure_at_rest
-from haptwin.control.drivers.factory import make_driver
 from haptwin.control.lab_config import LabConfig
 from haptwin.control.limits import JointLimits
-from haptwin.runtime.arm_process import ArmProcessConfig, check_ready, lab_models
+from haptwin.runtime.arm_process import ArmProcessConfig, check_ready, lab_driver, lab_models
 from haptwin.runtime.process import ProcessConfig
 
 
@@ -28,7 +27,7 @@ def check_arm(role: str, lab: LabConfig, process: ProcessConfig) -> dict[str, An
     try:
         models = lab_models(ArmProcessConfig(role, lab, process))
         JointLimits.of(lab.arm(role).robot).apply_to(models[role])
-        driver = make_driver(role, lab.arm(role), models[role], lab.allow_no_rt, process.sim)
+        driver = lab_driver(role, lab, models[role], process.sim)
         check_ready(role, driver.first_state())
         payload = models["slave"].payload if role == "slave" else None
         diff = driver.configure(lab.collision, payload, lab.arm(role).gravity)

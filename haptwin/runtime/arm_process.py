@@ -150,6 +150,24 @@ def neutral_pose(config: ArmProcessConfig, slave_model: ArmModel) -> np.ndarray:
     )
 
 
+#: Sleep until this long [s] before each deadline of a simulated arm, then spin
+#: (``runtime.pacing``): two arm processes and a console share a 2-core machine.
+SIMULATED_SPIN_S = 0.0003
+
+
+def lab_driver(role: str, lab: LabConfig, model: ArmModel, sim) -> ArmDriver:
+    """The driver of ``lab``'s arm ``role``: a robot's (``drivers.factory.make_driver``)
+    or, for ``robot = "sim"``, a simulated arm in a world of ``sim`` (a ``SimConfig``),
+    paced on the wall clock at its 1 kHz (``sim.lab_arm``)."""
+    if lab.arm(role).simulated:
+        from haptwin.runtime.pacing import Pacer
+        from haptwin.sim.lab_arm import SimulatedLabArm
+
+        pace = Pacer(sim.scene.timestep, live=True, spin=SIMULATED_SPIN_S).wait
+        return SimulatedLabArm(role, model, sim, pace)
+    return make_driver(role, lab.arm(role), model, lab.allow_no_rt)
+
+
 def check_ready(name: str, state: ArmState) -> None:
     """Refuse to start an arm that reports errors or cannot take commands."""
     if state.errors:
@@ -172,9 +190,7 @@ def _connect(config: ArmProcessConfig, view: LoopView):
         JointLimits.of(config.lab.arm(name).robot).apply_to(model)
     neutral = neutral_pose(config, models["slave"])
     JointLimits.of(config.lab.arm(role).robot).check_pose(neutral, JOINT_MARGIN, "neutral pose")
-    driver = make_driver(
-        role, config.lab.arm(role), models[role], config.lab.allow_no_rt, config.process.sim
-    )
+    driver = lab_driver(role, config.lab, models[role], config.process.sim)
     check_ready(role, driver.first_state())
     payload = models["slave"].payload if role == "slave" else None
     diff = driver.configure(config.lab.collision, payload, config.lab.arm(role).gravity)

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from typing import Any
 
 import mujoco
@@ -32,12 +33,7 @@ import numpy as np
 
 from haptwin.control.arm.arm_state import ArmState
 from haptwin.control.model import ArmModel
-from haptwin.runtime.pacing import Pacer
 from haptwin.sim.world import SimConfig, TwinWorld
-
-#: Sleep until this long [s] before each deadline, then spin (``runtime.pacing``): two
-#: arm processes and a console share a 2-core machine.
-SPIN_S = 0.0003
 
 
 class SimulatedLabArm:
@@ -49,13 +45,21 @@ class SimulatedLabArm:
         model: our model of the arm (the lab's, ``arm_process.lab_models``).
         sim: the world: its task layout, its seed (each arm's link errors, drawn as in
             the two-arm world) and its sensor.
-        live: pace ``read()`` on the wall clock (else it returns at once: a test's).
+        pace: blocks until the next tick's deadline (the arm process's
+            ``runtime.pacing.Pacer.wait``, ``runtime.arm_process.lab_driver``); ``None``
+            returns at once (a test's).
     """
 
     robot_type = "sim"
     robot_label = "simulated Panda"
 
-    def __init__(self, name: str, model: ArmModel, sim: SimConfig, live: bool = True) -> None:
+    def __init__(
+        self,
+        name: str,
+        model: ArmModel,
+        sim: SimConfig,
+        pace: Callable[[], object] | None = None,
+    ) -> None:
         self.world = TwinWorld(sim, arms=(name,))
         self.arm = self.world.arms[name]
         self.name = name
@@ -70,7 +74,7 @@ class SimulatedLabArm:
         #: Why torque control ended, empty while it runs (never: a simulated arm's
         #: reflexes are reported in its state's errors).
         self.control_error = ""
-        self._pacer = Pacer(self.world.timestep, live=live, spin=SPIN_S)
+        self._pace = pace
         self._armed = False
         self.arm.hold()
 
@@ -132,7 +136,8 @@ class SimulatedLabArm:
     # -- helpers -----------------------------------------------------------------------
 
     def _next(self) -> ArmState:
-        self._pacer.wait()
+        if self._pace is not None:
+            self._pace()
         self.world.step()
         state = self.arm.read()
         self.elapsed = self.world.time - self.robot_time

@@ -59,8 +59,8 @@ def models():
 
 
 def test_each_simulated_arm_lives_in_a_world_of_its_own_arm(models):
-    master = SimulatedLabArm("master", models["master"], SimConfig(), live=False)
-    slave = SimulatedLabArm("slave", models["slave"], SimConfig(), live=False)
+    master = SimulatedLabArm("master", models["master"], SimConfig())
+    slave = SimulatedLabArm("slave", models["slave"], SimConfig())
     assert master.world.model.nu == slave.world.model.nu == 7  # one arm's motors each
     assert not hasattr(master.world, "slave") and not hasattr(slave.world, "master")
     # one arm's seven joints and the puck's free joint in each; the peg on the slave's
@@ -76,7 +76,7 @@ def test_each_simulated_arm_lives_in_a_world_of_its_own_arm(models):
 
 
 def test_the_simulated_arm_holds_until_torque_control_starts_and_after_it_stops(models):
-    arm = SimulatedLabArm("master", models["master"], SimConfig(), live=False)
+    arm = SimulatedLabArm("master", models["master"], SimConfig())
     first = arm.first_state()
     assert first.mode.value == "idle" and not first.errors
     for _ in range(200):
@@ -99,7 +99,7 @@ def test_the_simulated_arm_holds_until_torque_control_starts_and_after_it_stops(
 
 
 def test_a_reflex_holds_the_simulated_arm_with_its_error_until_recover(models):
-    arm = SimulatedLabArm("slave", models["slave"], SimConfig(), live=False)
+    arm = SimulatedLabArm("slave", models["slave"], SimConfig())
     arm.start()
     arm.read()
     arm.write(np.array([0.0, 0.0, 0.0, np.nan, 0.0, 0.0, 0.0]))
@@ -111,7 +111,7 @@ def test_a_reflex_holds_the_simulated_arm_with_its_error_until_recover(models):
 
 
 def test_tau_offset_is_removed_from_every_measured_torque(models):
-    arm = SimulatedLabArm("slave", models["slave"], SimConfig(), live=False)
+    arm = SimulatedLabArm("slave", models["slave"], SimConfig())
     for _ in range(50):  # the held arm settles
         arm.first_state()
     before = np.mean([arm.first_state().tau_J for _ in range(300)], axis=0)
