@@ -20,6 +20,7 @@ from collections.abc import Generator
 
 import numpy as np
 
+from haptwin.control.arm.arm_record import read_task, write_task
 from haptwin.control.arm.design_commands import apply_design
 from haptwin.control.arm.latched import latched_faults, moves_an_arm, refuse_while_latched
 from haptwin.control.arm.path_check import CHECKS_PER_TICK, Keepout, PathCheck, align_walk
@@ -46,23 +47,20 @@ from haptwin.control.limits import JointLimits
 from haptwin.control.link.delay import LinkConfig
 from haptwin.control.link.lockstep import ArmPair
 from haptwin.control.link.passivity import PassivityMode, check_torque_delay
-from haptwin.errors import ConfigError
-from haptwin.sim.hand import ELBOW_FRAME, Hand, InteractiveHand
-from haptwin.sim.normal_blocks import NormalBlocks
-from haptwin.sim.operator import SimulatedOperator, Status
-from haptwin.sim.participant import Participant, Spread
+from haptwin.sim.hand import InteractiveHand
+from haptwin.sim.operator import SimulatedOperator
+from haptwin.sim.operator_hands import Hands, OperatorHands, build_hands
+from haptwin.sim.participant import Spread
 from haptwin.sim.world import SimConfig, TwinWorld
 from haptwin.task.layout import TaskLayout
 from haptwin.task.layout_edit import edited_layout
-from haptwin.task.plan import TaskGeometry
+from haptwin.task.plan import TaskGeometry, TaskView
 from haptwin.task.trial import Trial
 
 #: Length [s] of the sensor sample at rest from which the Kalman filter is calibrated.
 CALIBRATION_S = 0.5
 #: How long [s] the arms hold their pose before the sample starts.
 CALIBRATION_SETTLE_S = 0.3
-#: Farthest hand target [m] from the master's base axis.
-HAND_REACH_M = 0.85
 
 #: The row's vector fields from ``q_m`` to ``tau_ext_ideal_s``, in row order: adjacent in the
 #: layout, so that one ``np.concatenate`` into the row writes them all.
@@ -125,16 +123,6 @@ _SATURATION, _SATURATION_COUNT = INDEX["saturation_s"], INDEX["saturation_count_
 _R_TAU_EXT = RECORD["tau_ext"]
 _Z3, _Z7 = np.zeros(3), np.zeros(7)
 _Z3.flags.writeable = _Z7.flags.writeable = False
-
-
-@dataclasses.dataclass
-class _Hands:
-    """A participant's simulated operator and interactive hand, built ahead of use."""
-
-    participant_seed: int
-    geometry: TaskGeometry
-    operator: SimulatedOperator
-    interactive: InteractiveHand
 
 
 def _run_steps(steps: Generator[None, None, dict]) -> dict:
@@ -230,11 +218,11 @@ class SimSession:
         self.row = np.zeros(WIDTH)
         self._vectors = self.row[_VECTORS]
         self._masks: dict[tuple[tuple[str, ...], tuple[str, ...]], int] = {}
-        self._elbow_wrench = np.zeros(6)
         self.tick_count = 0
         #: The trial state machine, judged on the slave's measured peg tip (``task.trial``).
         self.trial = Trial(TaskGeometry(self.layout))
-        self._pending_target: np.ndarray | None = None
+        self.hands: OperatorHands | None = None  # from the first _install on
+        self._seen_view: TaskView | None = None  # the slave's task as the person saw it
         self._build(participant_seed, autopilot, self.coupling)
         self.last_states = (self.world.master.read(), self.world.slave.read())
         self.last_view = self.world.task_view()
@@ -281,41 +269,57 @@ class SimSession:
         """The simulated link's settings: delay and jitter [ms], loss, passivity mode."""
         return {**(self.link or LinkConfig()).settings(), "passivity": self.passivity}
 
-    def _new_hands(self, participant_seed: int) -> _Hands:
+    def _new_hands(self, participant_seed: int) -> Hands:
         """The participant's simulated operator and interactive hand (not yet installed)."""
         w = self.world
-        geometry = TaskGeometry(self.layout)
-        participant = Participant.draw(participant_seed, self.spread)
-        # Both hands draw their tremor from one stream, in tick order, as before blocks.
-        rng = NormalBlocks(np.random.default_rng([w.config.seed, participant_seed, 7]), 3)
-        variation = np.random.default_rng([w.config.seed, participant_seed, 11, self._hands_built])
-        self._hands_built += 1
-        operator = SimulatedOperator(
-            participant,
-            geometry,
-            w.master.model,
-            w.timestep,
-            rng,
+        built, self._hands_built = self._hands_built, self._hands_built + 1
+        return build_hands(
+            w.master,
+            self.layout,
+            w.config.seed,
+            participant_seed,
+            built,
+            self.spread,
             self.segment_timeout,
-            session_trial=self.session_trial,
-            variation=variation,
+            self.session_trial,
         )
-        interactive = InteractiveHand(Hand(participant, w.master.model, w.timestep, rng))
-        return _Hands(participant_seed, geometry, operator, interactive)
 
-    def _install(self, pair: ArmPair, hands: _Hands, autopilot: bool) -> None:
+    def _install(self, pair: ArmPair, hands: Hands, autopilot: bool) -> None:
         """Run from now on with ``pair`` and ``hands``; the operator starts (and plans
         its slide) when coupling engages (``_take_hold``)."""
         self.pair = pair
         pair.set_layout(self.layout, self.layout_version)
         self.participant_seed = hands.participant_seed
-        self.geometry, self.operator, self.interactive = (
-            hands.geometry,
-            hands.operator,
-            hands.interactive,
-        )
-        self.autopilot = autopilot
-        self.interactive.grip(self.world.master.read())
+        if self.hands is None:
+            self.hands = OperatorHands(self.world.master, hands, autopilot)
+        else:
+            self.hands.install(hands, autopilot)
+
+    # The hands' parts, under the names the control process and headless trials read.
+    @property
+    def operator(self) -> SimulatedOperator:
+        """The participant's simulated operator (it drives while ``autopilot``)."""
+        return self._hands.operator
+
+    @property
+    def interactive(self) -> InteractiveHand:
+        """The interactive hand (it holds the master while the autopilot is off)."""
+        return self._hands.interactive
+
+    @property
+    def geometry(self) -> TaskGeometry:
+        """The task's geometry the hands and the trial plan on."""
+        return self._hands.geometry
+
+    @property
+    def autopilot(self) -> bool:
+        """The simulated operator drives the master (else the interactive hand holds it)."""
+        return self._hands.autopilot
+
+    @property
+    def _hands(self) -> OperatorHands:
+        assert self.hands is not None
+        return self.hands
 
     def _current_coupling(self) -> CouplingConfig:
         m = self.pair.master
@@ -423,37 +427,28 @@ class SimSession:
             self.world.slave.model, keepout, path, loop.joint_limits, JOINT_MARGIN, what
         )
 
-    def _current_hands(self) -> _Hands:
-        return _Hands(self.participant_seed, self.geometry, self.operator, self.interactive)
+    def _current_hands(self) -> Hands:
+        return self._hands.hands
 
     def _release_hands(self) -> None:
         """The hands let go of the master until coupling engages (``_take_hold``)."""
-        self.world.master.clear_wrenches()
-        self._pending_target = None
+        self._hands.release()
 
     def _take_hold(self, master) -> None:
         """Coupling engaged: the operator's hands take hold of the master where it is."""
-        if self.autopilot:
-            self.operator.start(master, self.world.task_view())
-        else:
-            self.interactive.grip(master)
-            if self._pending_target is not None:
-                self.interactive.set_target(self._pending_target, self.world.time)
-                self._pending_target = None
+        self._hands.take_hold(master, self._seen(), self.world.time)
 
     def hold_still(self) -> None:
         """The process ends: nobody moves the hand's target any more (the console is
         gone or closing), so the operator's hand holds the master where it is, as a
         person told to stop does, and the damped stop brings the arms to rest. The
         autopilot, if on, lets go of its task for that hold."""
-        self.autopilot = False
-        self._pending_target = None
-        self.interactive.grip(self.world.master.read())
+        self._hands.hold_still()
 
     def _to_start_pose(
         self,
         pair: ArmPair,
-        hands: _Hands,
+        hands: Hands,
         autopilot: bool,
         keep_faults: bool = True,
         keep_trial: bool = False,
@@ -570,37 +565,16 @@ class SimSession:
     def _set_layout(self, layout: TaskLayout) -> None:
         self.world.set_obstacles(layout)
         self.layout = layout
-        self.geometry = TaskGeometry(layout)
-        self.operator.geometry = self.geometry
+        self._hands.set_geometry(TaskGeometry(layout))
         self.trial.set_geometry(self.geometry)
         self.layout_version += 1
         self.pair.set_layout(layout, self.layout_version)  # the slave's through the link
 
     def _set_hand_target(self, target: np.ndarray) -> None:
-        if self.autopilot:
-            raise StateRefused("the autopilot is driving the master; switch it off first")
-        reach = float(np.hypot(target[0], target[1]))
-        if reach > HAND_REACH_M or not -0.3 <= target[2] <= 0.9:
-            raise ConfigError(
-                "hand_target", f"{target.round(3).tolist()} is outside the master's workspace"
-            )
-        if self.pair.coupled:
-            self.interactive.set_target(target, self.world.time)
-        else:  # the hand takes hold once the arms are coupled, then moves there
-            self._pending_target = target
+        self._hands.set_target(target, self.pair.coupled, self.world.time)
 
     def _set_autopilot(self, on: bool) -> None:
-        if on == self.autopilot:
-            return
-        master = self.world.master.read()
-        if not self.pair.coupled:
-            self.autopilot = on  # the hands take hold at coupling
-            return
-        if on:
-            self.operator.start(master, self.world.task_view())
-        else:
-            self.interactive.grip(master)
-        self.autopilot = on
+        self._hands.set_autopilot(on, self._seen(), self.pair.coupled)
 
     # -- per tick ------------------------------------------------------------------------
 
@@ -614,24 +588,20 @@ class SimSession:
         m, s = w.master.read(), w.slave.read()
         t = m.time
         view = w.task_view()
-        hand = self.operator if self.autopilot else self.interactive
+        hands = self._hands
         coupled = pair.coupled  # the master's law, not a start-up phase, commands it
         phase_m, phase_s = int(pair.master_loop.phase), int(pair.slave_loop.phase)
-        if coupled:
-            tau_h = hand.step(m, view) if self.autopilot else hand.step(m)
-            hand_force, hand_reference = hand.force, hand.reference
-        else:
-            tau_h, hand_force, hand_reference = _Z7, _Z3, m.ee_position
+        # The slave's record carries its task as its world shows it; the person sees it as
+        # the link delivers that record to the master's side (with the link's delay).
+        contact = w.slave_contact_force()
+        write_task(pair.records[1], view, contact)
         tau_m, tau_s = pair.step(m, s, t)
         w.master.write(tau_m)
         w.slave.write(tau_s)
-        if coupled:
-            # The hands push on the links they hold (τ_h = J_mᵀ w_h + J_elbowᵀ f_elbow is
-            # kept as the operator's true torque): a link-side torque sensor feels them.
-            hands = hand.hand
-            w.master.apply_wrench("ee", hands.wrench)
-            self._elbow_wrench[:3] = hands.elbow_force
-            w.master.apply_wrench(ELBOW_FRAME, self._elbow_wrench)
+        seen = self._seen()
+        # While coupled the hands push on the links they hold: a link-side torque sensor
+        # feels them from the next step.
+        tau_h, hand_force, hand_reference = hands.step(m, seen, coupled)
         master = pair.master
         o = pair.master_loop.output
         faults_m, faults_s = master.safety.faults, pair.slave.safety.faults
@@ -670,13 +640,13 @@ class SimSession:
         )
         fixture, weights = master.fixture, master.weights
         row[_T] = t
-        row[_SEGMENT] = float(self.operator.segment) if self.autopilot else -1.0
+        row[_SEGMENT] = hands.segment
         row[_FINE] = 1.0 if self.trial.fine else 0.0
         row[_W_REAL] = weights.real if o is None else o.w_real
         row[_W_VIRTUAL] = weights.virtual if o is None else o.w_virtual
         row[_MASTER_CAP] = pair.master_loop.cap_scale
         row[_PUCK : _PUCK + 3] = view.puck
-        row[_CONTACT] = w.slave_contact_force()
+        row[_CONTACT] = contact
         row[_TICK] = self.tick_count
         row[_CONDITION] = _CONDITION_CODE[master.condition]
         row[_TRIAL_STATE] = int(self.trial.state)
@@ -706,6 +676,18 @@ class SimSession:
         if not coupled and pair.coupled:
             self._take_hold(m)
         return row
+
+    def _seen(self) -> TaskView:
+        """What the person sees of the slave's task: the slave's record as the link last
+        delivered it to the master's side (the last one seen while none arrives; the
+        slave's world itself before the first)."""
+        record = self.pair.to_master.latest()
+        view = read_task(record) if record is not None else None
+        if view is not None:
+            self._seen_view = view
+        elif self._seen_view is None:
+            return self.world.task_view()
+        return self._seen_view
 
     @property
     def awaiting(self) -> str:
@@ -739,10 +721,5 @@ class SimSession:
             puck=view.puck,
             puck_bottom=view.puck_bottom,
         )
-        if (
-            was_running
-            and state is TrialState.RUNNING
-            and self.autopilot
-            and self.operator.status is Status.FAILED
-        ):
+        if was_running and state is TrialState.RUNNING and self._hands.gave_up:
             trial.abort(t, self.operator.reason)

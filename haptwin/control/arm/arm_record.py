@@ -7,6 +7,8 @@ and it is the one place τ_ext = τ_J − g(q) is computed for an arm under an `
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from haptwin.control.arm.arm_state import ArmMode, ArmState
@@ -14,6 +16,7 @@ from haptwin.control.ipc.lab_link import RECORD
 from haptwin.control.ipc.layout import ERROR_BITS, bits
 from haptwin.control.ipc.obstacle_record import write_obstacles
 from haptwin.task.layout import TaskLayout
+from haptwin.task.plan import TaskView
 
 TYPE_CHECKING = False
 if TYPE_CHECKING:
@@ -84,6 +87,29 @@ def fill_record(
         record[r["saturation"]] = int(reference.flags) if coupled else 0
         record[r["saturation_count"]] = reference.count
     return record
+
+
+_TASK, _CONTACT = RECORD["task"], RECORD["contact"]
+
+
+def write_task(record: np.ndarray, view: TaskView | None, contact: float = math.nan) -> None:
+    """The slave's record carries its task as its world shows it (``view``; NaN without
+    one: a real slave's) and the contact force on it [N]."""
+    task = record[_TASK]
+    if view is None:
+        task[:] = math.nan
+    else:
+        task[0:3], task[3:6], task[6:9] = view.peg_tip, view.puck, view.puck_bottom
+    record[_CONTACT] = contact
+
+
+def read_task(record: np.ndarray) -> TaskView | None:
+    """The task view a slave's record carries (``write_task``); ``None`` when it carries
+    none (a real slave's, or no record yet)."""
+    task = record[_TASK]
+    if not np.all(np.isfinite(task)) or not task.any():
+        return None
+    return TaskView(peg_tip=task[0:3].copy(), puck=task[3:6].copy(), puck_bottom=task[6:9].copy())
 
 
 def write_layout(record: np.ndarray, layout: TaskLayout, version: int) -> None:

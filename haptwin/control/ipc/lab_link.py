@@ -30,7 +30,7 @@ from haptwin.control.ipc.segment import HeaderedSegment, HeaderWord
 from haptwin.errors import HaptwinError
 
 MAGIC = 0x4C41424C  # "LABL"
-VERSION = 8
+VERSION = 9
 ROLES = ("master", "slave")
 
 #: (name, width) of a side's record, in order.
@@ -72,6 +72,12 @@ RECORD_FIELDS: tuple[tuple[str, int], ...] = (
     # keep-out (control.ipc.obstacle_record); the layout's version + 1, 0: none carried
     ("layout_version", 1),
     ("obstacles", obstacle_record.WIDTH),
+    # the slave: its task as its simulated world shows it (arm_record.write_task): peg
+    # tip, puck, puck hole bottom [m], slave base frame, and the contact force on the
+    # slave [N], what the simulated operator sees (``task.plan.TaskView``); NaN on a
+    # real slave, whose task nothing measures
+    ("task", 9),
+    ("contact", 1),
 )
 RECORD_WIDTH = sum(w for _, w in RECORD_FIELDS)
 #: The record's fields that each arm's columns of the telemetry row and of a trial's
