@@ -41,7 +41,7 @@ from multiprocessing.connection import Connection
 import numpy as np
 
 from haptwin.control.arm.arm_loop import ArmLoop
-from haptwin.control.arm.arm_record import fill_record, write_layout
+from haptwin.control.arm.arm_record import fill_record, read_task, write_layout
 from haptwin.control.arm.arm_state import ArmMode, ArmState
 from haptwin.control.arm.console_watch import ConsoleWatch
 from haptwin.control.arm.path_check import master_keepout
@@ -82,6 +82,11 @@ class LoopView:
 
     trial: Callable[[], TrialState] = lambda: TrialState.IDLE
     coupled: Callable[[], bool] = lambda: False
+    #: The loop is in its coupled phase, latched or not (a person's hands stay on the
+    #: master through a stop).
+    holding: Callable[[], bool] = lambda: False
+    #: The other arm's latest record (``lab_link.RECORD``), ``None`` before its first.
+    peer: Callable[[], np.ndarray | None] = lambda: None
 
 
 #: Wraps an arm's driver: ``wrap(role, driver, view)`` gives the driver the loop drives.
@@ -207,6 +212,13 @@ def _connect(config: ArmProcessConfig, view: LoopView):
         config.lab.allow_no_rt or arm.simulated,  # a simulated arm needs no real time
         want_fifo=config.process.realtime_priority,
     )
+    if arm.simulated and role == "master":  # the simulated person holds it
+        driver.attach_hands(
+            config.process.participant_seed,
+            config.process.autopilot,
+            peer=lambda: view.peer(),
+            holding=lambda: view.holding(),
+        )
     driver.start()
     info = {**driver.info(), **realtime, "gravity_diff_nm": round(diff, 3)}
     info["realtime_enforced"] = not (config.lab.allow_no_rt or arm.simulated)
@@ -341,6 +353,7 @@ def arm_main(
             slave_model=models["slave"],
             coupled=lambda: loop.phase is Phase.COUPLED,
             link_delay_s=0.0 if config.lab.link is None else config.lab.link.max_delay_ms / 1e3,
+            person=driver if getattr(driver, "hands", None) is not None else None,
         )
         if role == "master"
         else None
@@ -349,6 +362,14 @@ def arm_main(
     if lab_commands is not None:
         view.trial = lambda: lab_commands.trial.state
     view.coupled = lambda: loop.phase is Phase.COUPLED and not loop.safety.faults
+    view.holding = lambda: loop.phase is Phase.COUPLED
+    peer_seen = [False]  # a record of the other arm has arrived
+    view.peer = lambda: peer_buf if peer_seen[0] else None
+    observe = getattr(driver, "observe_task", None)  # a simulated slave shows its task
+    # a simulated slave's world places the obstacles its loop takes from the master's record
+    place = getattr(driver, "set_layout", None) if role == "slave" else None
+    placed = loop.layout
+    record[RECORD["task"]] = np.nan
     estops, resets, confirms = link.estops, link.resets, link.confirms
     # Two hosts: this host's console sees the other arm through the record mirrored into
     # its lab link, and the slave takes its resets from the master's console, through
@@ -454,7 +475,12 @@ def arm_main(
                             loop.reset(state, now, resets)
                         except DriverError as exc:
                             loop.reason = str(exc)
+            if peer is not None:
+                peer_seen[0] = True
             tau = loop.step(state, peer, now)
+            if place is not None and loop.layout is not placed:
+                placed = loop.layout
+                place(placed)
             try:
                 driver.write(tau)
             except Exception as exc:  # the drivers keep libfranka's errors; a last net
@@ -466,6 +492,7 @@ def arm_main(
                     None if peer is None else peer[slave_q],
                     0.0 if peer is None else peer[slave_faults],
                     0.0 if peer is None else peer[slave_errors],
+                    None if peer is None else read_task(peer),
                 )
             if loop.reason != reason:  # rare: a fault's cause, once, for the console
                 reason = loop.reason
@@ -475,6 +502,8 @@ def arm_main(
                 rate = window_ticks / (now - window_start)
                 window_start, window_ticks = now, 0
             fill_record(record, loop, state, tau, tick, rate)
+            if observe is not None:
+                observe(record)
             if lab_commands is not None:
                 write_layout(record, lab_commands.layout, lab_commands.layout_version)
             if net is not None:
@@ -484,7 +513,7 @@ def arm_main(
                 net.publish(record)
             version = lab_commands.layout_version if lab_commands is not None else 0
             trial = lab_commands.trial if lab_commands is not None else None
-            fill_row(row, loop, record, peer, version, trial)
+            fill_row(row, loop, record, peer, version, trial, lab_commands and lab_commands.person)
             late = 0.0 if last_now is None else max(now - last_now - 0.001, 0.0)
             last_now = now
             row[INDEX["lateness_us"]] = late * 1e6

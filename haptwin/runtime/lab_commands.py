@@ -7,17 +7,21 @@ process tells the trial of them (``estopped``, ``reset``).
 
 Trials run on the same state machine as in simulation (``task.trial``), stepped each
 tick (``step_trial``) from the slave's measured joint angles as the lab link brings them:
-the peg tip is the end effector of the slave's ``ArmModel``. ``StartTrial`` moves
-nothing: it arms the trial at the current pose, once the arms are coupled; its
-participant seed and autopilot flag, which drive the simulated operator, are ignored.
-What only the simulation has (the simulated operator's hand, the autopilot) is refused
-with a reason. While a stop is latched on either arm, a command that could move an arm
-(a trial's start included) is refused with ``StopLatched`` first (the console's 409).
+the peg tip is the end effector of the slave's ``ArmModel``; a simulated slave's record
+also brings its puck (``arm_record.read_task``). ``StartTrial`` moves nothing: it arms
+the trial at the current pose, once the arms are coupled. On a simulated master
+(``person``, ``sim.lab_arm.SimulatedLabArm``) its participant seed and autopilot flag
+choose the simulated person who holds the master, and the hand target and the autopilot
+drive that person's hands, as in the simulation; on a real master a person holds it,
+and those commands are refused with a reason. While a stop is latched on either arm, a
+command that could move an arm (a trial's start included) is refused with
+``StopLatched`` first (the console's 409).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -30,6 +34,7 @@ from haptwin.control.ipc.refusal import CommandRefused, StateRefused
 from haptwin.control.model import ArmModel
 from haptwin.task.layout import TaskLayout
 from haptwin.task.layout_edit import edited_layout
+from haptwin.task.plan import TaskView
 from haptwin.task.trial import Trial
 
 
@@ -47,6 +52,9 @@ class LabCommands:
         link_delay_s: the link's longest expected one-way delay [s] (``[link]
             max_delay_ms``; 0 over shared memory): joint torque coupling over a slower
             link than ``passivity.TORQUE_DELAY_LIMIT_S`` needs passivity.
+        person: the simulated person on a simulated master (``SimulatedLabArm``: its
+            ``hands``, ``set_autopilot``, ``set_hand_target``, ``new_participant``);
+            ``None`` on a real master.
     """
 
     def __init__(
@@ -57,8 +65,10 @@ class LabCommands:
         slave_model: ArmModel | None = None,
         coupled: Callable[[], bool] | None = None,
         link_delay_s: float = 0.0,
+        person: Any = None,
     ) -> None:
         self.master = master
+        self.person = person
         self.link_delay_s = link_delay_s
         self.layout = layout
         self.layout_version = 0
@@ -87,6 +97,8 @@ class LabCommands:
                 self.master.set_obstacles(layout.obstacle_centres())
                 self.layout = layout
                 self.trial.set_layout(layout)
+                if self.person is not None:  # the simulated person plans around them
+                    self.person.set_layout(layout)
                 self.layout_version += 1
                 return {"layout_version": self.layout_version}
             case cmd.GetTrial():
@@ -100,13 +112,22 @@ class LabCommands:
                     raise StateRefused("the arms are not coupled yet; wait for coupling")
                 if not np.all(np.isfinite(self.peg_tip)):
                     raise StateRefused("no record from the slave yet: its peg is unknown")
+                autopilot = self.person is not None and bool(command.autopilot)
+                if self.person is not None:
+                    self.person.new_participant(command.participant_seed, autopilot)
                 trial_id = self.trial.arm(self.now, limit, armed, command.trial_id)
-                return {"trial_id": trial_id, "autopilot": False}
+                return {"trial_id": trial_id, "autopilot": autopilot}
             case cmd.StopTrial(reason=reason):
                 self.trial.stop(self.now, reason)
             case cmd.SetHandTarget() | cmd.SetAutopilot():
                 if moves_an_arm(command):
                     refuse_while_latched(self.master.safety.faults, self.peer_faults())
+                if self.person is not None:
+                    if isinstance(command, cmd.SetAutopilot):
+                        self.person.set_autopilot(bool(command.on))
+                    else:
+                        self.person.set_hand_target(np.array([command.x, command.y, command.z]))
+                    return {}
                 raise CommandRefused(
                     f"{type(command).__name__} drives the simulated operator, which real "
                     "arms do not have"
@@ -129,6 +150,7 @@ class LabCommands:
         slave_q: np.ndarray | None,
         slave_fault_bits: float = 0.0,
         slave_error_bits: float = 0.0,
+        task: TaskView | None = None,
     ) -> TrialState:
         """One tick of the trial at time ``t`` [s].
 
@@ -139,6 +161,8 @@ class LabCommands:
                 watch ends it if the slave stays silent).
             slave_fault_bits, slave_error_bits: ``FAULT_BITS`` and ``ERROR_BITS`` masks of
                 the slave's record.
+            task: the task a simulated slave's record shows (its puck), else ``None``.
+        The simulated person giving up aborts a running trial with its reason.
         """
         self.now = float(t)
         if slave_q is None or self.slave_model is None:
@@ -147,7 +171,16 @@ class LabCommands:
         slave: Sequence[str] = ()
         if slave_fault_bits or slave_error_bits:
             slave = unbits(slave_fault_bits, FAULT_BITS) + unbits(slave_error_bits, ERROR_BITS)
-        return self.trial.step(self.now, self.peg_tip, master_faults, slave)
+        trial = self.trial
+        running = trial.state is TrialState.RUNNING
+        puck = bottom = None
+        if task is not None:
+            puck, bottom = task.puck, task.puck_bottom
+        state = trial.step(self.now, self.peg_tip, master_faults, slave, puck, bottom)
+        hands = None if self.person is None else self.person.hands
+        if running and state is TrialState.RUNNING and hands is not None and hands.gave_up:
+            trial.abort(self.now, hands.operator.reason)
+        return trial.state
 
     def estopped(self) -> None:
         """The console's e-stop reached this arm: a live trial ends ("e-stop")."""

@@ -3,11 +3,14 @@
 Each arm process writes its own side's columns from its state and output, and the other
 side's from that side's latest record, so that either ring shows both arms. The master's
 row also carries its trial (state, id, the fine/gross flag of the slave's peg tip), as
-the simulation's does. Columns that only the simulation has (hand, puck, contact force)
-stay zero.
+the simulation's does. Columns that only a simulation has (the hands, the puck, the
+contact force) come from a lab of simulated arms (the slave's record, the master's
+simulated person) and stay zero with real arms.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 
@@ -24,6 +27,8 @@ from haptwin.control.ipc.layout import (
 from haptwin.task.trial import Trial
 
 _SL = {name: slice(a, b) for (name, _), (a, b) in zip(FIELDS, SLICES, strict=True)}
+_TASK_PUCK = slice(RECORD["task"].start + 3, RECORD["task"].start + 6)
+_TASK_CONTACT = RECORD["contact"]
 
 
 def fill_row(
@@ -33,9 +38,11 @@ def fill_row(
     peer: np.ndarray | None,
     layout_version: int,
     trial: Trial | None = None,
+    person: Any = None,
 ) -> np.ndarray:
-    """The telemetry row (WIDTH,) of this tick from both records, the master's output and
-    the trial (the master's process runs it; its columns stay zero without one)."""
+    """The telemetry row (WIDTH,) of this tick from both records, the master's output,
+    the trial (the master's process runs it; its columns stay zero without one) and the
+    simulated person on a simulated master (``sim.lab_arm.SimulatedLabArm``), if any."""
     assert row.shape == (WIDTH,) and own.shape == (RECORD_WIDTH,)
     mine, theirs = ("m", "s") if loop.role == "master" else ("s", "m")
     row[_SL["t"]] = own[RECORD["time"]]
@@ -68,6 +75,15 @@ def fill_row(
         row[INDEX["trial_id"]] = trial.id
         row[INDEX["fine"]] = 1.0 if trial.fine else 0.0
         row[INDEX["trial_clock"]] = trial.clock(float(own[RECORD["time"]]))
+    slave = own if loop.role == "slave" else peer
+    if slave is not None and np.isfinite(slave[_TASK_CONTACT]):  # a simulated slave's
+        row[_SL["puck"]] = slave[_TASK_PUCK]
+        row[INDEX["contact_force"]] = slave[_TASK_CONTACT]
+    hands = None if person is None else person.hands
+    if hands is not None:
+        row[_SL["tau_h"]], row[_SL["f_h"]], row[_SL["x_ref"]] = person.hand_out
+        row[INDEX["autopilot"]] = 1.0 if hands.autopilot else 0.0
+        row[_SL["segment"]] = hands.segment
     row[INDEX["tick"]] = own[RECORD["tick"]]
     row[INDEX["layout_version"]] = layout_version
     return row

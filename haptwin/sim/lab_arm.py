@@ -19,6 +19,14 @@ real drivers' is, and ``robot_time`` the world's. Outside torque control (before
 ``start()``, after ``stop()``) the robot's own controller holds the arm where it is
 (``SimulatedFranka.hold``), as a Franka between two controls does. A reflex holds it with
 the error reported until ``recover()``.
+
+The slave's world shows its task: each tick the slave's record carries it
+(``observe_task``: peg tip, puck, puck hole bottom, contact force). The master's world
+holds the simulated person's hands (``hands``, ``sim.operator_hands``): while the
+master's loop is coupled they hold the master and push on it, planning from what the
+slave's latest record shows of the task, as a person sees the slave's side through
+what reaches the master's (with the link's delay, where there is one). They never read
+the slave's world.
 """
 
 from __future__ import annotations
@@ -31,9 +39,17 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from haptwin.control.arm.arm_record import read_task, write_task
 from haptwin.control.arm.arm_state import ArmState
 from haptwin.control.model import ArmModel
+from haptwin.sim.operator_hands import OperatorHands, build_hands
+from haptwin.sim.participant import Spread
 from haptwin.sim.world import SimConfig, TwinWorld
+from haptwin.task.layout import TaskLayout
+from haptwin.task.plan import TaskGeometry, TaskView
+
+_Z3, _Z7 = np.zeros(3), np.zeros(7)
+_Z3.flags.writeable = _Z7.flags.writeable = False
 
 
 class SimulatedLabArm:
@@ -77,6 +93,17 @@ class SimulatedLabArm:
         self._pace = pace
         self._armed = False
         self.arm.hold()
+        self._raw: ArmState = self.arm.read()  # the last state, on the world's clock
+        #: The simulated person's hands on the master (``attach_hands``), else ``None``.
+        self.hands: OperatorHands | None = None
+        self._peer: Callable[[], np.ndarray | None] = lambda: None
+        self._holding: Callable[[], bool] = lambda: False
+        self._held = False
+        self._view: TaskView | None = None
+        self._hands_built = 0
+        #: The hands' torque on the master's joints [N·m], their handle force [N] and
+        #: reference [m] at the last tick (zeros while nobody holds the master).
+        self.hand_out: tuple[np.ndarray, np.ndarray, np.ndarray] = (_Z7, _Z3, _Z3)
 
     # -- start-up --------------------------------------------------------------------
 
@@ -126,8 +153,97 @@ class SimulatedLabArm:
 
     def write(self, tau: np.ndarray) -> None:
         """Command joint torques [N·m], (7,), gravity excluded, for the next step; ignored
-        while the arm is held (outside torque control or after a reflex)."""
+        while the arm is held (outside torque control or after a reflex). The person's
+        hands, if any, push for the same step."""
         self.arm.write(tau)
+        if self.hands is not None:
+            self._step_hands()
+
+    # -- the task (the slave's world) ----------------------------------------------------
+
+    def observe_task(self, record: np.ndarray) -> None:
+        """The slave's record carries its task as its world shows it (``write_task``); a
+        master's world shows none (NaN)."""
+        if "slave" in self.world.arms:
+            w = self.world
+            write_task(record, w.task_view(), w.slave_contact_force())
+        else:
+            write_task(record, None)
+
+    def set_layout(self, layout: TaskLayout) -> None:
+        """The task's obstacles as the console last edited them: in this arm's world (the
+        slave's keep-out takes them from the master's record, ``ArmLoop``) and in the
+        plans of the person's hands, if any."""
+        self.world.set_obstacles(layout)
+        if self.hands is not None:
+            self.hands.set_geometry(TaskGeometry(layout))
+
+    # -- the simulated person (the master's world) -----------------------------------------
+
+    def attach_hands(
+        self,
+        participant_seed: int,
+        autopilot: bool,
+        peer: Callable[[], np.ndarray | None],
+        holding: Callable[[], bool],
+        spread: Spread | None = None,
+    ) -> None:
+        """The simulated participant ``participant_seed``'s hands on this (master) arm.
+        ``peer``: the slave's latest record (what the person sees of its side);
+        ``holding``: whether the master's loop is coupled (the hands hold it then)."""
+        self._peer, self._holding, self._spread = peer, holding, spread
+        self.hands = OperatorHands(self.arm, self._build_hands(participant_seed), autopilot)
+
+    def _build_hands(self, participant_seed: int):
+        built, self._hands_built = self._hands_built, self._hands_built + 1
+        w = self.world
+        return build_hands(self.arm, w.layout, w.config.seed, participant_seed, built, self._spread)
+
+    def new_participant(self, participant_seed: int, autopilot: bool) -> None:
+        """A trial's participant takes hold: new hands for ``participant_seed``, driven by
+        the simulated operator when ``autopilot`` (it starts at once while coupled)."""
+        assert self.hands is not None
+        self.hands.install(self._build_hands(participant_seed), False)
+        self.set_autopilot(autopilot)
+
+    def set_autopilot(self, on: bool) -> None:
+        """The simulated operator drives the master (``on``) or the interactive hand
+        holds it; refused (``StateRefused``) with nothing seen of the slave yet."""
+        assert self.hands is not None
+        view = self._seen()
+        if view is None and on and self._held:
+            from haptwin.control.ipc.refusal import StateRefused
+
+            raise StateRefused("no record of the slave's task yet: the operator sees nothing")
+        self.hands.set_autopilot(on, view, self._held)  # type: ignore[arg-type]
+
+    def set_hand_target(self, target: np.ndarray) -> None:
+        """The interactive hand's target [m], (3,), master base frame (``OperatorHands``)."""
+        assert self.hands is not None
+        self.hands.set_target(target, self._held, self.world.time)
+
+    def _seen(self) -> TaskView | None:
+        """What the slave's latest record shows of its task (the last seen, if none)."""
+        record = self._peer()
+        view = read_task(record) if record is not None else None
+        if view is not None:
+            self._view = view
+        return self._view
+
+    def _step_hands(self) -> None:
+        hands = self.hands
+        assert hands is not None
+        holding = self._holding()
+        view = self._seen() if holding else None
+        if holding and view is not None:
+            if not self._held:
+                hands.take_hold(self._raw, view, self.world.time)
+                self._held = True
+            self.hand_out = hands.step(self._raw, view, True)
+        elif self._held:  # coupling ended: the hands let go
+            hands.release()
+            self._held = False
+            self.hand_out = (_Z7, _Z3, self._raw.ee_position)
 
     def fail(self, error: str = "communication_constraints_violation") -> None:
         """Fail as a robot whose library aborted its torque control (a fault drill)."""
@@ -139,7 +255,7 @@ class SimulatedLabArm:
         if self._pace is not None:
             self._pace()
         self.world.step()
-        state = self.arm.read()
+        state = self._raw = self.arm.read()
         self.elapsed = self.world.time - self.robot_time
         self.robot_time = self.world.time
         return dataclasses.replace(

@@ -3,6 +3,7 @@ and console, each arm a simulated Panda in a world of its own (``sim.lab_arm``).
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import signal
 import time
@@ -10,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from haptwin.control.config import SafetyConfig
+from haptwin.control.config import CouplingConfig, SafetyConfig
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import field
 from haptwin.control.lab_config import ArmSpec, LabConfig
@@ -23,6 +24,18 @@ from haptwin.sim.world import SimConfig, TwinWorld, arm_models
 from tests.fci.lab_steps import awaiting, couple, faults, phases, wait_for
 
 TAU_MAX = np.array(SafetyConfig().limits.tau_max)
+#: The stale-packet watchdog here [s]: a simulated arm's clock is its world's, which
+#: steps only while its process runs, and the test's machine is shared. The master's
+#: first coupled tick computes for about 2 ms (as on real arms); beside a busy core it
+#: has taken over 20 ms, past the 20 ms default, which real arms keep.
+WATCHDOG_S = 0.1
+
+
+def process(**kwargs) -> ProcessConfig:
+    """The arm processes' configuration: ``WATCHDOG_S``, the rest as ``kwargs`` say."""
+    coupling = CouplingConfig()
+    safety = dataclasses.replace(coupling.safety, watchdog_s=WATCHDOG_S)
+    return ProcessConfig(coupling=dataclasses.replace(coupling, safety=safety), **kwargs)
 
 
 # -- the lab file ------------------------------------------------------------------------
@@ -120,13 +133,43 @@ def test_tau_offset_is_removed_from_every_measured_torque(models):
     assert np.allclose(after, before - 0.25, atol=0.03)  # the sensor's noise averaged
 
 
+def test_the_slave_s_record_shows_its_task_and_a_master_s_shows_none(models):
+    from haptwin.control.arm.arm_record import read_task
+    from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH
+
+    slave = SimulatedLabArm("slave", models["slave"], SimConfig())
+    record = np.zeros(RECORD_WIDTH)
+    slave.observe_task(record)
+    view = read_task(record)
+    assert view is not None
+    assert np.allclose(view.puck, slave.world.puck_position())
+    assert np.allclose(view.peg_tip, slave.world.peg_tip())
+    assert record[RECORD["contact"]] >= 0.0
+    master = SimulatedLabArm("master", models["master"], SimConfig())
+    master.observe_task(record)
+    assert read_task(record) is None  # a master's world shows no task: NaN
+
+
 # -- the lab's processes on simulated arms ------------------------------------------------
+
+
+def test_without_autoconfirm_the_simulated_arms_wait_for_the_console_s_word():
+    config = LabConfig(ArmSpec("sim"), ArmSpec("sim"), registered=True)
+    with LabSupervisor(process(autoconfirm=False), config) as lab:
+        assert wait_for(lambda: "align" in awaiting(lab).values(), 20.0), awaiting(lab)
+        time.sleep(0.5)
+        assert "coupled" not in phases(lab).values()  # no word, no motion
+        assert couple(lab, 20.0), lab.status()
+
+
+# The module's lab: one lab of simulated arms lives at a time (four spinning arm
+# processes would starve each other on two cores).
 
 
 @pytest.fixture(scope="module")
 def lab():
     config = LabConfig(ArmSpec("sim"), ArmSpec("sim"), registered=True)
-    supervisor = LabSupervisor(ProcessConfig(), config)
+    supervisor = LabSupervisor(process(), config)
     supervisor.start()
     yield supervisor
     supervisor.stop()
@@ -160,6 +203,30 @@ def test_each_condition_couples_simulated_arms_through_the_lab_link(lab, conditi
     assert np.all(
         field(master.latest(), "condition") == ["none", "position", "torque"].index(condition)
     )
+
+
+def test_a_trial_with_the_autopilot_completes_on_a_lab_of_simulated_arms(lab):
+    """The simulated operator holds the lab's simulated master and sees the slave only
+    through the slave's record; the master's process runs the trial on it."""
+    assert set(phases(lab).values()) == {"coupled"}, lab.status()
+    assert lab.send(cmd.SetCondition("none")).ok
+    reply = lab.send(cmd.StartTrial(participant_seed=1, autopilot=True, max_time_s=90.0))
+    assert reply.ok and reply.data["autopilot"] is True, reply
+    reader = lab.reader("master")
+    polled = []
+
+    def ended() -> bool:
+        polled.append(reader.poll())
+        return lab.send(cmd.GetTrial()).data["state"] in ("completed", "aborted")
+
+    assert wait_for(ended, 120.0, period=0.5), lab.send(cmd.GetTrial()).data
+    trial = lab.send(cmd.GetTrial()).data
+    rows = np.concatenate([r for r in polled if len(r)])
+    assert trial["state"] == "completed", trial
+    assert np.any(field(rows, "autopilot") == 1.0)
+    assert np.any(np.abs(field(rows, "f_h")) > 1.0)  # the hands pushed on the handle
+    puck = field(rows, "puck")
+    assert np.all(np.isfinite(puck)) and np.ptp(puck[:, 0]) + np.ptp(puck[:, 1]) > 0.05
 
 
 def test_the_estop_latches_both_simulated_arms_until_an_explicit_reset(lab):
@@ -201,12 +268,3 @@ def test_killing_one_simulated_arm_s_process_stops_the_other(lab):
     assert lab.processes["master"].is_alive()  # it stays, holding its arm stopped
     assert np.max(np.abs(field(rows[-1], "dq_m"))) < 0.05
     assert np.all(np.abs(field(rows, "tau_cmd_m")) <= TAU_MAX + 1e-9)
-
-
-def test_without_autoconfirm_the_simulated_arms_wait_for_the_console_s_word():
-    config = LabConfig(ArmSpec("sim"), ArmSpec("sim"), registered=True)
-    with LabSupervisor(ProcessConfig(autoconfirm=False), config) as lab:
-        assert wait_for(lambda: "align" in awaiting(lab).values(), 20.0), awaiting(lab)
-        time.sleep(0.5)
-        assert "coupled" not in phases(lab).values()  # no word, no motion
-        assert couple(lab, 20.0), lab.status()
