@@ -210,10 +210,13 @@ def main(args: argparse.Namespace) -> int:
         config = dataclasses.replace(config, overrun=args.overrun)
     link = link_from_args(args) if hasattr(args, "delay_ms") else None
     if link is not None and (link != LinkConfig() or args.passivity != "off"):
-        if lab is not None:
+        if lab is not None and lab.link is not None:
             raise ConfigError(
-                "--delay-ms", "the simulated link is the simulation's; real arms have their own"
+                "--delay-ms",
+                "the arms talk over a network link, whose delay is its own: emulate a delay "
+                "between arms that share memory",
             )
+        # a lab's arms that share memory emulate it at each receiving end (arm_process)
         config = dataclasses.replace(config, link=link, passivity=args.passivity)
     if config.dedicated and (refusal := dedicated_core.options().refusal()):
         raise DedicatedCoreRefused(refusal)  # before any process starts

@@ -62,6 +62,7 @@ from haptwin.control.ipc.refusal import refusal
 from haptwin.control.ipc.ring import ProcessState, TelemetryRing
 from haptwin.control.lab_config import LabConfig
 from haptwin.control.limits import JointLimits
+from haptwin.control.link.delay import DelayedReceiver, LinkConfig, link_watchdog
 from haptwin.control.model import ArmModel
 from haptwin.errors import HaptwinError
 from haptwin.runtime.arm_realtime import prepare_realtime
@@ -108,13 +109,28 @@ class ArmProcessConfig:
     wrap: DriverWrap | None = None
 
     def coupling(self) -> CouplingConfig:
-        """The coupling, its watchdog counted from the network link's longest delay."""
-        coupling, link = self.process.coupling, self.lab.link
-        if link is None:
-            return coupling
+        """The coupling, its watchdog counted from the network link's longest delay, or
+        from the emulated link's (``emulated_link``)."""
+        coupling, link, emulated = self.process.coupling, self.lab.link, self.emulated_link
         safety = coupling.safety
-        safety = dataclasses.replace(safety, watchdog_s=link.watchdog_s(safety.watchdog_s))
+        if link is not None:
+            safety = dataclasses.replace(safety, watchdog_s=link.watchdog_s(safety.watchdog_s))
+        elif emulated is not None:
+            safety = dataclasses.replace(
+                safety, watchdog_s=link_watchdog(safety.watchdog_s, emulated)
+            )
+        else:
+            return coupling
         return dataclasses.replace(coupling, safety=safety)
+
+    @property
+    def emulated_link(self) -> LinkConfig | None:
+        """The delay, jitter and loss emulated at each arm's receiving end of the shared
+        memory (``process.link``: ``haptwin up --delay-ms``), ``None`` when there are none."""
+        link = self.process.link
+        if link is None or link == LinkConfig(seed=link.seed):
+            return None
+        return link
 
 
 def lab_models(config: ArmProcessConfig) -> dict[str, ArmModel]:
@@ -251,6 +267,15 @@ def write_link_stats(record: np.ndarray, net: NetPeer) -> np.ndarray:
     return record
 
 
+def write_emulated_stats(record: np.ndarray, receiver: DelayedReceiver) -> np.ndarray:
+    """The emulated link as this arm's receiving end measured it, in its record."""
+    stats = receiver.stats
+    record[RECORD["link_delay"]] = stats.delay_s
+    record[RECORD["link_jitter"]] = stats.jitter_s
+    record[RECORD["link_loss"]] = stats.loss
+    return record
+
+
 def _tell(pipe: Connection, message: object) -> None:
     """Send to the console, which may be gone: the loop carries on without it."""
     try:
@@ -363,8 +388,12 @@ def arm_main(
         view.trial = lambda: lab_commands.trial.state
     view.coupled = lambda: loop.phase is Phase.COUPLED and not loop.safety.faults
     view.holding = lambda: loop.phase is Phase.COUPLED
-    peer_seen = [False]  # a record of the other arm has arrived
-    view.peer = lambda: peer_buf if peer_seen[0] else None
+    seen: list[np.ndarray | None] = [None]  # the other arm's record as last delivered
+    view.peer = lambda: seen[0]
+    emulated = config.emulated_link
+    receiver = (
+        None if emulated is None else DelayedReceiver(emulated, 0.001, 0 if role == "slave" else 1)
+    )
     observe = getattr(driver, "observe_task", None)  # a simulated slave shows its task
     # a simulated slave's world places the obstacles its loop takes from the master's record
     place = getattr(driver, "set_layout", None) if role == "slave" else None
@@ -475,8 +504,10 @@ def arm_main(
                             loop.reset(state, now, resets)
                         except DriverError as exc:
                             loop.reason = str(exc)
+            if receiver is not None:  # the emulated delay, jitter and loss
+                peer = receiver.receive(peer)
             if peer is not None:
-                peer_seen[0] = True
+                seen[0] = peer
             tau = loop.step(state, peer, now)
             if place is not None and loop.layout is not placed:
                 placed = loop.layout
@@ -508,6 +539,8 @@ def arm_main(
                 write_layout(record, lab_commands.layout, lab_commands.layout_version)
             if net is not None:
                 write_link_stats(record, net)
+            elif receiver is not None:
+                write_emulated_stats(record, receiver)
             link.publish(role, record)
             if net is not None:
                 net.publish(record)

@@ -32,6 +32,7 @@ from haptwin.control.ipc.lab_link import RECORD, ROLES, LabLink, Motion, Phase
 from haptwin.control.ipc.layout import FAULT_BITS, unbits
 from haptwin.control.ipc.ring import TelemetryReader, TelemetryRing
 from haptwin.control.lab_config import LabConfig
+from haptwin.control.link.delay import LinkConfig
 from haptwin.runtime.arm_process import ArmProcessConfig, DriverWrap, arm_main
 from haptwin.runtime.link_key import link_key
 from haptwin.runtime.process import ProcessConfig
@@ -244,9 +245,14 @@ class LabSupervisor(SupervisorBase):
             "haptwin up again"
         )
 
-    def link_settings(self) -> None:
-        """Real arms have no simulated link (``ControlSupervisor.link_settings``)."""
-        return None
+    def link_settings(self) -> dict | None:
+        """The delay, jitter and loss emulated over the arms' shared memory and the
+        passivity mode (``ArmProcessConfig.emulated_link``), as
+        ``ControlSupervisor.link_settings`` gives them; ``None`` without emulation."""
+        link = self.config.link
+        if link is None or link == LinkConfig(seed=link.seed):
+            return None
+        return {**link.settings(), "passivity": self.config.passivity}
 
     def status(self) -> dict:
         """What the console shows about the arm processes: ``loop_status``, the overrun

@@ -11,10 +11,11 @@ import time
 import numpy as np
 import pytest
 
-from haptwin.control.config import CouplingConfig, SafetyConfig
+from haptwin.control.config import Condition, CouplingConfig, SafetyConfig
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import field
 from haptwin.control.lab_config import ArmSpec, LabConfig
+from haptwin.control.link.delay import LinkConfig
 from haptwin.errors import ConfigError
 from haptwin.runtime.config_file import load_config
 from haptwin.runtime.lab_supervisor import LabSupervisor
@@ -160,6 +161,35 @@ def test_without_autoconfirm_the_simulated_arms_wait_for_the_console_s_word():
         time.sleep(0.5)
         assert "coupled" not in phases(lab).values()  # no word, no motion
         assert couple(lab, 20.0), lab.status()
+
+
+def test_passivity_under_a_delay_emulated_over_the_shared_memory_keeps_every_port_passive():
+    """50 ms each way, 5 ms jitter and 2 % loss emulated at each arm's receiving end of the
+    shared memory; joint torque coupling over the two-layer tanks."""
+    link = LinkConfig(delay_s=0.05, jitter_s=0.005, loss=0.02, seed=3)
+    config = LabConfig(ArmSpec("sim"), ArmSpec("sim"), registered=True)
+    settings = process(link=link, passivity="two-layer")
+    settings = dataclasses.replace(
+        settings, coupling=dataclasses.replace(settings.coupling, condition=Condition.TORQUE)
+    )
+    with LabSupervisor(settings, config) as lab:
+        assert lab.link_settings() == {
+            "delay_ms": 50.0, "jitter_ms": 5.0, "loss": 0.02, "passivity": "two-layer"
+        }  # fmt: skip
+        assert wait_for(lambda: set(phases(lab).values()) == {"coupled"}, 30.0), lab.status()
+        master, slave = lab.reader("master"), lab.reader("slave")
+        time.sleep(2.0)
+        rows = {"m": master.poll(), "s": slave.poll()}
+        assert faults(lab) == {"master": [], "slave": []}, lab.status()
+    for own, r in rows.items():
+        delay = field(r[-1], f"link_delay_{own}")
+        assert 0.035 <= delay <= 0.07, delay  # what this arm's receiving end measured
+        assert 0.005 <= field(r[-1], f"link_loss_{own}") <= 0.06
+        assert np.min(field(r, f"energy_obs_{own}")) >= -0.01  # every port passive
+        tau = field(r, f"tau_cmd_{own}")
+        assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= TAU_MAX + 1e-9)
+    # the slave follows the master through the delayed link
+    assert np.max(np.abs(field(rows["m"][-1], "q_m") - field(rows["m"][-1], "q_s"))) < 0.05
 
 
 # The module's lab: one lab of simulated arms lives at a time (four spinning arm

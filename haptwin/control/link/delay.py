@@ -214,6 +214,30 @@ class DelayedChannel(Generic[P]):
         self._out_until = self._tick + ticks
 
 
+class DelayedReceiver:
+    """The receiving end of a carrier that delivers at once (the lab's shared memory), with
+    ``link``'s impairments emulated there: each tick the carrier's newest record is sent
+    through one ``DelayedChannel`` direction (0 master → slave, 1 slave → master) and
+    ``receive`` gives what it has delivered by now. A record that has not moved is sent
+    again, as a sender that repeats itself: the arm loop counts its age by its ``tick``
+    (``ArmLoop``), so a repeat is no news."""
+
+    def __init__(self, link: LinkConfig, dt: float, direction: int) -> None:
+        self.channel: DelayedChannel[np.ndarray] = link.channel(dt, direction)
+
+    def receive(self, record: np.ndarray | None) -> np.ndarray | None:
+        """What the emulated link has delivered by this tick of ``record`` (the carrier's
+        newest, ``None`` before the first: nothing is sent then)."""
+        if record is not None:
+            self.channel.send(record.copy())
+        return self.channel.latest()
+
+    @property
+    def stats(self) -> LinkStats:
+        """What this end measured: delay, jitter, loss."""
+        return self.channel.stats
+
+
 def link_watchdog(watchdog_s: float, link: LinkConfig) -> float:
     """The watchdog age [s] for a link with ``link``'s impairments: the nominal
     ``watchdog_s`` counted from the worst delivered delay, since every packet is at least
