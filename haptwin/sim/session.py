@@ -598,7 +598,7 @@ class SimSession:
         tau_m, tau_s = pair.step(m, s, t)
         w.master.write(tau_m)
         w.slave.write(tau_s)
-        seen = self._seen()
+        seen = self._seen(view)
         # While coupled the hands push on the links they hold: a link-side torque sensor
         # feels them from the next step.
         tau_h, hand_force, hand_reference = hands.step(m, seen, coupled)
@@ -677,11 +677,16 @@ class SimSession:
             self._take_hold(m)
         return row
 
-    def _seen(self) -> TaskView:
+    def _seen(self, sent: TaskView | None = None) -> TaskView:
         """What the person sees of the slave's task: the slave's record as the link last
         delivered it to the master's side (the last one seen while none arrives; the
-        slave's world itself before the first)."""
-        record = self.pair.to_master.latest()
+        slave's world itself before the first). ``sent``: the view this tick's record
+        carries, which is what arrived when the link delivered it at once (no delay)."""
+        channel = self.pair.to_master
+        if sent is not None and channel.latest_seq == channel.sent_seq:
+            self._seen_view = sent
+            return sent
+        record = channel.latest()
         view = read_task(record) if record is not None else None
         if view is not None:
             self._seen_view = view

@@ -202,6 +202,12 @@ class DelayedChannel(Generic[P]):
         """Sequence number of ``latest()``, -1 before the first."""
         return self._latest_seq
 
+    @property
+    def sent_seq(self) -> int:
+        """Sequence number of the last packet sent, -1 before the first: equal to
+        ``latest_seq`` when the packet sent this tick has arrived already."""
+        return self._seq
+
     def cut(self) -> None:
         """Lose everything in flight and stop delivering (a broken cable)."""
         self._in_flight.clear()
