@@ -370,6 +370,17 @@ def arm_main(
             net.close()
         os._exit(EXIT_STARTUP_FAILED)
     peer_buf = np.zeros(RECORD_WIDTH)
+    # A trial's start on simulated arms places both at the neutral pose: the master at
+    # once, the slave when the master's record shows the new count (``placements``).
+    placements = [0]
+    realign = [False]
+
+    def place_both() -> int:
+        driver.place_at_neutral()
+        placements[0] += 1
+        realign[0] = True
+        return placements[0]
+
     lab_commands = (
         LabCommands(
             loop.side,
@@ -379,6 +390,7 @@ def arm_main(
             coupled=lambda: loop.phase is Phase.COUPLED,
             link_delay_s=0.0 if config.lab.link is None else config.lab.link.max_delay_ms / 1e3,
             person=driver if getattr(driver, "hands", None) is not None else None,
+            place=place_both if config.lab.simulated else None,
         )
         if role == "master"
         else None
@@ -395,6 +407,9 @@ def arm_main(
         None if emulated is None else DelayedReceiver(emulated, 0.001, 0 if role == "slave" else 1)
     )
     observe = getattr(driver, "observe_task", None)  # a simulated slave shows its task
+    follow_placements = role == "slave" and config.lab.simulated
+    if follow_placements:
+        placements[0] = -1  # until the master's first record
     # a simulated slave's world places the obstacles its loop takes from the master's record
     place = getattr(driver, "set_layout", None) if role == "slave" else None
     placed = loop.layout
@@ -454,6 +469,10 @@ def arm_main(
                             reply = refusal(envelope.id, exc)
                     if replies is not None:
                         _tell(replies, reply)
+            if realign[0]:  # placed at the neutral pose by a command of this tick
+                realign[0] = False
+                state = driver.current_state()
+                loop.realign(state)
             if link.confirms != confirms:  # the console's word for a start-up motion
                 confirms = link.confirms
                 loop.confirm(link.confirmed)
@@ -506,6 +525,15 @@ def arm_main(
                             loop.reason = str(exc)
             if receiver is not None:  # the emulated delay, jitter and loss
                 peer = receiver.receive(peer)
+            if follow_placements and peer is not None:
+                count = int(peer[RECORD["placements"]])
+                if placements[0] < 0:  # the first record: in step with the master
+                    placements[0] = count
+                elif count != placements[0]:  # the master placed itself: the slave follows
+                    placements[0] = count
+                    driver.place_at_neutral()
+                    state = driver.current_state()
+                    loop.realign(state)
             if peer is not None:
                 seen[0] = peer
             tau = loop.step(state, peer, now)
@@ -524,6 +552,7 @@ def arm_main(
                     0.0 if peer is None else peer[slave_faults],
                     0.0 if peer is None else peer[slave_errors],
                     None if peer is None else read_task(peer),
+                    0 if peer is None else int(peer[RECORD["placements"]]),
                 )
             if loop.reason != reason:  # rare: a fault's cause, once, for the console
                 reason = loop.reason
@@ -533,6 +562,7 @@ def arm_main(
                 rate = window_ticks / (now - window_start)
                 window_start, window_ticks = now, 0
             fill_record(record, loop, state, tau, tick, rate)
+            record[RECORD["placements"]] = placements[0]
             if observe is not None:
                 observe(record)
             if lab_commands is not None:

@@ -8,8 +8,9 @@ process tells the trial of them (``estopped``, ``reset``).
 Trials run on the same state machine as in simulation (``task.trial``), stepped each
 tick (``step_trial``) from the slave's measured joint angles as the lab link brings them:
 the peg tip is the end effector of the slave's ``ArmModel``; a simulated slave's record
-also brings its puck (``arm_record.read_task``). ``StartTrial`` moves nothing: it arms
-the trial at the current pose, once the arms are coupled. On a simulated master
+also brings its puck (``arm_record.read_task``). ``StartTrial`` arms the trial once
+the arms are coupled, at the current pose on real arms; simulated arms are first placed
+at the neutral pose (``place``), as the simulation places its own. On a simulated master
 (``person``, ``sim.lab_arm.SimulatedLabArm``) its participant seed and autopilot flag
 choose the simulated person who holds the master, and the hand target and the autopilot
 drive that person's hands, as in the simulation; on a real master a person holds it,
@@ -55,6 +56,9 @@ class LabCommands:
         person: the simulated person on a simulated master (``SimulatedLabArm``: its
             ``hands``, ``set_autopilot``, ``set_hand_target``, ``new_participant``);
             ``None`` on a real master.
+        place: on simulated arms, places both at the neutral pose at a trial's start
+            (the master at once, the slave as it follows the master's record) and
+            returns the placement's count; ``None``: a trial starts where the arms stand.
     """
 
     def __init__(
@@ -66,9 +70,14 @@ class LabCommands:
         coupled: Callable[[], bool] | None = None,
         link_delay_s: float = 0.0,
         person: Any = None,
+        place: Callable[[], int] | None = None,
     ) -> None:
         self.master = master
         self.person = person
+        self.place = place
+        #: The placement a trial's start made (``place``), until the slave's record
+        #: shows it followed: the trial is not stepped on the slave's pose before it.
+        self._placed: int | None = None
         self.link_delay_s = link_delay_s
         self.layout = layout
         self.layout_version = 0
@@ -113,6 +122,8 @@ class LabCommands:
                 if not np.all(np.isfinite(self.peg_tip)):
                     raise StateRefused("no record from the slave yet: its peg is unknown")
                 autopilot = self.person is not None and bool(command.autopilot)
+                if self.place is not None:
+                    self._placed = self.place()
                 if self.person is not None:
                     self.person.new_participant(command.participant_seed, autopilot)
                 trial_id = self.trial.arm(self.now, limit, armed, command.trial_id)
@@ -151,6 +162,7 @@ class LabCommands:
         slave_fault_bits: float = 0.0,
         slave_error_bits: float = 0.0,
         task: TaskView | None = None,
+        slave_placed: int = 0,
     ) -> TrialState:
         """One tick of the trial at time ``t`` [s].
 
@@ -162,11 +174,16 @@ class LabCommands:
             slave_fault_bits, slave_error_bits: ``FAULT_BITS`` and ``ERROR_BITS`` masks of
                 the slave's record.
             task: the task a simulated slave's record shows (its puck), else ``None``.
+            slave_placed: the placements the slave's record says it followed.
         The simulated person giving up aborts a running trial with its reason.
         """
         self.now = float(t)
         if slave_q is None or self.slave_model is None:
             return self.trial.state
+        if self._placed is not None:
+            if slave_placed < self._placed:  # the slave has not placed itself yet
+                return self.trial.state
+            self._placed = None
         self.peg_tip = self.slave_model.ee_pose(slave_q)[0]
         slave: Sequence[str] = ()
         if slave_fault_bits or slave_error_bits:

@@ -170,6 +170,22 @@ class SimulatedLabArm:
         else:
             write_task(record, None)
 
+    def place_at_neutral(self) -> None:
+        """Place the arm at the neutral pose, at rest, the puck at its start (a trial's
+        start, as the simulation places its arms): the hands let go until the loops have
+        coupled again. The world's clock (the robot's) runs on."""
+        now = self.world.data.time
+        self.world.reset()
+        self.world.data.time = now
+        if self.hands is not None and self._held:
+            self.hands.release()
+        self._held = False
+        self.hand_out = (_Z7, _Z3, _Z3)
+
+    def current_state(self) -> ArmState:
+        """The arm's state now, without a step (after ``place_at_neutral``)."""
+        return self._state(self.arm.read())
+
     def set_layout(self, layout: TaskLayout) -> None:
         """The task's obstacles as the console last edited them: in this arm's world (the
         slave's keep-out takes them from the master's record, ``ArmLoop``) and in the
@@ -255,9 +271,14 @@ class SimulatedLabArm:
         if self._pace is not None:
             self._pace()
         self.world.step()
-        state = self._raw = self.arm.read()
         self.elapsed = self.world.time - self.robot_time
         self.robot_time = self.world.time
+        return self._state(self.arm.read())
+
+    def _state(self, state: ArmState) -> ArmState:
+        """``state`` (the world's) as the lab drivers give it: on the monotonic clock, the
+        offset at rest removed."""
+        self._raw = state
         return dataclasses.replace(
             state, time=time.monotonic(), tau_J=state.tau_J - self.tau_offset
         )

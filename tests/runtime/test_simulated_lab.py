@@ -237,12 +237,19 @@ def test_each_condition_couples_simulated_arms_through_the_lab_link(lab, conditi
 
 def test_a_trial_with_the_autopilot_completes_on_a_lab_of_simulated_arms(lab):
     """The simulated operator holds the lab's simulated master and sees the slave only
-    through the slave's record; the master's process runs the trial on it."""
+    through the slave's record; the master's process runs the trial on it. The trial's
+    start places both arms at the neutral pose, from wherever the hand had moved them."""
     assert set(phases(lab).values()) == {"coupled"}, lab.status()
     assert lab.send(cmd.SetCondition("none")).ok
+    start = lab.reader().latest()
+    # the interactive hand lifts the handle 10 cm; the slave follows it out of the hole
+    x = field(start, "x_m")
+    assert lab.send(cmd.SetHandTarget(x=float(x[0]), y=float(x[1]), z=float(x[2]) + 0.1)).ok
+    assert wait_for(lambda: field(lab.reader().latest(), "x_s")[2] > x[2] + 0.05, 10.0)
+    reader = lab.reader("master")
+    reader.poll()
     reply = lab.send(cmd.StartTrial(participant_seed=1, autopilot=True, max_time_s=90.0))
     assert reply.ok and reply.data["autopilot"] is True, reply
-    reader = lab.reader("master")
     polled = []
 
     def ended() -> bool:
@@ -253,6 +260,10 @@ def test_a_trial_with_the_autopilot_completes_on_a_lab_of_simulated_arms(lab):
     trial = lab.send(cmd.GetTrial()).data
     rows = np.concatenate([r for r in polled if len(r)])
     assert trial["state"] == "completed", trial
+    # placed: both pegs back where they started (the start hole) before the operator moved
+    for own in ("m", "s"):
+        gap = np.linalg.norm(field(rows, f"x_{own}") - field(start, f"x_{own}"), axis=1)
+        assert gap.min() < 0.005, (own, gap.min())
     assert np.any(field(rows, "autopilot") == 1.0)
     assert np.any(np.abs(field(rows, "f_h")) > 1.0)  # the hands pushed on the handle
     puck = field(rows, "puck")

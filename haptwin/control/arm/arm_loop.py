@@ -303,16 +303,26 @@ class ArmLoop:
         """The operator's explicit recovery: clear the robot's errors if it has any, clear
         the latched faults and start again from the neutral move or the align phase."""
         self.resets_seen = resets
-        self._recheck = None
         if not state.ok:
             # libfranka's recovery blocks for a while: it runs at the next tick, once
             # this tick's record has told the other arm not to count the silence.
             self.recovering = True
             self._recover_wait = True
         self.safety.reset()
-        self.watch.reset()
         self.reason = ""
-        self._enter(Phase.ALIGN if self.reached_neutral else Phase.TO_NEUTRAL, self.clock)
+        self._again(Phase.ALIGN if self.reached_neutral else Phase.TO_NEUTRAL, state)
+
+    def realign(self, state: ArmState) -> None:
+        """ALIGN again from where the arm stands, every latched fault kept: for a simulated
+        arm a trial's start has placed at its neutral pose (``sim.lab_arm``), as the
+        simulation places its own (``SimSession``)."""
+        self._again(Phase.ALIGN, state)
+
+    def _again(self, phase: Phase, state: ArmState) -> None:
+        """Start over at ``phase`` from ``state``: no motion, walk or check under way."""
+        self._recheck = None
+        self.watch.reset()
+        self._enter(phase, self.clock)
         self._hold_q = state.q.copy()
         self._move = None
         self._align = None

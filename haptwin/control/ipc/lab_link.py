@@ -30,7 +30,7 @@ from haptwin.control.ipc.segment import HeaderedSegment, HeaderWord
 from haptwin.errors import HaptwinError
 
 MAGIC = 0x4C41424C  # "LABL"
-VERSION = 9
+VERSION = 10
 ROLES = ("master", "slave")
 
 #: (name, width) of a side's record, in order.
@@ -78,6 +78,9 @@ RECORD_FIELDS: tuple[tuple[str, int], ...] = (
     # real slave, whose task nothing measures
     ("task", 9),
     ("contact", 1),
+    # simulated arms (sim.lab_arm): the master's count of a trial's starts that placed
+    # the arms at the neutral pose, and the count the slave has followed
+    ("placements", 1),
 )
 RECORD_WIDTH = sum(w for _, w in RECORD_FIELDS)
 #: The record's fields that each arm's columns of the telemetry row and of a trial's
