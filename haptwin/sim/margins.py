@@ -309,7 +309,7 @@ def simulated_growth(
     rng = np.random.default_rng([sim.seed, 0x3A])
     hand = Hand(participant, master.model, world.timestep, rng)
     assert session.hands is not None
-    session.hands.hands.interactive = StillHand(hand, q0)  # the interactive hand's place
+    session.hands.interactive = StillHand(hand, q0)  # the interactive hand's place
     session.pair.master._k_tau = np.asarray(feedback, dtype=float).copy()
     ticks = int(round(duration / world.timestep))
     amplitude_log = np.empty(ticks)

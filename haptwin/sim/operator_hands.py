@@ -87,36 +87,34 @@ class OperatorHands:
     (``step``).
     """
 
+    #: The hands in use (``install``), and their parts: the simulated operator, the
+    #: interactive hand, the task's geometry they plan on.
+    hands: Hands
+    operator: SimulatedOperator
+    interactive: InteractiveHand
+    geometry: TaskGeometry
+
     def __init__(self, arm: SimulatedFranka, hands: Hands, autopilot: bool) -> None:
         self.arm = arm
-        self.hands = hands
-        self.autopilot = autopilot
         self.pending_target: np.ndarray | None = None
         self._elbow_wrench = np.zeros(6)
-        hands.interactive.grip(arm.read())
-
-    @property
-    def operator(self) -> SimulatedOperator:
-        return self.hands.operator
-
-    @property
-    def interactive(self) -> InteractiveHand:
-        return self.hands.interactive
-
-    @property
-    def geometry(self) -> TaskGeometry:
-        return self.hands.geometry
+        self.install(hands, autopilot)
 
     def install(self, hands: Hands, autopilot: bool) -> None:
         """Run from now on with ``hands`` (a new participant's, or the same afresh)."""
         self.hands = hands
+        self.operator, self.interactive, self.geometry = (
+            hands.operator,
+            hands.interactive,
+            hands.geometry,
+        )
         self.autopilot = autopilot
         hands.interactive.grip(self.arm.read())
 
     def set_geometry(self, geometry: TaskGeometry) -> None:
         """The task's new geometry (the obstacles moved)."""
-        self.hands.geometry = geometry
-        self.hands.operator.geometry = geometry
+        self.geometry = self.hands.geometry = geometry
+        self.operator.geometry = geometry
 
     def release(self) -> None:
         """The hands let go of the master until coupling engages (``take_hold``)."""

@@ -47,8 +47,6 @@ from haptwin.control.limits import JointLimits
 from haptwin.control.link.delay import LinkConfig
 from haptwin.control.link.lockstep import ArmPair
 from haptwin.control.link.passivity import PassivityMode, check_torque_delay
-from haptwin.sim.hand import InteractiveHand
-from haptwin.sim.operator import SimulatedOperator
 from haptwin.sim.operator_hands import Hands, OperatorHands, build_hands
 from haptwin.sim.participant import Spread
 from haptwin.sim.world import SimConfig, TwinWorld
@@ -294,22 +292,8 @@ class SimSession:
             self.hands = OperatorHands(self.world.master, hands, autopilot)
         else:
             self.hands.install(hands, autopilot)
-
-    # The hands' parts, under the names the control process and headless trials read.
-    @property
-    def operator(self) -> SimulatedOperator:
-        """The participant's simulated operator (it drives while ``autopilot``)."""
-        return self._hands.operator
-
-    @property
-    def interactive(self) -> InteractiveHand:
-        """The interactive hand (it holds the master while the autopilot is off)."""
-        return self._hands.interactive
-
-    @property
-    def geometry(self) -> TaskGeometry:
-        """The task's geometry the hands and the trial plan on."""
-        return self._hands.geometry
+        # the hands' parts, under the names the control process and headless trials read
+        self.operator, self.geometry = self.hands.operator, self.hands.geometry
 
     @property
     def autopilot(self) -> bool:
@@ -566,6 +550,7 @@ class SimSession:
         self.world.set_obstacles(layout)
         self.layout = layout
         self._hands.set_geometry(TaskGeometry(layout))
+        self.geometry = self._hands.geometry
         self.trial.set_geometry(self.geometry)
         self.layout_version += 1
         self.pair.set_layout(layout, self.layout_version)  # the slave's through the link
