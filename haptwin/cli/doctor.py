@@ -116,7 +116,7 @@ def run_doctor(
         "version": __version__,
         "lab": lab_arms,
         "realtime": realtime,
-        "realtime_enforced": None if lab is None else not allowed,
+        "realtime_enforced": None if lab is None or lab.simulated else not allowed,
         "realtime_refusal": refused,
         # Advice only: the default shared pacing needs none of it.
         "dedicated_core": dedicated_core.options().as_dict(),
@@ -162,6 +162,8 @@ def format_report(report: dict[str, Any]) -> str:
     if report.get("realtime") is not None:
         lines.append("  real-time set-up of this machine:")
         lines += format_checks(report["realtime"], report["realtime_enforced"] is False)
+        if report["realtime_enforced"] is None:
+            lines.append("  simulated arms: they need no real-time machine")
     if report.get("arm_checks"):
         from haptwin.cli.arm_checks import format_arms
 

@@ -237,7 +237,7 @@ def _connect(config: ArmProcessConfig, view: LoopView):
         )
     driver.start()
     info = {**driver.info(), **realtime, "gravity_diff_nm": round(diff, 3)}
-    info["realtime_enforced"] = not (config.lab.allow_no_rt or arm.simulated)
+    info["realtime_enforced"] = None if arm.simulated else not config.lab.allow_no_rt
     info["layout_registered"] = config.lab.registered
     info["noise_std_nm"] = [round(float(v) ** 0.5, 4) for v in noise.measurement]
     info["tau_offset_nm"] = [round(float(v), 4) for v in offset]

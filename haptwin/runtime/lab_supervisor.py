@@ -261,7 +261,8 @@ class LabSupervisor(SupervisorBase):
             **loop_status(self),
             "overrun": "latch",
             # False under --allow-no-rt: the console says so in red
-            "realtime_enforced": not (self.lab.allow_no_rt or self.lab.simulated),
+            # None: simulated arms, for which real time means nothing (no red banner)
+            "realtime_enforced": None if self.lab.simulated else not self.lab.allow_no_rt,
             "arms": {role: self.arm_status(role) for role in ROLES},
         }
 

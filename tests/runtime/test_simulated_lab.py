@@ -208,6 +208,11 @@ def lab():
 def test_simulated_arms_start_up_as_real_ones_and_confirm_their_motions_themselves(lab):
     info = lab.arm_info
     assert info["master"]["robot"] == info["slave"]["robot"] == "sim"
+    # real time means nothing for simulated arms: the console shows no red banner for it
+    assert lab.status()["realtime_enforced"] is None
+    assert all(
+        a["realtime_enforced"] is None and a["realtime"] == "simulated" for a in info.values()
+    )
     assert all(len(a["tau_offset_nm"]) == 7 for a in info.values())  # measured at rest
     assert wait_for(lambda: set(phases(lab).values()) == {"coupled"}, 20.0), lab.status()
     assert faults(lab) == {"master": [], "slave": []}
