@@ -118,7 +118,12 @@ def test_a_trial_with_the_autopilot_starts_and_runs(sup):
     reader = sup.reader()
     reply = sup.send(cmd.StartTrial(participant_seed=1))
     assert reply.data["trial_id"] >= 1
-    states = set(field(wait_rows(reader, 3.0), "trial_state").astype(int))
+    # the peg leaves the start hole after a second or two of the loop's time, which a
+    # loaded machine's wall clock may stretch: wait on the loop's telemetry, not the clock
+    states: set[int] = set()
+    deadline = time.monotonic() + 30.0
+    while TrialState.RUNNING not in states and time.monotonic() < deadline:
+        states |= set(field(wait_rows(reader, 0.5), "trial_state").astype(int))
     assert TrialState.RUNNING in states, sup.send(cmd.GetTrial()).data  # the peg left
     sup.send(cmd.StopTrial())
     assert field(wait_rows(reader)[-1], "trial_state") == TrialState.ABORTED

@@ -24,6 +24,10 @@ from haptwin.sim.lab_arm import SimulatedLabArm
 from haptwin.sim.world import SimConfig, TwinWorld, arm_models
 from tests.fci.lab_steps import awaiting, couple, faults, phases, wait_for
 
+# Its labs' two arm processes spin at 1 kHz each: beside another live loop on two cores
+# they would starve it (the serial phase, tests/conftest.py).
+pytestmark = pytest.mark.alone
+
 TAU_MAX = np.array(SafetyConfig().limits.tau_max)
 #: The stale-packet watchdog here [s]: a simulated arm's clock is its world's, which
 #: steps only while its process runs, and the test's machine is shared. The master's
