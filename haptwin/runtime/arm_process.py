@@ -94,6 +94,16 @@ class LoopView:
 DriverWrap = Callable[[str, ArmDriver, LoopView], ArmDriver]
 
 
+#: The stale-packet watchdog [s] a simulated arm waits at least for the other arm's
+#: record. A simulated arm's clock is its world's, which steps only while its process
+#: runs; two arm processes and a console share the machine, and a process the machine
+#: passes over for tens of milliseconds would latch the 20 ms a real arm keeps (measured:
+#: ``stale_packet`` within seconds on a 2-core machine under a profiler's load). Nothing
+#: real moves and nobody holds a simulated master; a real arm keeps its own watchdog
+#: whatever its peer is. A dead peer process still stops the arm within half a second.
+SIMULATED_WATCHDOG_S = 0.5
+
+
 @dataclass(frozen=True)
 class ArmProcessConfig:
     """What one arm process needs: its role, the lab and the coupling (``process``)."""
@@ -110,17 +120,19 @@ class ArmProcessConfig:
 
     def coupling(self) -> CouplingConfig:
         """The coupling, its watchdog counted from the network link's longest delay, or
-        from the emulated link's (``emulated_link``)."""
+        from the emulated link's (``emulated_link``); a simulated arm's waits at least
+        ``SIMULATED_WATCHDOG_S``."""
         coupling, link, emulated = self.process.coupling, self.lab.link, self.emulated_link
-        safety = coupling.safety
+        watchdog_s = coupling.safety.watchdog_s
         if link is not None:
-            safety = dataclasses.replace(safety, watchdog_s=link.watchdog_s(safety.watchdog_s))
+            watchdog_s = link.watchdog_s(watchdog_s)
         elif emulated is not None:
-            safety = dataclasses.replace(
-                safety, watchdog_s=link_watchdog(safety.watchdog_s, emulated)
-            )
-        else:
+            watchdog_s = link_watchdog(watchdog_s, emulated)
+        if self.lab.arm(self.role).simulated:
+            watchdog_s = max(watchdog_s, SIMULATED_WATCHDOG_S)
+        if watchdog_s == coupling.safety.watchdog_s:
             return coupling
+        safety = dataclasses.replace(coupling.safety, watchdog_s=watchdog_s)
         return dataclasses.replace(coupling, safety=safety)
 
     @property

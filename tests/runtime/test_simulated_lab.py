@@ -11,12 +11,14 @@ import time
 import numpy as np
 import pytest
 
-from haptwin.control.config import Condition, CouplingConfig, SafetyConfig
+from haptwin.control.config import Condition, SafetyConfig
 from haptwin.control.ipc import commands as cmd
+from haptwin.control.ipc.lab_link import ROLES
 from haptwin.control.ipc.layout import field
 from haptwin.control.lab_config import ArmSpec, LabConfig
 from haptwin.control.link.delay import LinkConfig
 from haptwin.errors import ConfigError
+from haptwin.runtime.arm_process import ArmProcessConfig
 from haptwin.runtime.config_file import load_config
 from haptwin.runtime.lab_supervisor import LabSupervisor
 from haptwin.runtime.process import ProcessConfig
@@ -29,18 +31,6 @@ from tests.fci.lab_steps import awaiting, couple, faults, phases, wait_for
 pytestmark = pytest.mark.alone
 
 TAU_MAX = np.array(SafetyConfig().limits.tau_max)
-#: The stale-packet watchdog here [s]: a simulated arm's clock is its world's, which
-#: steps only while its process runs, and the test's machine is shared. The master's
-#: first coupled tick computes for about 2 ms (as on real arms); beside a busy core it
-#: has taken over 20 ms, past the 20 ms default, which real arms keep.
-WATCHDOG_S = 0.1
-
-
-def process(**kwargs) -> ProcessConfig:
-    """The arm processes' configuration: ``WATCHDOG_S``, the rest as ``kwargs`` say."""
-    coupling = CouplingConfig()
-    safety = dataclasses.replace(coupling.safety, watchdog_s=WATCHDOG_S)
-    return ProcessConfig(coupling=dataclasses.replace(coupling, safety=safety), **kwargs)
 
 
 # -- the lab file ------------------------------------------------------------------------
@@ -66,6 +56,17 @@ def test_a_simulated_arm_with_a_hand_or_two_real_arms_at_one_address_are_refused
         load_config(path)
     with pytest.raises(ConfigError, match="two different robots"):
         LabConfig(ArmSpec("fr3", "172.16.0.2"), ArmSpec("fr3", "172.16.0.2"))
+
+
+def test_a_simulated_arm_waits_half_a_second_for_its_peer_and_a_real_arm_keeps_its_own():
+    config = ProcessConfig()
+    mixed = LabConfig(ArmSpec("fr3", "172.16.0.2"), ArmSpec("sim"))
+    waits = {r: ArmProcessConfig(r, mixed, config).coupling().safety.watchdog_s for r in ROLES}
+    assert waits == {"master": config.coupling.safety.watchdog_s, "slave": 0.5}
+    # a longer one stays: a delayed link counts from its worst delay
+    delayed = ProcessConfig(link=LinkConfig(delay_s=0.6, seed=1), passivity="two-layer")
+    slave = ArmProcessConfig("slave", LabConfig(ArmSpec("sim"), ArmSpec("sim")), delayed)
+    assert slave.coupling().safety.watchdog_s == pytest.approx(0.62)
 
 
 # -- the driver --------------------------------------------------------------------------
@@ -160,7 +161,7 @@ def test_the_slave_s_record_shows_its_task_and_a_master_s_shows_none(models):
 
 def test_without_autoconfirm_the_simulated_arms_wait_for_the_console_s_word():
     config = LabConfig(ArmSpec("sim"), ArmSpec("sim"), registered=True)
-    with LabSupervisor(process(autoconfirm=False), config) as lab:
+    with LabSupervisor(ProcessConfig(autoconfirm=False), config) as lab:
         assert wait_for(lambda: "align" in awaiting(lab).values(), 20.0), awaiting(lab)
         time.sleep(0.5)
         assert "coupled" not in phases(lab).values()  # no word, no motion
@@ -172,7 +173,7 @@ def test_passivity_under_a_delay_emulated_over_the_shared_memory_keeps_every_por
     shared memory; joint torque coupling over the two-layer tanks."""
     link = LinkConfig(delay_s=0.05, jitter_s=0.005, loss=0.02, seed=3)
     config = LabConfig(ArmSpec("sim"), ArmSpec("sim"), registered=True)
-    settings = process(link=link, passivity="two-layer")
+    settings = ProcessConfig(link=link, passivity="two-layer")
     settings = dataclasses.replace(
         settings, coupling=dataclasses.replace(settings.coupling, condition=Condition.TORQUE)
     )
@@ -203,7 +204,7 @@ def test_passivity_under_a_delay_emulated_over_the_shared_memory_keeps_every_por
 @pytest.fixture(scope="module")
 def lab():
     config = LabConfig(ArmSpec("sim"), ArmSpec("sim"), registered=True)
-    supervisor = LabSupervisor(process(), config)
+    supervisor = LabSupervisor(ProcessConfig(), config)
     supervisor.start()
     yield supervisor
     supervisor.stop()
@@ -312,7 +313,7 @@ def test_killing_one_simulated_arm_s_process_stops_the_other(lab):
     master = lab.reader("master")
     os.kill(lab.processes["slave"].pid, signal.SIGKILL)
     lab.processes["slave"].join(5)
-    assert wait_for(lambda: "stale_packet" in faults(lab)["master"], 1.0), faults(lab)
+    assert wait_for(lambda: "stale_packet" in faults(lab)["master"], 2.0), faults(lab)
     time.sleep(0.5)
     rows = master.poll()
     assert lab.processes["master"].is_alive()  # it stays, holding its arm stopped
