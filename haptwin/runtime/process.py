@@ -52,7 +52,12 @@ from haptwin.runtime.pacing import (
     SHARED,
     Pacer,
 )
-from haptwin.runtime.realtime import CpuLatencyRequest, fifo_priority, lock_memory
+from haptwin.runtime.realtime import (
+    CpuLatencyRequest,
+    fifo_priority,
+    lock_memory,
+    single_threaded_blas,
+)
 from haptwin.runtime.stop_signals import StopSignals
 from haptwin.sim.world import SimConfig
 
@@ -192,6 +197,7 @@ def control_main(
 ) -> None:
     """Entry point of the control process (run with the 'spawn' start method)."""
     signals = StopSignals().install()  # before anything slow: Ctrl-C must not interrupt
+    single_threaded_blas()  # no tick waits for a BLAS pool's threads
     from haptwin.sim.session import SimSession  # heavy imports after the fork point
 
     ring = TelemetryRing.attach(ring_name)

@@ -17,6 +17,13 @@ that the loop also runs where it is not permitted (no root, no such device).
   process holds it open: idle CPUs poll instead of halting, so a timer wake-up does not
   wait for a halted (virtual) CPU to be resumed. Idle CPUs then spin: it costs power (on
   a virtual machine, host CPU time) while the loop runs.
+- ``single_threaded_blas``: numpy's and scipy's BLAS and OpenMP pools limited to one
+  thread (threadpoolctl). A BLAS call that fans out to the pool's threads waits for all
+  of them, and beside other busy processes one of them may not run for a whole
+  scheduler slice: measured on a lab of two simulated arms on 2 cores, the master's
+  coupling engage (the torque filter's Riccati solution, ``laws.torque_filter``)
+  computed for 120-690 ms with OpenBLAS's two threads and for 2.4-3.1 ms with one. The
+  loop's matrices are 14 × 14 at most; a pool only adds waiting.
 """
 
 from __future__ import annotations
@@ -34,6 +41,13 @@ M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
 #: Largest value glibc accepts for M_MMAP_THRESHOLD on 64-bit (HEAP_MAX / 2) [bytes].
 _MMAP_THRESHOLD_MAX = 32 * 1024 * 1024
 CPU_LATENCY_DEVICE = "/dev/cpu_dma_latency"
+
+
+def single_threaded_blas() -> None:
+    """Limit this process's BLAS and OpenMP thread pools to one thread, from now on."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)
 
 
 def fifo_priority(priority: int = 50) -> bool:
