@@ -68,9 +68,13 @@ from haptwin.errors import HaptwinError
 from haptwin.runtime.arm_realtime import prepare_realtime
 from haptwin.runtime.lab_commands import LabCommands
 from haptwin.runtime.lab_telemetry import fill_row
+from haptwin.runtime.link_setting import LinkSetting, emulated
 from haptwin.runtime.process import ProcessConfig
+from haptwin.runtime.realtime import single_threaded_blas
 from haptwin.runtime.stop_signals import StopSignals
 
+#: The record's link_delay, link_jitter and link_loss (``write_emulated_stats``).
+_LINK_STATS = slice(RECORD["link_delay"], RECORD["link_loss"] + 1)
 #: Exit code of an arm process whose start-up checks failed.
 EXIT_STARTUP_FAILED = 3
 
@@ -122,27 +126,30 @@ class ArmProcessConfig:
         """The coupling, its watchdog counted from the network link's longest delay, or
         from the emulated link's (``emulated_link``); a simulated arm's waits at least
         ``SIMULATED_WATCHDOG_S``."""
-        coupling, link, emulated = self.process.coupling, self.lab.link, self.emulated_link
-        watchdog_s = coupling.safety.watchdog_s
-        if link is not None:
-            watchdog_s = link.watchdog_s(watchdog_s)
-        elif emulated is not None:
-            watchdog_s = link_watchdog(watchdog_s, emulated)
-        if self.lab.arm(self.role).simulated:
-            watchdog_s = max(watchdog_s, SIMULATED_WATCHDOG_S)
+        coupling = self.process.coupling
+        watchdog_s = self.watchdog_s(self.emulated_link)
         if watchdog_s == coupling.safety.watchdog_s:
             return coupling
         safety = dataclasses.replace(coupling.safety, watchdog_s=watchdog_s)
         return dataclasses.replace(coupling, safety=safety)
 
+    def watchdog_s(self, emulated: LinkConfig | None) -> float:
+        """The stale-packet watchdog [s] over the network link or the ``emulated`` one
+        (``None``: none), at least ``SIMULATED_WATCHDOG_S`` for a simulated arm."""
+        watchdog_s = self.process.coupling.safety.watchdog_s
+        if self.lab.link is not None:
+            watchdog_s = self.lab.link.watchdog_s(watchdog_s)
+        elif emulated is not None:
+            watchdog_s = link_watchdog(watchdog_s, emulated)
+        if self.lab.arm(self.role).simulated:
+            watchdog_s = max(watchdog_s, SIMULATED_WATCHDOG_S)
+        return watchdog_s
+
     @property
     def emulated_link(self) -> LinkConfig | None:
         """The delay, jitter and loss emulated at each arm's receiving end of the shared
         memory (``process.link``: ``haptwin up --delay-ms``), ``None`` when there are none."""
-        link = self.process.link
-        if link is None or link == LinkConfig(seed=link.seed):
-            return None
-        return link
+        return emulated(self.process.link)
 
 
 def lab_models(config: ArmProcessConfig) -> dict[str, ArmModel]:
@@ -332,6 +339,7 @@ def arm_main(
 ) -> None:
     """Entry point of one arm's process (run with the 'spawn' start method)."""
     signals = StopSignals().install()  # before connecting: Ctrl-C must not interrupt
+    single_threaded_blas()  # no tick waits for a BLAS pool's threads
     role = config.role
     peer_role = "slave" if role == "master" else "master"
     link = LabLink.attach(link_name)
@@ -400,9 +408,14 @@ def arm_main(
             lambda: unbits(peer_buf[RECORD["faults"]], FAULT_BITS),
             slave_model=models["slave"],
             coupled=lambda: loop.phase is Phase.COUPLED,
-            link_delay_s=0.0 if config.lab.link is None else config.lab.link.max_delay_ms / 1e3,
+            link_delay_s=(
+                config.lab.link.max_delay_ms / 1e3
+                if config.lab.link is not None
+                else (pc.link.delay_s if pc.link is not None else 0.0)
+            ),
             person=driver if getattr(driver, "hands", None) is not None else None,
             place=place_both if config.lab.simulated else None,
+            relink=(lambda command: link_setting.set(command, state)) if net is None else None,
         )
         if role == "master"
         else None
@@ -414,10 +427,7 @@ def arm_main(
     view.holding = lambda: loop.phase is Phase.COUPLED
     seen: list[np.ndarray | None] = [None]  # the other arm's record as last delivered
     view.peer = lambda: seen[0]
-    emulated = config.emulated_link
-    receiver = (
-        None if emulated is None else DelayedReceiver(emulated, 0.001, 0 if role == "slave" else 1)
-    )
+    link_setting = LinkSetting(role, pc.link, pc.passivity, config.watchdog_s, loop)
     observe = getattr(driver, "observe_task", None)  # a simulated slave shows its task
     follow_placements = role == "slave" and config.lab.simulated
     if follow_placements:
@@ -535,8 +545,11 @@ def arm_main(
                             loop.reset(state, now, resets)
                         except DriverError as exc:
                             loop.reason = str(exc)
+            receiver = link_setting.receiver
             if receiver is not None:  # the emulated delay, jitter and loss
                 peer = receiver.receive(peer)
+            if role == "slave" and peer is not None and net is None:
+                link_setting.follow(peer, state)  # the master's console set a new link
             if follow_placements and peer is not None:
                 count = int(peer[RECORD["placements"]])
                 if placements[0] < 0:  # the first record: in step with the master
@@ -581,8 +594,11 @@ def arm_main(
                 write_layout(record, lab_commands.layout, lab_commands.layout_version)
             if net is not None:
                 write_link_stats(record, net)
-            elif receiver is not None:
-                write_emulated_stats(record, receiver)
+            elif link_setting.receiver is not None:
+                write_emulated_stats(record, link_setting.receiver)
+            else:
+                record[_LINK_STATS] = 0.0  # the records pass as they are
+            record[RECORD["link_set"]] = link_setting.row
             link.publish(role, record)
             if net is not None:
                 net.publish(record)

@@ -32,6 +32,7 @@ from haptwin.control.arm.master_side import MasterSide
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.layout import ERROR_BITS, FAULT_BITS, TrialState, unbits
 from haptwin.control.ipc.refusal import CommandRefused, StateRefused
+from haptwin.control.link.passivity import check_torque_delay
 from haptwin.control.model import ArmModel
 from haptwin.task.layout import TaskLayout
 from haptwin.task.layout_edit import edited_layout
@@ -71,10 +72,14 @@ class LabCommands:
         link_delay_s: float = 0.0,
         person: Any = None,
         place: Callable[[], int] | None = None,
+        relink: Callable[[cmd.SetLink], dict] | None = None,
     ) -> None:
         self.master = master
         self.person = person
         self.place = place
+        #: Sets the link emulated over the shared memory (``runtime.link_setting``);
+        #: ``None`` over the network link, whose delay is the network's.
+        self.relink = relink
         #: The placement a trial's start made (``place``), until the slave's record
         #: shows it followed: the trial is not stepped on the slave's pose before it.
         self._placed: int | None = None
@@ -143,11 +148,18 @@ class LabCommands:
                     f"{type(command).__name__} drives the simulated operator, which real "
                     "arms do not have"
                 )
-            case cmd.SetLink():
-                raise CommandRefused(
-                    "the link's delay, jitter, loss and passivity are the simulation's; "
-                    "real arms talk over their own link"
-                )
+            case cmd.SetLink(delay_ms=delay_ms, passivity=passivity):
+                if self.relink is None:
+                    raise CommandRefused(
+                        "over the network link the delay, jitter and loss are the "
+                        "network's; the lab file's [link] max_delay_ms and passivity set "
+                        "what the arms expect of it"
+                    )
+                self.trial.refuse_while_live()
+                check_torque_delay(self.master.condition, delay_ms / 1000.0, passivity)
+                data = self.relink(command)
+                self.link_delay_s = delay_ms / 1000.0
+                return data
             case _:
                 raise CommandRefused(f"unknown command {type(command).__name__}")
         return {}

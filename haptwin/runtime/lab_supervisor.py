@@ -21,6 +21,8 @@ again.
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import itertools
 import multiprocessing as mp
 import threading
@@ -33,6 +35,7 @@ from haptwin.control.ipc.layout import FAULT_BITS, unbits
 from haptwin.control.ipc.ring import TelemetryReader, TelemetryRing
 from haptwin.control.lab_config import LabConfig
 from haptwin.control.link.delay import LinkConfig
+from haptwin.errors import ConfigError
 from haptwin.runtime.arm_process import ArmProcessConfig, DriverWrap, arm_main
 from haptwin.runtime.link_key import link_key
 from haptwin.runtime.process import ProcessConfig
@@ -69,6 +72,8 @@ class LabSupervisor(SupervisorBase):
         self, config: ProcessConfig, lab: LabConfig, wrap: DriverWrap | None = None
     ) -> None:
         self.config = config
+        #: The link the console last set (``cmd.SetLink``), ``None`` before.
+        self._link_now: dict | None = None
         self.lab = lab
         self.wrap = wrap
         #: the arms whose processes run here (both, unless the lab spans two hosts)
@@ -247,11 +252,13 @@ class LabSupervisor(SupervisorBase):
 
     def link_settings(self) -> dict | None:
         """The delay, jitter and loss emulated over the arms' shared memory and the
-        passivity mode (``ArmProcessConfig.emulated_link``), as
-        ``ControlSupervisor.link_settings`` gives them; ``None`` without emulation."""
-        link = self.config.link
-        if link is None or link == LinkConfig(seed=link.seed):
+        passivity mode (``runtime.link_setting``), as ``ControlSupervisor.link_settings``
+        gives them; ``None`` over the network link, whose delay is the network's."""
+        if self.lab.link is not None:
             return None
+        if self._link_now is not None:  # as the console last set it
+            return dict(self._link_now)
+        link = self.config.link or LinkConfig()
         return {**link.settings(), "passivity": self.config.passivity}
 
     def status(self) -> dict:
@@ -306,6 +313,13 @@ class LabSupervisor(SupervisorBase):
             )
         if not reply.ok:
             raise rejected(reply)
+        if isinstance(command, cmd.SetLink):  # an arm process started again takes it
+            self._link_now = reply.data["link"]
+            seed = self.config.link.seed if self.config.link is not None else 0
+            with contextlib.suppress(ConfigError):  # not with the condition it started in
+                self.config = dataclasses.replace(
+                    self.config, link=command.link_config(seed), passivity=command.passivity
+                )
         return reply
 
     def estop(self, timeout: float = 2.0) -> cmd.Reply:

@@ -45,9 +45,23 @@ def test_refused_commands_change_nothing(lab):
         lab.apply(cmd.SetAutopilot(True))
     with pytest.raises(CommandRefused, match="real arms do not have"):
         lab.apply(cmd.SetHandTarget(0.5, -0.3, 0.2))
-    with pytest.raises(CommandRefused, match="real arms talk over their own link"):
-        lab.apply(cmd.SetLink(delay_ms=50.0))
+    with pytest.raises(CommandRefused, match="over the network link the delay"):
+        lab.apply(cmd.SetLink(delay_ms=50.0))  # no emulated link: the network's
     assert (lab.layout, lab.layout_version) == before
+
+
+def test_a_link_over_the_shared_memory_is_set_unless_torque_coupling_would_lack_passivity(lab):
+    taken = []
+    lab.relink = lambda command: taken.append(command) or {"link": "set"}
+    assert lab.apply(cmd.SetLink(delay_ms=50.0, passivity="two-layer")) == {"link": "set"}
+    assert lab.link_delay_s == pytest.approx(0.05)
+    lab.apply(cmd.SetCondition("torque"))  # the master's port is off here
+    with pytest.raises(HaptwinError, match="passivity"):
+        lab.apply(cmd.SetLink(delay_ms=100.0))
+    lab.trial.arm(lab.now, 90.0, 30.0)
+    with pytest.raises(TrialRefused):
+        lab.apply(cmd.SetLink(delay_ms=5.0))
+    assert len(taken) == 1 and lab.link_delay_s == pytest.approx(0.05)  # nothing changed
 
 
 def test_the_trial_query_says_no_trial_runs(lab):

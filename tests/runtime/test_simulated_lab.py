@@ -13,14 +13,15 @@ import pytest
 
 from haptwin.control.config import Condition, SafetyConfig
 from haptwin.control.ipc import commands as cmd
-from haptwin.control.ipc.lab_link import ROLES
+from haptwin.control.ipc.lab_link import RECORD, ROLES
 from haptwin.control.ipc.layout import field
 from haptwin.control.lab_config import ArmSpec, LabConfig
 from haptwin.control.link.delay import LinkConfig
-from haptwin.errors import ConfigError
+from haptwin.errors import ConfigError, HaptwinError
 from haptwin.runtime.arm_process import ArmProcessConfig
 from haptwin.runtime.config_file import load_config
 from haptwin.runtime.lab_supervisor import LabSupervisor
+from haptwin.runtime.link_setting import MODES
 from haptwin.runtime.process import ProcessConfig
 from haptwin.sim.lab_arm import SimulatedLabArm
 from haptwin.sim.world import SimConfig, TwinWorld, arm_models
@@ -245,6 +246,46 @@ def test_each_condition_couples_simulated_arms_through_the_lab_link(lab, conditi
     )
 
 
+def test_the_console_sets_a_delay_between_simulated_arms_live_and_each_end_runs_on_it(lab):
+    """The network-link panel's delay, jitter, loss and passivity over the shared memory:
+    the master takes them from its console, the slave from the master's record; both
+    ports start anew and every port stays passive over the new link."""
+    assert lab.send(cmd.SetCondition("position")).ok
+    zero = {"delay_ms": 0.0, "jitter_ms": 0.0, "loss": 0.0, "passivity": "off"}
+    assert lab.link_settings() == zero
+    set_link = cmd.SetLink(delay_ms=50.0, jitter_ms=5.0, loss=0.02, passivity="two-layer")
+    reply = lab.send(set_link)
+    assert reply.data["link"] == {"delay_ms": 50.0, "jitter_ms": 5.0, "loss": 0.02,
+                                  "passivity": "two-layer"}  # fmt: skip
+    assert lab.link_settings() == reply.data["link"]
+
+    def on_it(role: str) -> bool:
+        count, delay, _, _, mode = lab.link.read(role)[RECORD["link_set"]]
+        return count == 1 and delay == pytest.approx(0.05) and MODES[int(mode)].value == "two-layer"
+
+    assert wait_for(lambda: on_it("master") and on_it("slave"), 5.0)
+    assert wait_for(lambda: set(phases(lab).values()) == {"coupled"}, 20.0), lab.status()
+    assert lab.send(cmd.SetCondition("torque")).ok  # over 50 ms: the tanks allow it
+    master, slave = lab.reader("master"), lab.reader("slave")
+    time.sleep(2.0)
+    rows = {"m": master.poll(), "s": slave.poll()}
+    assert faults(lab) == {"master": [], "slave": []}, lab.status()
+    for own, r in rows.items():
+        assert 0.035 <= field(r[-1], f"link_delay_{own}") <= 0.07  # as each end measured
+        assert np.min(field(r, f"energy_obs_{own}")) >= -0.01  # every port passive
+    # torque coupling over 100 ms needs passivity: refused, and the link stays as it was
+    assert lab.send(cmd.SetCondition("none")).ok
+    assert lab.send(cmd.SetCondition("torque")).ok
+    with pytest.raises(HaptwinError, match="passivity"):
+        lab.send(cmd.SetLink(delay_ms=100.0))
+    assert lab.link_settings() == reply.data["link"] and on_it("slave")
+    # and back to none: the records pass as they are
+    assert lab.send(cmd.SetCondition("none")).ok
+    assert lab.send(cmd.SetLink()).data["link"] == zero
+    assert wait_for(lambda: set(phases(lab).values()) == {"coupled"}, 20.0), lab.status()
+    assert wait_for(lambda: field(lab.reader("slave").latest(), "link_delay_s") == 0.0, 5.0)
+
+
 def test_a_trial_with_the_autopilot_completes_on_a_lab_of_simulated_arms(lab):
     """The simulated operator holds the lab's simulated master and sees the slave only
     through the slave's record; the master's process runs the trial on it. The trial's
@@ -269,7 +310,7 @@ def test_a_trial_with_the_autopilot_completes_on_a_lab_of_simulated_arms(lab):
     assert wait_for(ended, 120.0, period=0.5), lab.send(cmd.GetTrial()).data
     trial = lab.send(cmd.GetTrial()).data
     rows = np.concatenate([r for r in polled if len(r)])
-    assert trial["state"] == "completed", trial
+    assert trial["state"] == "completed", (trial["reason"], trial)
     # placed: both pegs back where they started (the start hole) before the operator moved
     for own in ("m", "s"):
         gap = np.linalg.norm(field(rows, f"x_{own}") - field(start, f"x_{own}"), axis=1)

@@ -113,6 +113,7 @@ _F_ENERGY, _F_LINK_DELAY = RECORD["energy_out"], RECORD["link_delay"]
 _F_LEVEL = RECORD["energy_obs"]
 _F_LAYOUT, _F_OBSTACLES = RECORD["layout_version"], RECORD["obstacles"]
 _F_Q, _F_DQ, _F_TAU_EXT, _F_X = RECORD["q"], RECORD["dq"], RECORD["tau_ext"], RECORD["x"]
+_F_LINK_SETS = RECORD["link_set"].start
 _PHASES = {int(p): p for p in Phase}
 #: Ticks in a row over which a link slower than ``TORQUE_DELAY_LIMIT_S`` latches
 #: ``link_delay`` under joint torque coupling without passivity.
@@ -195,10 +196,12 @@ class ArmLoop:
             self.side = MasterSide(driver.model, coupling, dt, obstacles)
         else:
             self.side = SlaveSide(driver.model, coupling, dt)
-        self.passivity = PassivityMode.parse(passivity)
-        rate = coupling.safety.limits.rate_max
-        self.side.set_port(make_port(self.passivity, dt, rate, master=role == "master"))
         self.safety = self.side.safety
+        #: The link settings this arm runs on, counted from 0 (as its process started;
+        #: ``set_link``): a port takes the other's energy only from a record of the same.
+        self.link_sets = 0
+        self._dt = dt
+        self._set_port(passivity, dt)
         self.startup = startup
         self.neutral_q = np.asarray(neutral_q, dtype=float)
         #: The joint position limits of the robot this arm is (``driver.robot_type``).
@@ -330,6 +333,25 @@ class ArmLoop:
         self._stage = ""
         self._check = None
         self._await(Motion.NONE)
+
+    def _set_port(self, passivity: PassivityMode | str, dt: float) -> None:
+        self.passivity = PassivityMode.parse(passivity)
+        rate = self.safety.config.limits.rate_max
+        self.side.set_port(make_port(self.passivity, dt, rate, master=self.role == "master"))
+
+    def set_link(
+        self, passivity: PassivityMode | str, watchdog_s: float, state: ArmState, count: int
+    ) -> None:
+        """Run on the link setting ``count`` (``cmd.SetLink``): this side's passivity port
+        anew, from an empty account, and its watchdog ``watchdog_s`` [s]; every latched
+        fault kept, ALIGN again from where the arm stands, as the simulation's pair rebuilt
+        for a new link. The port takes the other arm's energy only from its records of the
+        same setting: the other's account starts anew when it takes it."""
+        self._set_port(passivity, self._dt)
+        self.safety.config = dataclasses.replace(self.safety.config, watchdog_s=watchdog_s)
+        self.link_sets = count
+        if self.reached_neutral:
+            self._again(Phase.ALIGN, state)
 
     def start_aligned(self, state: ArmState) -> None:
         """Begin at ALIGN from where the arm stands, as after a reset: for a loop built
@@ -810,7 +832,8 @@ class ArmLoop:
         if not self.private_peer:
             peer = peer.copy()  # the shared-memory reader's buffer is rewritten next tick
         t = float(peer[_F_TIME])
-        energy = None if self.side.port is None else peer[_F_ENERGY]
+        same_link = peer[_F_LINK_SETS] == self.link_sets
+        energy = None if self.side.port is None or not same_link else peer[_F_ENERGY]
         if self.role == "master":
             return SlavePacket(
                 time=t,

@@ -30,7 +30,7 @@ from haptwin.control.ipc.segment import HeaderedSegment, HeaderWord
 from haptwin.errors import HaptwinError
 
 MAGIC = 0x4C41424C  # "LABL"
-VERSION = 10
+VERSION = 11
 ROLES = ("master", "slave")
 
 #: (name, width) of a side's record, in order.
@@ -81,6 +81,11 @@ RECORD_FIELDS: tuple[tuple[str, int], ...] = (
     # simulated arms (sim.lab_arm): the master's count of a trial's starts that placed
     # the arms at the neutral pose, and the count the slave has followed
     ("placements", 1),
+    # the link emulated over shared memory as the master's console last set it
+    # (``cmd.SetLink``): its count of settings (0: as the arm processes started), one-way
+    # delay and jitter [s], loss, and the index of the passivity mode in
+    # ``passivity.PassivityMode``; the slave's: the count it has taken
+    ("link_set", 5),
 )
 RECORD_WIDTH = sum(w for _, w in RECORD_FIELDS)
 #: The record's fields that each arm's columns of the telemetry row and of a trial's
