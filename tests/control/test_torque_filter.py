@@ -107,3 +107,32 @@ def test_calibration_recovers_the_sensor_noise_and_the_bandwidth():
 def test_calibration_rejects_bad_samples(samples):
     with pytest.raises(ConfigError, match="calibration"):
         calibrate(samples, DT)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_doubling_solution_per_joint_is_scipy_s_riccati_solution_of_the_whole_filter(seed):
+    import scipy.linalg
+
+    from haptwin.control.laws.torque_filter import (
+        measurement_covariance,
+        observation,
+        process_covariance,
+        steady_state,
+        transition,
+    )
+
+    rng = np.random.default_rng(seed)
+    density, variance = rng.uniform(1.0, 5000.0, 7), rng.uniform(1e-5, 0.1, 7)
+    noise = KalmanNoise(process=tuple(density), measurement=tuple(variance))
+    expected = scipy.linalg.solve_discrete_are(
+        transition(DT).T,
+        observation().T,
+        process_covariance(density, DT),
+        measurement_covariance(variance),
+    )
+    _, prior, _ = steady_state(noise, DT)
+    assert np.allclose(prior, expected, rtol=1e-9, atol=0.0)
+    off = np.ones((14, 14), bool)
+    for j in range(7):
+        off[np.ix_([j, j + 7], [j, j + 7])] = False
+    assert np.all(prior[off] == 0.0)  # the joints do not interact

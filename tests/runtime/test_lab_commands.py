@@ -53,11 +53,12 @@ def test_refused_commands_change_nothing(lab):
 def test_a_link_over_the_shared_memory_is_set_unless_torque_coupling_would_lack_passivity(lab):
     taken = []
     lab.relink = lambda command: taken.append(command) or {"link": "set"}
+    lab.apply(cmd.SetCondition("torque"))
+    with pytest.raises(HaptwinError, match="passivity"):
+        lab.apply(cmd.SetLink(delay_ms=100.0))  # torque coupling over 100 ms, unguarded
+    assert not taken and lab.link_delay_s == 0.0
     assert lab.apply(cmd.SetLink(delay_ms=50.0, passivity="two-layer")) == {"link": "set"}
     assert lab.link_delay_s == pytest.approx(0.05)
-    lab.apply(cmd.SetCondition("torque"))  # the master's port is off here
-    with pytest.raises(HaptwinError, match="passivity"):
-        lab.apply(cmd.SetLink(delay_ms=100.0))
     lab.trial.arm(lab.now, 90.0, 30.0)
     with pytest.raises(TrialRefused):
         lab.apply(cmd.SetLink(delay_ms=5.0))

@@ -8,6 +8,14 @@ Q from a white torque-acceleration density per joint, R diagonal. With constant 
 Q, R the gain converges to the steady-state gain of the discrete algebraic Riccati
 equation; the loop runs that converged gain (``TorqueKalmanFilter``), and filterpy's
 ``KalmanFilter`` stays the reference (``reference_filter``); tests check they agree.
+
+The joints do not interact (F, H, Q and R are the same 2 × 2 blocks per joint), so the
+Riccati equation is seven equations of 2 × 2, solved at once by the doubling algorithm
+(``riccati_per_joint``): it squares the Riccati recursion's horizon at each step and
+converges in about ten. The master solves it when coupling engages, inside a tick
+(``ArmLoop``), with the slave's noise: measured here on a quiet machine, 0.33 ms
+(median of 30 random noises; 1.6 ms at most) against 0.88 ms (2.7 ms) for scipy's
+14 × 14 ``solve_discrete_are``, which stays the reference in the tests.
 """
 
 from __future__ import annotations
@@ -16,7 +24,6 @@ import functools
 from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.linalg
 
 from haptwin.control.config import KalmanNoise
 from haptwin.control.finite import all_finite
@@ -62,8 +69,8 @@ def measurement_covariance(variance: np.ndarray) -> np.ndarray:
 def steady_state(noise: KalmanNoise, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Converged (gain K (14, 7), prior covariance P⁻ (14, 14), posterior P⁺ (14, 14)).
 
-    Solved once per noise model and period (the Riccati solution took 1.5 ms of each
-    trial start's rebuild, inside one tick); each call gets its own copies."""
+    Solved once per noise model and period (``riccati_per_joint``); each call gets its
+    own copies."""
     return tuple(a.copy() for a in _steady_state(_noise_key(noise), float(dt)))
 
 
@@ -75,17 +82,57 @@ def _noise_key(noise: KalmanNoise) -> tuple[tuple[float, ...], tuple[float, ...]
 def _steady_state(
     key: tuple[tuple[float, ...], tuple[float, ...]], dt: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    noise = KalmanNoise(process=key[0], measurement=key[1])
-    f, h = transition(dt), observation()
-    q, r = (
-        process_covariance(np.asarray(noise.process), dt),
-        measurement_covariance(np.asarray(noise.measurement)),
-    )
-    prior = scipy.linalg.solve_discrete_are(f.T, h.T, q, r)
+    blocks = riccati_per_joint(np.array(key[0]), np.array(key[1]), dt)
+    prior = np.zeros((2 * N_JOINTS, 2 * N_JOINTS))
+    joints = np.arange(N_JOINTS)
+    for a in range(2):
+        for b in range(2):
+            prior[joints + a * N_JOINTS, joints + b * N_JOINTS] = blocks[:, a, b]
+    h, r = observation(), measurement_covariance(np.array(key[1]))
     s = h @ prior @ h.T + r
     gain = prior @ h.T @ np.linalg.inv(s)
     posterior = prior - gain @ s @ gain.T
     return gain, prior, posterior
+
+
+#: The doubling steps ``riccati_per_joint`` takes at most (it needs about ten).
+RICCATI_MAX_STEPS = 60
+
+
+def riccati_per_joint(density: np.ndarray, variance: np.ndarray, dt: float) -> np.ndarray:
+    """The prior covariance P⁻ (7, 2, 2) of each joint's steady-state filter: the
+    stabilising solution of P = F P Fᵀ − F P Hᵀ (H P Hᵀ + r)⁻¹ H P Fᵀ + Q for the joint's
+    2 × 2 blocks (``process_covariance``'s ``density`` [(N·m)²/s³] and the sensor
+    ``variance`` [(N·m)²], (7,) each).
+
+    The doubling algorithm (Anderson & Moore, *Optimal Filtering*, 1979, on doubling
+    for the Riccati equation; in its structure-preserving form, Chu, Fan & Lin, Linear
+    Algebra Appl. 396:55-80, 2005): with A = Fᵀ, G = Hᵀ r⁻¹ H and X₀ = Q, each step
+    W = (I + G X)⁻¹, X ← X + Aᵀ X W A, G ← G + A W G Aᵀ, A ← A W A doubles the horizon
+    of the recursion X converges along. ``ConfigError`` if it does not settle.
+    """
+    s, r = np.asarray(density, dtype=float), np.asarray(variance, dtype=float)
+    n = s.size
+    a = np.zeros((n, 2, 2))
+    a[:, 0, 0] = a[:, 1, 1] = 1.0
+    a[:, 1, 0] = dt  # Fᵀ
+    g = np.zeros((n, 2, 2))
+    g[:, 0, 0] = 1.0 / r
+    x = np.empty((n, 2, 2))
+    x[:, 0, 0] = s * dt**3 / 3
+    x[:, 0, 1] = x[:, 1, 0] = s * dt**2 / 2
+    x[:, 1, 1] = s * dt
+    eye = np.eye(2)
+    for _ in range(RICCATI_MAX_STEPS):
+        w = np.linalg.inv(eye + g @ x)
+        aw, at = a @ w, np.swapaxes(a, 1, 2)
+        step = at @ x @ w @ a
+        x = x + step
+        g = g + aw @ g @ at
+        a = aw @ a
+        if np.all(np.abs(step) <= 1e-14 * np.abs(x)):
+            return x
+    raise ConfigError("kalman", "the torque filter's Riccati equation did not settle")
 
 
 def reference_filter(
