@@ -416,6 +416,7 @@ def arm_main(
             person=driver if getattr(driver, "hands", None) is not None else None,
             place=place_both if config.lab.simulated else None,
             relink=(lambda command: link_setting.set(command, state)) if net is None else None,
+            outage=lambda seconds: link_setting.drill(seconds),
         )
         if role == "master"
         else None
@@ -428,7 +429,8 @@ def arm_main(
     seen: list[np.ndarray | None] = [None]  # the other arm's record as last delivered
     view.peer = lambda: seen[0]
     link_setting = LinkSetting(role, pc.link, pc.passivity, config.watchdog_s, loop)
-    observe = getattr(driver, "observe_task", None)  # a simulated slave shows its task
+    # a simulated arm's world shows what only it knows: the slave's task, the true torques
+    observe = getattr(driver, "observe_world", None)
     follow_placements = role == "slave" and config.lab.simulated
     if follow_placements:
         placements[0] = -1  # until the master's first record
@@ -545,9 +547,7 @@ def arm_main(
                             loop.reset(state, now, resets)
                         except DriverError as exc:
                             loop.reason = str(exc)
-            receiver = link_setting.receiver
-            if receiver is not None:  # the emulated delay, jitter and loss
-                peer = receiver.receive(peer)
+            peer = link_setting.deliver(peer)  # emulated delay, jitter, loss; the drill
             if role == "slave" and peer is not None and net is None:
                 link_setting.follow(peer, state)  # the master's console set a new link
             if follow_placements and peer is not None:
@@ -599,6 +599,7 @@ def arm_main(
             else:
                 record[_LINK_STATS] = 0.0  # the records pass as they are
             record[RECORD["link_set"]] = link_setting.row
+            record[RECORD["outage"]] = link_setting.outage
             link.publish(role, record)
             if net is not None:
                 net.publish(record)

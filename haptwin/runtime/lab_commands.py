@@ -60,6 +60,8 @@ class LabCommands:
         place: on simulated arms, places both at the neutral pose at a trial's start
             (the master at once, the slave as it follows the master's record) and
             returns the placement's count; ``None``: a trial starts where the arms stand.
+        relink: sets the link emulated over the shared memory (``cmd.SetLink``).
+        outage: starts the link outage drill (``cmd.LinkOutage``) on both ends.
     """
 
     def __init__(
@@ -73,6 +75,7 @@ class LabCommands:
         person: Any = None,
         place: Callable[[], int] | None = None,
         relink: Callable[[cmd.SetLink], dict] | None = None,
+        outage: Callable[[float], dict] | None = None,
     ) -> None:
         self.master = master
         self.person = person
@@ -80,6 +83,9 @@ class LabCommands:
         #: Sets the link emulated over the shared memory (``runtime.link_setting``);
         #: ``None`` over the network link, whose delay is the network's.
         self.relink = relink
+        #: Starts the link outage drill on both ends (``LinkSetting.drill``); ``None``:
+        #: refused.
+        self.outage = outage
         #: The placement a trial's start made (``place``), until the slave's record
         #: shows it followed: the trial is not stepped on the slave's pose before it.
         self._placed: int | None = None
@@ -160,6 +166,10 @@ class LabCommands:
                 data = self.relink(command)
                 self.link_delay_s = delay_ms / 1000.0
                 return data
+            case cmd.LinkOutage(seconds=seconds):
+                if self.outage is None:
+                    raise CommandRefused("this arm process runs no link outage drill")
+                return self.outage(seconds)
             case _:
                 raise CommandRefused(f"unknown command {type(command).__name__}")
         return {}

@@ -66,6 +66,12 @@ class LinkIn(Strict):
     passivity: PassivityName = "off"
 
 
+class OutageIn(Strict):
+    """The link outage drill (``cmd.LinkOutage``)."""
+
+    seconds: float = Field(gt=0.0, le=10.0, description="how long nothing is delivered, (0, 10] s")
+
+
 class WeightsIn(Strict):
     real: float = Field(**WEIGHT.pydantic(), description=f"real channel weight in {WEIGHT}")
     virtual: float = Field(**WEIGHT.pydantic(), description=f"virtual channel weight in {WEIGHT}")

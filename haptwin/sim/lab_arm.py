@@ -21,7 +21,8 @@ real drivers' is, and ``robot_time`` the world's. Outside torque control (before
 the error reported until ``recover()``.
 
 The slave's world shows its task: each tick the slave's record carries it
-(``observe_task``: peg tip, puck, puck hole bottom, contact force). The master's world
+(``observe_world``: peg tip, puck, puck hole bottom, contact force), and each arm's
+record its true external torque, as the simulation's row has it. The master's world
 holds the simulated person's hands (``hands``, ``sim.operator_hands``): while the
 master's loop is coupled they hold the master and push on it, planning from what the
 slave's latest record shows of the task, as a person sees the slave's side through
@@ -41,6 +42,7 @@ import numpy as np
 
 from haptwin.control.arm.arm_record import read_task, write_task
 from haptwin.control.arm.arm_state import ArmState
+from haptwin.control.ipc.lab_link import RECORD
 from haptwin.control.model import ArmModel
 from haptwin.sim.operator_hands import OperatorHands, build_hands
 from haptwin.sim.participant import Spread
@@ -49,6 +51,7 @@ from haptwin.task.layout import TaskLayout
 from haptwin.task.plan import TaskGeometry, TaskView
 
 _Z3, _Z7 = np.zeros(3), np.zeros(7)
+_TRUE, _IDEAL = RECORD["tau_ext_true"], RECORD["tau_ext_ideal"]
 _Z3.flags.writeable = _Z7.flags.writeable = False
 
 
@@ -161,14 +164,18 @@ class SimulatedLabArm:
 
     # -- the task (the slave's world) ----------------------------------------------------
 
-    def observe_task(self, record: np.ndarray) -> None:
-        """The slave's record carries its task as its world shows it (``write_task``); a
-        master's world shows none (NaN)."""
+    def observe_world(self, record: np.ndarray) -> None:
+        """What only the world knows, into this arm's record: the slave's task as its
+        world shows it (``write_task``; a master's world shows none, NaN), and the arm's
+        true external torque and a perfect sensor's ``τ_J − g`` (``tau_ext_true``,
+        ``tau_ext_ideal``, as the simulation's own row has them)."""
         if "slave" in self.world.arms:
             w = self.world
             write_task(record, w.task_view(), w.slave_contact_force())
         else:
             write_task(record, None)
+        record[_TRUE] = self.arm.tau_ext_true
+        record[_IDEAL] = self.arm.tau_ext_ideal
 
     def place_at_neutral(self) -> None:
         """Place the arm at the neutral pose, at rest, the puck at its start (a trial's

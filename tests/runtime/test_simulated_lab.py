@@ -146,15 +146,34 @@ def test_the_slave_s_record_shows_its_task_and_a_master_s_shows_none(models):
 
     slave = SimulatedLabArm("slave", models["slave"], SimConfig())
     record = np.zeros(RECORD_WIDTH)
-    slave.observe_task(record)
+    slave.observe_world(record)
     view = read_task(record)
     assert view is not None
     assert np.allclose(view.puck, slave.world.puck_position())
     assert np.allclose(view.peg_tip, slave.world.peg_tip())
     assert record[RECORD["contact"]] >= 0.0
     master = SimulatedLabArm("master", models["master"], SimConfig())
-    master.observe_task(record)
+    master.observe_world(record)
     assert read_task(record) is None  # a master's world shows no task: NaN
+
+
+def test_a_simulated_arm_s_record_carries_its_true_external_torque(models):
+    """What only a simulation knows reaches a lab's telemetry too: a wrench on the master's
+    end effector is −Jᵀ f in its record's ``tau_ext_true``, as in the simulation's row."""
+    from haptwin.control.ipc.lab_link import RECORD, RECORD_WIDTH
+
+    master = SimulatedLabArm("master", models["master"], SimConfig())
+    master.start()
+    state = master.read()
+    wrench = np.array([4.0, -3.0, 6.0, 0.2, 0.0, -0.1])
+    jac = master.arm.model.ee_and_frame(state.q, "panda_link4")[0]
+    master.arm.apply_wrench("ee", wrench)
+    master.write(np.zeros(7))
+    master.read()
+    record = np.zeros(RECORD_WIDTH)
+    master.observe_world(record)
+    np.testing.assert_allclose(record[RECORD["tau_ext_true"]], -(jac.T @ wrench), atol=0.05)
+    assert np.max(np.abs(record[RECORD["tau_ext_ideal"]])) > 0.5  # the sensor feels it too
 
 
 # -- the lab's processes on simulated arms ------------------------------------------------
@@ -319,6 +338,24 @@ def test_a_trial_with_the_autopilot_completes_on_a_lab_of_simulated_arms(lab):
     assert np.any(np.abs(field(rows, "f_h")) > 1.0)  # the hands pushed on the handle
     puck = field(rows, "puck")
     assert np.all(np.isfinite(puck)) and np.ptp(puck[:, 0]) + np.ptp(puck[:, 1]) > 0.05
+
+
+def test_the_link_outage_drill_stops_both_simulated_arms_until_an_explicit_reset(lab):
+    """``cmd.LinkOutage`` between a lab's arm processes: each end delivers nothing for the
+    drill's length, each arm's watchdog latches ``stale_packet``, the stop outlasts the
+    outage, and the arms' telemetry carries what only their worlds know."""
+    assert wait_for(lambda: set(phases(lab).values()) == {"coupled"}, 20.0), lab.status()
+    row = lab.reader().latest()
+    assert np.any(field(row, "tau_ext_ideal_m")) and np.any(field(row, "tau_ext_ideal_s"))
+    assert lab.send(cmd.LinkOutage(0.8)).data["outage_s"] == 0.8
+    assert wait_for(lambda: all("stale_packet" in f for f in faults(lab).values()), 2.0), faults(
+        lab
+    )
+    assert lab.link.read("slave")[RECORD["outage"]].tolist() == [1.0, 0.8]  # followed
+    time.sleep(1.0)  # the link delivers again: nothing clears the stop but a reset
+    assert all("stale_packet" in f for f in faults(lab).values()), faults(lab)
+    assert lab.send(cmd.Reset()).ok
+    assert wait_for(lambda: all("stale_packet" not in f for f in faults(lab).values()), 2.0)
 
 
 def test_the_estop_latches_both_simulated_arms_until_an_explicit_reset(lab):

@@ -36,6 +36,7 @@ ROUTES = [
     ("put", "/api/fixture", {"gain": 4, "distance": 0.07}),
     ("get", "/api/link", None),
     ("put", "/api/link", {"delay_ms": 50}),
+    ("post", "/api/link/outage", {"seconds": 1}),
     ("get", "/api/obstacles", None),
     ("post", "/api/obstacles", {"name": "x", "x": 0.4, "y": 0.1}),
     ("put", "/api/obstacles/obstacle_1", {"x": 0.66, "y": -0.02}),
@@ -196,6 +197,23 @@ def test_estop_latches_until_reset(client):
     state = settle(client)
     assert "estop" in state["faults"]["master"] and "estop" in state["faults"]["slave"]
     client.post("/api/reset", headers=AUTH)
+    state = settle(client)
+    assert not state["faults"]["master"] and not state["faults"]["slave"]
+
+
+def test_the_link_outage_drill_stops_both_arms_until_a_reset(client):
+    for body in ({"seconds": 0}, {"seconds": 11}, {"seconds": "1"}, {}, {"seconds": 1, "x": 1}):
+        refused = client.post("/api/link/outage", json=body, headers=AUTH)
+        assert refused.status_code == 422 and refused.json()["detail"], body
+    state = settle(client)
+    assert not state["faults"]["master"] and not state["faults"]["slave"]  # nothing cut
+    drill = client.post("/api/link/outage", json={"seconds": 0.5}, headers=AUTH)
+    assert drill.status_code == 200, drill.text
+    time.sleep(1.0)  # the link delivers again: the stop stays latched
+    state = settle(client)
+    assert "stale_packet" in state["faults"]["master"]
+    assert "stale_packet" in state["faults"]["slave"]
+    assert client.post("/api/reset", headers=AUTH).status_code == 200
     state = settle(client)
     assert not state["faults"]["master"] and not state["faults"]["slave"]
 

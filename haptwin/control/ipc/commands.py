@@ -141,10 +141,11 @@ class SetLink:
 
 @dataclass(frozen=True)
 class LinkOutage:
-    """A fault drill, simulation only: the link between the sides delivers nothing for
-    ``seconds`` (0 < seconds ≤ 10), as a cable pulled and plugged back in. The sides'
-    watchdogs stop the arms (``stale_packet``) and the live trial aborts; a reset
-    couples them again. It can stop the arms, never move them."""
+    """A fault drill: the link between the arms delivers nothing for ``seconds``
+    (0 < seconds ≤ 10), as a cable pulled and plugged back in, in the simulation and
+    between a lab's arm processes alike (``runtime.link_setting``). The arms' watchdogs
+    stop them (``stale_packet``) and the live trial aborts; a reset couples them again.
+    It can stop the arms, never move them."""
 
     seconds: float
 

@@ -30,7 +30,7 @@ from haptwin.control.ipc.segment import HeaderedSegment, HeaderWord
 from haptwin.errors import HaptwinError
 
 MAGIC = 0x4C41424C  # "LABL"
-VERSION = 11
+VERSION = 12
 ROLES = ("master", "slave")
 
 #: (name, width) of a side's record, in order.
@@ -86,6 +86,15 @@ RECORD_FIELDS: tuple[tuple[str, int], ...] = (
     # delay and jitter [s], loss, and the index of the passivity mode in
     # ``passivity.PassivityMode``; the slave's: the count it has taken
     ("link_set", 5),
+    # the link outage drill (``cmd.LinkOutage``): the master's count of drills (0: none
+    # since its process started) and the last one's length [s]; the slave's: the count
+    # it has followed (``runtime.link_setting``)
+    ("outage", 2),
+    # a simulated arm's world (sim.lab_arm): −Jᵀ f of the hands and contacts on this arm,
+    # and τ_J − g of a noiseless sensor on a perfectly modelled arm [N·m]; zero on a real
+    # arm, whose true external torque nothing measures
+    ("tau_ext_true", 7),
+    ("tau_ext_ideal", 7),
 )
 RECORD_WIDTH = sum(w for _, w in RECORD_FIELDS)
 #: The record's fields that each arm's columns of the telemetry row and of a trial's
@@ -100,6 +109,7 @@ ROW_FIELDS: dict[str, tuple[str, ...]] = {
     **dict.fromkeys(("awaiting", "tau_J_d", "energy_obs", "energy_diss"), ("m", "s")),
     **dict.fromkeys(("link_delay", "link_jitter", "link_loss", "link_refused"), ("m", "s")),
     **dict.fromkeys(("saturation", "saturation_count"), ("s",)),
+    **dict.fromkeys(("tau_ext_true", "tau_ext_ideal"), ("m", "s")),
 }
 _starts = np.cumsum([0] + [w for _, w in RECORD_FIELDS]).tolist()
 #: Where each record field is: an index for a scalar, a slice for a vector.

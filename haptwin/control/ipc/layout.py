@@ -50,10 +50,10 @@ FIELDS: tuple[tuple[str, int], ...] = (
     ("x_ref", 3),  # operator's hand reference [m]
     ("f_fixture", 3),  # virtual force of eq. 1 at the slave's end effector [N]
     # What the simulation knows and a lab does not (zeros from real arms) [N·m]:
-    ("tau_ext_true_m", 7),  # −Jᵀ f of the hands and contacts on the master (τ_J − g's sign)
-    ("tau_ext_true_s", 7),  # the same on the slave
-    ("tau_ext_ideal_m", 7),  # τ_J − g of a noiseless sensor on a perfectly modelled master
-    ("tau_ext_ideal_s", 7),  # the same on the slave
+    _arm("tau_ext_true", "m"),  # −Jᵀ f of the hands and contacts on the master (τ_J − g's sign)
+    _arm("tau_ext_true", "s"),  # the same on the slave
+    _arm("tau_ext_ideal", "m"),  # τ_J − g of a noiseless sensor on a perfectly modelled master
+    _arm("tau_ext_ideal", "s"),  # the same on the slave
     ("w_real", 1),
     ("w_virtual", 1),  # live channel weights
     ("puck", 3),  # puck base centre [m]

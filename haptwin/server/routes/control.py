@@ -94,6 +94,17 @@ def set_link(body: s.LinkIn, c: Auth) -> s.Ack:
     return s.Ack(data=c.send(cmd.SetLink(body.delay_ms, body.jitter_ms, body.loss, body.passivity)))
 
 
+@router.post("/link/outage", responses=refusals(SENDS))
+def link_outage(body: s.OutageIn, c: Auth) -> s.Ack:
+    """A fault drill: the link between the arms delivers nothing for ``seconds``, as a
+    cable pulled and plugged back in. Both arms' watchdogs stop them (``stale_packet``,
+    latched) and a live trial aborts; a reset couples them again. Simulated arms and a
+    lab's arm processes alike. 409 during a study's trial, whose participant it would
+    stop."""
+    c.refuse_during_a_study_trial()
+    return s.Ack(data=c.send(cmd.LinkOutage(body.seconds)))
+
+
 @router.put("/autopilot", responses=refusals(SENDS))
 def set_autopilot(body: s.AutopilotIn, c: Auth) -> s.Ack:
     return s.Ack(data=c.send(cmd.SetAutopilot(body.on)))
