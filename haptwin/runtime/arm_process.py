@@ -30,6 +30,7 @@ heartbeat stops latches ``server_lost`` and the process exits ``exit_after_s`` l
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import gc
 import os
@@ -69,7 +70,7 @@ from haptwin.runtime.arm_realtime import prepare_realtime
 from haptwin.runtime.lab_commands import LabCommands
 from haptwin.runtime.lab_telemetry import fill_row
 from haptwin.runtime.link_setting import LinkSetting, emulated
-from haptwin.runtime.process import ProcessConfig
+from haptwin.runtime.process import ProcessConfig, Resume
 from haptwin.runtime.realtime import single_threaded_blas
 from haptwin.runtime.stop_signals import StopSignals
 
@@ -121,6 +122,10 @@ class ArmProcessConfig:
     #: hand or lost commands, ``tests.helpers.arm_wraps``), or ``None``. Only Python can
     #: set it (``LabSupervisor``'s ``wrap``): no lab file, flag or request names one.
     wrap: DriverWrap | None = None
+    #: where a process started after a lost one takes over (simulated arms only,
+    #: ``LabSupervisor.restart``): its faults latched from the first tick, its ticks and
+    #: trial ids going on; ``None``: a fresh start
+    resume: Resume | None = None
 
     def coupling(self) -> CouplingConfig:
         """The coupling, its watchdog counted from the network link's longest delay, or
@@ -329,6 +334,26 @@ def _ramp_down(loop: ArmLoop, ring: TelemetryRing, tick: int) -> int:
     return tick + STOP_TICKS
 
 
+def _resume(
+    resume: Resume,
+    lost: np.ndarray | None,
+    loop: ArmLoop,
+    lab_commands: LabCommands | None,
+    placements: list[int],
+) -> int:
+    """Take over from a lost process (``ArmProcessConfig.resume``): latch its faults, go
+    on with its trial ids and the placements its last record counted (``lost``), so
+    that the other arm sees no new one; the first tick's number."""
+    for name in resume.faults:
+        with contextlib.suppress(ValueError):  # a robot error is not a fault to latch
+            loop.latch(Fault(name), f"{loop.role}: started again after its process was lost")
+    if lab_commands is not None:
+        lab_commands.trial.id = resume.trial_id
+    if lost is not None and placements[0] >= 0:
+        placements[0] = int(lost[RECORD["placements"]])
+    return resume.tick + 1
+
+
 def arm_main(
     config: ArmProcessConfig,
     link_name: str,
@@ -346,6 +371,8 @@ def arm_main(
     ring = TelemetryRing.attach(ring_name)
     ring.pid = os.getpid()
     link.set_pid(role, os.getpid())
+    # a process started after a lost one: the lost one's last record, before this one's
+    lost = link.read(role) if config.resume is not None else None
     record = np.zeros(RECORD_WIDTH)
     record[RECORD["phase"]] = Phase.CONNECTING
     link.publish(role, record)
@@ -449,9 +476,12 @@ def arm_main(
     mismatch_told = False
     loop.resets_seen = resets
     row = np.zeros(WIDTH)
+    tick = 0
+    if config.resume is not None:
+        tick = _resume(config.resume, lost, loop, lab_commands, placements)
     ring.state = ProcessState.RUNNING  # pinned, SCHED_FIFO, locked: arm_realtime
     _tell(status, {"ok": True, "role": role, "pid": os.getpid(), **info})
-    tick, stop_at, lost_at = 0, None, None
+    stop_at, lost_at = None, None
     ramp: StopRamp | None = None  # once the process ends: until the arm is at rest
     watch: ConsoleWatch | None = None  # from the first tick's check on
     state: ArmState | None = None

@@ -13,10 +13,11 @@ link. E-stop reaches the other arm as this arm's fault; the reset and the comman
 belong to the master's console (the slave follows the master's resets); each host's
 console confirms its own arm's start-up motions, where someone stands by that arm.
 
-A lost arm process is not restarted from the console: a new one would run the start-up
-sequence (the move to the neutral pose) on an arm nobody has checked. ``restart``
-refuses and says so; the arms stay in their damped stop until ``haptwin up`` is started
-again.
+A lost real arm's process is not restarted from the console: a new one would run the
+start-up sequence (the move to the neutral pose) on an arm nobody has checked.
+``restart`` refuses and says so; the arms stay in their damped stop until ``haptwin up``
+is started again. A lab of simulated arms restarts a lost process as the simulation
+does (``Resume``): in the damped stop, the faults of either arm latched until a reset.
 """
 
 from __future__ import annotations
@@ -27,18 +28,20 @@ import itertools
 import multiprocessing as mp
 import threading
 import time
+from multiprocessing.connection import Connection
 
 from haptwin.control.arm.arm_record import ARM_MODES
+from haptwin.control.arm.safety import Fault
 from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.lab_link import RECORD, ROLES, LabLink, Motion, Phase
-from haptwin.control.ipc.layout import FAULT_BITS, unbits
+from haptwin.control.ipc.layout import FAULT_BITS, field, unbits
 from haptwin.control.ipc.ring import TelemetryReader, TelemetryRing
 from haptwin.control.lab_config import LabConfig
 from haptwin.control.link.delay import LinkConfig
 from haptwin.errors import ConfigError
 from haptwin.runtime.arm_process import ArmProcessConfig, DriverWrap, arm_main
 from haptwin.runtime.link_key import link_key
-from haptwin.runtime.process import ProcessConfig
+from haptwin.runtime.process import ProcessConfig, Resume
 from haptwin.runtime.supervisor import (
     ESTOP_POLL_S,
     ControlProcessDown,
@@ -47,7 +50,7 @@ from haptwin.runtime.supervisor import (
     loop_status,
     rejected,
 )
-from haptwin.runtime.supervisor_base import SupervisorBase
+from haptwin.runtime.supervisor_base import SupervisorBase, row_latched, with_layout_edit
 
 #: The other host's arm counts as alive while its record moved this recently [s].
 REMOTE_FRESH_S = 1.0
@@ -95,38 +98,11 @@ class LabSupervisor(SupervisorBase):
 
     def start(self, timeout: float = 120.0) -> None:
         """Spawn this host's arm processes and wait until each reports its start-up checks."""
-        ctx = mp.get_context("spawn")
         self.link = LabLink.create()
         self.link.beat()
-        key = b"" if self.lab.link is None else link_key(self.lab.link)
-        statuses = {}
         for role in self.roles:
             self.rings[role] = TelemetryRing.create()
-            status_recv, status_send = ctx.Pipe(duplex=False)
-            kwargs = {}
-            if role == "master":
-                cmd_recv, self._commands = ctx.Pipe(duplex=False)
-                self._replies, reply_send = ctx.Pipe(duplex=False)
-                kwargs = {"commands": cmd_recv, "replies": reply_send}
-            proc = ctx.Process(
-                target=arm_main,
-                args=(
-                    ArmProcessConfig(role, self.lab, self.config, link_key=key, wrap=self.wrap),
-                    self.link.name,
-                    self.rings[role].name,
-                    status_send,
-                ),
-                kwargs=kwargs,
-                name=f"haptwin-{role}",
-                daemon=True,
-            )
-            with children_ignore_sigint():
-                proc.start()
-            status_send.close()
-            for end in kwargs.values():
-                end.close()
-            self.processes[role] = proc
-            statuses[role] = status_recv
+        statuses = {role: self._spawn(role, None) for role in self.roles}
         link, rings = self.link, list(self.rings.values())
 
         def beat_here() -> None:  # without a heartbeat process
@@ -135,6 +111,49 @@ class LabSupervisor(SupervisorBase):
                 ring.beat()
 
         self._beat_into([link.heartbeat_word, *(ring.heartbeat_word for ring in rings)], beat_here)
+        errors = self._await_reports(statuses, timeout)
+        if errors:
+            self.stop()
+            raise ControlProcessDown("; ".join(errors))
+        self.info = {
+            "pid": self.arm_info[self.roles[0]]["pid"],
+            "realtime_priority": all(a["realtime_priority"] for a in self.arm_info.values()),
+        }
+
+    def _spawn(self, role: str, resume: Resume | None) -> Connection:
+        """Start ``role``'s arm process (``resume``: after a lost one); its status pipe."""
+        ctx = mp.get_context("spawn")
+        key = b"" if self.lab.link is None else link_key(self.lab.link)
+        status_recv, status_send = ctx.Pipe(duplex=False)
+        kwargs = {}
+        if role == "master":
+            for end in (self._commands, self._replies):
+                if end is not None:
+                    end.close()  # a lost process's pipes
+            cmd_recv, self._commands = ctx.Pipe(duplex=False)
+            self._replies, reply_send = ctx.Pipe(duplex=False)
+            kwargs = {"commands": cmd_recv, "replies": reply_send}
+        config = ArmProcessConfig(
+            role, self.lab, self.config, link_key=key, wrap=self.wrap, resume=resume
+        )
+        proc = ctx.Process(
+            target=arm_main,
+            args=(config, self.link.name, self.rings[role].name, status_send),
+            kwargs=kwargs,
+            name=f"haptwin-{role}",
+            daemon=True,
+        )
+        with children_ignore_sigint():
+            proc.start()
+        status_send.close()
+        for end in kwargs.values():
+            end.close()
+        self.processes[role] = proc
+        self._statuses[role] = status_recv
+        return status_recv
+
+    def _await_reports(self, statuses: dict[str, Connection], timeout: float) -> list[str]:
+        """Wait for each process's start-up report; the errors, empty when all went well."""
         deadline = time.monotonic() + timeout
         errors = []
         for role, pipe in statuses.items():
@@ -152,14 +171,7 @@ class LabSupervisor(SupervisorBase):
                 errors.append(report["error"])
             else:
                 self.arm_info[role] = report
-        self._statuses = statuses
-        if errors:
-            self.stop()
-            raise ControlProcessDown("; ".join(errors))
-        self.info = {
-            "pid": self.arm_info[self.roles[0]]["pid"],
-            "realtime_priority": all(a["realtime_priority"] for a in self.arm_info.values()),
-        }
+        return errors
 
     @property
     def ring(self) -> TelemetryRing | None:
@@ -242,13 +254,50 @@ class LabSupervisor(SupervisorBase):
         )
 
     def restart(self, timeout: float = 120.0) -> dict:
-        """Refused: real arms are restarted with ``haptwin up`` after a check (see above)."""
-        if self.alive:
-            raise StillRunning("both arm processes are running; nothing to restart")
-        raise ControlProcessDown(
-            "arm processes are not restarted from the console: check the arms, then start "
-            "haptwin up again"
-        )
+        """Simulated arms: start each lost arm process again; ``StillRunning`` while both
+        run. The new one writes to the same ring, keeps its ticks and the trial ids
+        going, and starts with the faults latched on either arm (the e-stop if none):
+        only a reset releases the arms, as ``ControlSupervisor.restart``. Real arms are
+        refused: they are restarted with ``haptwin up`` after a check (see above).
+        Returns the new ``status``."""
+        with self._lock:
+            if self.link is None:
+                raise ControlProcessDown("no arm process was started")
+            if self.alive:
+                raise StillRunning("both arm processes are running; nothing to restart")
+            if not self.lab.simulated:
+                raise ControlProcessDown(
+                    "arm processes are not restarted from the console: check the arms, "
+                    "then start haptwin up again"
+                )
+            lost = [role for role in self.roles if not self.processes[role].is_alive()]
+            faults = tuple(self._latched_anywhere()) or (Fault.ESTOP.value,)
+            statuses = {}
+            for role in lost:
+                self.processes[role].join(1.0)
+                last = TelemetryReader(self.rings[role]).latest()
+                resume = Resume(
+                    faults=faults,
+                    trial_id=int(field(last, "trial_id")) if last is not None else 0,
+                    tick=int(field(last, "tick")) if last is not None else -1,
+                )
+                self.reasons[role] = ""
+                statuses[role] = self._spawn(role, resume)
+            errors = self._await_reports(statuses, timeout)
+        if errors:
+            raise ControlProcessDown("; ".join(errors))
+        return self.status()
+
+    def _latched_anywhere(self) -> list[str]:
+        """The faults latched on either arm, as any ring's last row or arm record shows."""
+        names: list[str] = []
+        rows = [TelemetryReader(ring).latest() for ring in self.rings.values()]
+        records = [self.link.read(role) for role in ROLES] if self.link is not None else []
+        found = [*(row_latched(row) for row in rows)]
+        found += [unbits(r[RECORD["faults"]], FAULT_BITS) for r in records if r is not None]
+        for faults in found:
+            names += [f for f in faults if f not in names]
+        return names
 
     def link_settings(self) -> dict | None:
         """The delay, jitter and loss emulated over the arms' shared memory and the
@@ -320,6 +369,7 @@ class LabSupervisor(SupervisorBase):
                 self.config = dataclasses.replace(
                     self.config, link=command.link_config(seed), passivity=command.passivity
                 )
+        self.config = with_layout_edit(self.config, command)  # and the obstacles
         return reply
 
     def estop(self, timeout: float = 2.0) -> cmd.Reply:

@@ -29,7 +29,12 @@ from haptwin.control.link.delay import LinkConfig
 from haptwin.errors import HaptwinError, StateConflict
 from haptwin.runtime.heartbeat import BEAT_S
 from haptwin.runtime.process import ProcessConfig, Resume, control_main
-from haptwin.runtime.supervisor_base import ControlProcessDown, SupervisorBase, row_latched
+from haptwin.runtime.supervisor_base import (
+    ControlProcessDown,
+    SupervisorBase,
+    row_latched,
+    with_layout_edit,
+)
 
 log = logging.getLogger(__name__)
 
@@ -291,6 +296,7 @@ class ControlSupervisor(SupervisorBase):
             self.config = dataclasses.replace(
                 self.config, link=command.link_config(), passivity=command.passivity
             )
+        self.config = with_layout_edit(self.config, command)  # and the obstacles
         return reply
 
     def link_settings(self) -> dict:

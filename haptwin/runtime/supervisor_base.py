@@ -8,6 +8,7 @@ ramp)."""
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing as mp
 import time
 from collections.abc import Callable, Sequence
@@ -19,6 +20,7 @@ from haptwin.control.ipc.layout import FAULT_BITS, field, unbits
 from haptwin.control.ipc.ring import TelemetryReader, TelemetryRing
 from haptwin.errors import HaptwinError
 from haptwin.runtime.heartbeat import ConsoleHeartbeat
+from haptwin.task.layout_edit import edited_layout
 
 if TYPE_CHECKING:
     from haptwin.runtime.process import ProcessConfig
@@ -26,6 +28,21 @@ if TYPE_CHECKING:
 #: The heartbeat's SCHED_FIFO priority (below the loops' 50) and fallback nice value: a
 #: console starved by a loaded machine must not look dead to its loops.
 HEARTBEAT_FIFO, HEARTBEAT_NICE = 5, -5
+
+
+def with_layout_edit(config: ProcessConfig, command: object) -> ProcessConfig:
+    """``config`` with the task's layout as ``command`` left it, if it edited an obstacle
+    (and the process applied it): a process started again after a lost one
+    (``restart``) then keeps the console's obstacles, as it keeps its link."""
+    if not isinstance(command, cmd.AddObstacle | cmd.MoveObstacle | cmd.RemoveObstacle):
+        return config
+    sim = config.sim
+    try:
+        layout = edited_layout(sim.scene.layout, command)
+    except HaptwinError:  # not this layout's edit: the process's layout stands
+        return config
+    scene = dataclasses.replace(sim.scene, layout=layout)
+    return dataclasses.replace(config, sim=dataclasses.replace(sim, scene=scene))
 
 
 def row_latched(row) -> list[str]:

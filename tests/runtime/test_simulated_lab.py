@@ -397,3 +397,42 @@ def test_killing_one_simulated_arm_s_process_stops_the_other(lab):
     assert lab.processes["master"].is_alive()  # it stays, holding its arm stopped
     assert np.max(np.abs(field(rows[-1], "dq_m"))) < 0.05
     assert np.all(np.abs(field(rows, "tau_cmd_m")) <= TAU_MAX + 1e-9)
+
+
+def test_a_lost_simulated_arm_s_process_starts_again_in_the_damped_stop_until_a_reset(lab):
+    """``restart`` on a lab of simulated arms, as the simulation's ``Resume``: the lost
+    process's successor latches the faults of either arm from its first tick, goes on
+    with its ring's ticks, and only a reset releases the arms. A master started again
+    keeps the console's obstacles and its command pipe."""
+    from haptwin.control.ipc.obstacle_record import read_obstacles
+    from haptwin.runtime.supervisor import StillRunning
+
+    # the previous test killed the slave's process; the master holds its arm stopped
+    assert not lab.alive and "stale_packet" in faults(lab)["master"]
+    last_tick = field(lab.reader("slave").latest(), "tick")
+    lab.restart()
+    assert lab.alive
+    slave = lab.reader("slave")
+    time.sleep(1.0)
+    rows = slave.poll()
+    assert len(rows) > 100 and field(rows[0], "tick") > last_tick  # its ring goes on
+    assert all("stale_packet" in f for f in faults(lab).values()), faults(lab)
+    assert lab.send(cmd.Reset()).ok
+    assert wait_for(lambda: faults(lab) == {"master": [], "slave": []}, 5.0), faults(lab)
+    with pytest.raises(StillRunning):
+        lab.restart()
+    # the master: an obstacle moved, then its process lost
+    name = lab.config.sim.scene.layout.obstacles[0].name
+    assert lab.send(cmd.MoveObstacle(name, 0.66, -0.02)).ok
+    os.kill(lab.processes["master"].pid, signal.SIGKILL)
+    lab.processes["master"].join(5)
+    assert wait_for(lambda: "stale_packet" in faults(lab)["slave"], 2.0), faults(lab)
+    lab.restart()
+    assert wait_for(lambda: lab.link.read("master")[RECORD["layout_version"]] >= 1, 5.0)
+    moved = read_obstacles(lab.link.read("master")[RECORD["obstacles"]])
+    centre = next(o for o in moved if o.name == name)
+    assert centre.xy == pytest.approx((0.66, -0.02))
+    assert lab.send(cmd.GetTrial()).ok  # the console reaches the new master
+    assert all("stale_packet" in f for f in faults(lab).values()), faults(lab)
+    assert lab.send(cmd.Reset()).ok
+    assert wait_for(lambda: faults(lab) == {"master": [], "slave": []}, 5.0), faults(lab)
