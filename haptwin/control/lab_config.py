@@ -352,6 +352,9 @@ class LabConfig:
         payload: what the slave carries, told to its robot (``setLoad``) and to our
             model; ``None``: the task's peg.
         link: the network link between the arm processes; ``None``: shared memory.
+        camera_url: the MJPEG address of a camera at the slave's table, shown on the
+            participant's screen (``/participant``); ``None``: a simulated slave's
+            camera is rendered, a real one's workspace has none.
         allow_no_rt: start the arms on a machine that is not set up for real time
             (franky-sim, a lab rehearsal): libfranka's ``kIgnore``, no refusal for a
             missing ``SCHED_FIFO``, governor or kernel, and the console says so in red.
@@ -372,6 +375,7 @@ class LabConfig:
     link: NetLinkConfig | None = None
     allow_no_rt: bool = False
     registered: bool = False
+    camera_url: str | None = None
 
     @property
     def simulated(self) -> bool:

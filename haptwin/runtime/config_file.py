@@ -60,6 +60,8 @@ drives the robots instead of the simulation (``control.lab_config``)::
                                   # both arms' energy accounting, simulated or real
     [layout]                      # task layout fields, e.g. table_height = -0.1,
     start_hole = { xy = [0.5, -0.3] }   # start_hole, finish_hole, puck, peg as tables
+    [camera]                      # the participant screen's camera at the slave's table
+    url = "http://10.0.0.5:8080/stream.mjpg"   # its MJPEG address (real slave; optional)
     [console]
     stream_clients = 16           # telemetry stream clients served at once (1-1000)
 
@@ -76,6 +78,7 @@ import dataclasses
 import math
 import tomllib
 from pathlib import Path
+from urllib.parse import urlsplit
 
 from haptwin.control import robot_bounds as bounds
 from haptwin.control.config import (
@@ -123,7 +126,7 @@ from haptwin.task.layout import (
     TaskLayout,
 )
 
-_LAB = {"master", "slave", "collision", "startup", "payload", "link", "realtime"}
+_LAB = {"master", "slave", "collision", "startup", "payload", "link", "realtime", "camera"}
 _TOP = {
     "seed",
     "autopilot",
@@ -429,7 +432,20 @@ def _lab(data: dict) -> LabConfig | None:
         payload=None if payload is None else _payload(payload),
         link=None if "link" not in data else _build(NetLinkConfig, data["link"], "link"),
         allow_no_rt=_allow_no_rt(data.get("realtime", {})),
+        camera_url=_camera_url(data["camera"]) if "camera" in data else None,
     )
+
+
+def _camera_url(table: object) -> str:
+    """``[camera] url``: an http(s) address of the slave's camera's MJPEG stream."""
+    table = _only(table, {"url"}, "camera")
+    if "url" not in table:
+        raise ConfigError("camera.url", "give the MJPEG address of the camera at the slave's table")
+    url = v.string("camera.url", table["url"])
+    parts = urlsplit(url)
+    if parts.scheme not in ("http", "https") or not parts.netloc or any(c in url for c in '"<> '):
+        raise ConfigError("camera.url", f"must be an http(s) address, got {url!r}")
+    return url
 
 
 def _allow_no_rt(table: object) -> bool:

@@ -27,7 +27,16 @@ from haptwin.runtime.config_file import STREAM_CLIENTS
 from haptwin.runtime.supervisor_base import Supervisor
 from haptwin.server.console import Console
 from haptwin.server.guard import ConsoleGuard
-from haptwin.server.routes import control, obstacles, pages, replay, stream, study, trials
+from haptwin.server.routes import (
+    control,
+    obstacles,
+    pages,
+    participant,
+    replay,
+    stream,
+    study,
+    trials,
+)
 from haptwin.server.routes import layout as layout_routes
 from haptwin.server.routes import view as view_routes
 from haptwin.server.routes.errors import install_error_handlers
@@ -65,7 +74,12 @@ def create_app(
         console.refresh_view()
     app = FastAPI(title="haptwin console", version="0.1.0", description=__doc__)
     app.state.console = console
-    app.add_middleware(ConsoleGuard, check=console.check, view_check=console.check_view)
+    app.add_middleware(
+        ConsoleGuard,
+        check=console.check,
+        view_check=console.check_view,
+        participant_check=console.check_participant,
+    )
 
     install_error_handlers(app)
     for router in (
@@ -78,6 +92,7 @@ def create_app(
         replay.router,
         stream.router,
         view_routes.router,
+        participant.router,
         pages.router,
     ):
         app.include_router(router)

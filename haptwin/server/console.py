@@ -20,7 +20,9 @@ from haptwin.runtime.supervisor_base import Supervisor
 from haptwin.server import obstacle_store
 from haptwin.server import schemas as s
 from haptwin.server.auth import token_matches
+from haptwin.server.camera_render import LinkDraw
 from haptwin.server.page_visibility import PageVisibility
+from haptwin.server.participant_camera import ParticipantCamera, participant_key_matches
 from haptwin.server.scene_view import SceneView, view_key_matches
 from haptwin.server.state_view import row_state
 from haptwin.server.stream_hub import StreamHub
@@ -90,6 +92,26 @@ class Console:
         self._study_trials: dict[int, dict] = {}
         self.layout = layout
         self.fixture_distance = supervisor.config.coupling.fixture.distance
+        lab = getattr(supervisor, "lab", None)
+        #: A lab camera's MJPEG address for the participant screen (a real slave's).
+        self.camera_url = None if lab is None else lab.camera_url
+        real_slave = lab is not None and not lab.slave.simulated
+        #: The participant screen's camera (``/participant``), started on its first frame:
+        #: a simulated slave's is rendered; a real slave's workspace has the lab's camera.
+        self.camera = ParticipantCamera(
+            lambda: supervisor.ring.name,
+            supervisor.config.sim,
+            # a lab's master ring holds the slave as its records reached the master
+            delayed_rows=lab is not None,
+            link=self._camera_link,
+            layout=self.current_layout,
+            unavailable=(
+                "a real slave's workspace is shown by a camera at its table: name its MJPEG "
+                "address in the lab file ([camera] url)"
+                if real_slave and self.camera_url is None
+                else ""
+            ),
+        )
         self.refresh_view()
 
     def stream_frame(self) -> dict:
@@ -212,16 +234,29 @@ class Console:
                 logging.getLogger(__name__).warning("saved obstacle %s left out: %s", o.name, exc)
 
     def refresh_view(self) -> None:
-        """Show the current obstacles and fixture reach in the 3D view; save them."""
+        """Show the current obstacles and fixture reach in the 3D view and on the
+        participant's screen; save them."""
         if self.obstacle_file is not None:
             obstacle_store.save(self.obstacle_file, list(self.obstacles.values()))
-        if self.view is None:
-            return
+        if self.camera.running:
+            self.camera.set_layout(self.current_layout())
+        if self.view is not None:
+            self.view.set_layout(self.current_layout(), self.fixture_distance)
+
+    def current_layout(self) -> TaskLayout:
+        """The task's layout with the console's obstacles."""
         obstacles = tuple(
             ObstacleConfig(o.name, (o.x, o.y), o.radius, o.height) for o in self.obstacles.values()
         )
-        self.view.set_layout(
-            dataclasses.replace(self.layout, obstacles=obstacles), self.fixture_distance
+        return dataclasses.replace(self.layout, obstacles=obstacles)
+
+    def _camera_link(self) -> LinkDraw | None:
+        """The link the participant's frames pass through (the simulated link's setting)."""
+        settings = self.supervisor.link_settings()
+        if settings is None:
+            return None
+        return LinkDraw(
+            settings["delay_ms"] / 1e3, settings["jitter_ms"] / 1e3, float(settings["loss"])
         )
 
     def close(self) -> None:
@@ -237,6 +272,7 @@ class Console:
         if self.view is not None:
             self.view.close()
             self.view = None
+        self.camera.close()
 
     def storage(self) -> dict:
         """``{"ok", "error"}``: whether trial logs and the study database are written
@@ -270,6 +306,10 @@ class Console:
     def check(self, given: str | None) -> bool:
         """Whether ``given`` is the access token (a malformed value is simply not)."""
         return token_matches(given, self.token)
+
+    def check_participant(self, given: str | None) -> bool:
+        """Whether ``given`` is the participant screen's key (``participant_key``)."""
+        return participant_key_matches(given, self.token)
 
     def check_view(self, given: str | None) -> bool:
         """Whether ``given`` is the 3D view's key (``scene_view.view_key``)."""

@@ -14,6 +14,8 @@ A pure ASGI middleware, so its answers come before FastAPI reads or parses a bod
   that presents the cookie without any ``Origin`` (browsers always send one); the token
   is checked as for ``/api``, except that ``/view`` also admits the view key
   (``?key=``, ``view_check``);
+- the participant screen's key (``participant_check``) admits the camera's frames
+  (``PARTICIPANT_PATHS``, GET) and nothing else: any other ``/api`` route is a 403 to it;
 - every response forbids framing by another origin (``frame-ancestors 'self'``), so a
   page on another port cannot overlay the console's buttons (clickjacking); a route
   that sets its own ``Content-Security-Policy`` (the 3D view's page, framed from the
@@ -37,6 +39,8 @@ MAX_BODY = 1 << 20
 WRITES = frozenset({"POST", "PUT", "PATCH", "DELETE"})
 _PROTECTED = ("/api/", "/reports/", "/replay/")
 _VIEW_SOCKETS = frozenset({"/view", "/view/"})
+#: What the participant screen's key admits (``?key=`` or a bearer): its frames, read only.
+PARTICIPANT_PATHS = frozenset({"/api/participant/frame.jpg"})
 _NO_FOREIGN_FRAMES = [
     (b"content-security-policy", b"frame-ancestors 'self'"),
     (b"x-frame-options", b"SAMEORIGIN"),
@@ -71,10 +75,12 @@ class ConsoleGuard:
         app: ASGIApp,
         check: Callable[[str | None], bool],
         view_check: Callable[[str | None], bool] | None = None,
+        participant_check: Callable[[str | None], bool] | None = None,
     ) -> None:
         self.app = app
         self.check = check
         self.view_check = view_check
+        self.participant_check = participant_check
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] == "http":
@@ -100,7 +106,14 @@ class ConsoleGuard:
         if protected(scope["path"]):
             token, kind = presented(conn)
             if not self.check(token):
-                return await _refuse(scope, receive, send, 401, "missing or wrong access token")
+                key = token or conn.query_params.get("key")
+                if self.participant_check is None or not self.participant_check(key):
+                    return await _refuse(scope, receive, send, 401, "missing or wrong access token")
+                if write or scope["path"] not in PARTICIPANT_PATHS:
+                    return await _refuse(
+                        scope, receive, send, 403,
+                        "the participant screen's key can see the slave's camera, not command",
+                    )  # fmt: skip
             if write and kind == "cookie" and conn.headers.get(CLIENT_HEADER) != CLIENT_VALUE:
                 return await _refuse(
                     scope, receive, send, 403, "the page's requests carry X-Haptwin-Client"

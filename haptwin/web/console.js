@@ -433,6 +433,21 @@ async function pollHealth() {
 }
 setInterval(pollHealth, HEALTH_MS);
 
+// -- the participant screen: its address (with its key) and how its camera does ------------
+async function pollParticipant() {
+  try {
+    const p = await api("GET", "/participant", undefined, { quiet: true });
+    $("participant_link").href = p.url;
+    let text = "not watched";
+    if (p.error) text = `no camera: ${p.error}`;
+    else if (p.source === "lab camera") text = "the lab's camera (its own frame rate and latency)";
+    else if (p.watched && p.latency_ms != null) text = `${p.fps.toFixed(0)} fps · latency ${p.latency_ms.toFixed(0)} ms (link delay ${p.delay_ms.toFixed(0)} ms)`;
+    $("participant_status").textContent = text;
+  } catch (err) { /* the health poll shows an unreachable console */ }
+}
+pollParticipant();
+setInterval(pollParticipant, 2000);
+
 // -- the 3D view ---------------------------------------------------------------------------
 // viser's client, framed from the partner loopback name (127.0.0.1 <-> localhost): another
 // site, so Chromium runs it in its own process and the software-rendered scene cannot

@@ -50,6 +50,7 @@ ROUTES = [
     ("post", "/api/confirm/approach", None),
     ("put", "/api/autopilot", {"on": False}),
     ("put", "/api/hand", {"x": 0.5, "y": -0.3, "z": 0.0}),
+    ("get", "/api/participant", None),
 ]
 
 
@@ -62,6 +63,33 @@ def test_every_route_needs_the_token(client, method, path, body):
         path, headers=wrong, **({"json": body} if body is not None else {})
     )
     assert response.status_code == 401
+
+
+@pytest.mark.parametrize("method, path, body", ROUTES, ids=[f"{m} {p}" for m, p, _ in ROUTES])
+def test_the_participant_screen_s_key_is_refused_by_every_other_route(client, method, path, body):
+    """The participant's key can see the slave's camera, not command: 403, nothing done."""
+    from haptwin.server.participant_camera import participant_key
+
+    key = participant_key(TOKEN)
+    json_body = {"json": body} if body is not None else {}
+    for how in ({"headers": {"Authorization": f"Bearer {key}"}}, {"params": {"key": key}}):
+        response = getattr(client, method)(path, **how, **json_body)
+        assert response.status_code == 403, (how, response.text)
+        assert "not command" in response.json()["detail"]
+    if path == "/api/estop":
+        assert not client.get("/api/health", headers=AUTH).json()["latched"]  # not pressed
+
+
+def test_the_participant_screen_s_address_carries_its_key_and_admits_only_it(client):
+    from haptwin.server.participant_camera import participant_key
+
+    status = client.get("/api/participant", headers=AUTH).json()
+    assert status["url"] == f"/participant?key={participant_key(TOKEN)}"
+    assert status["watched"] is False and status["fps"] == 0.0  # nobody watches: no drawing
+    assert client.get(status["url"]).status_code == 200
+    assert client.get("/participant?key=not-the-key").status_code == 401
+    assert client.get("/api/participant/frame.jpg?key=not-the-key").status_code == 401
+    assert client.get("/api/participant/frame.jpg?after=-1", headers=AUTH).status_code == 422
 
 
 def test_state_and_health(client):

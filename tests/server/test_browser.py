@@ -5,6 +5,7 @@ Screenshots go to ``test-output/browser/``.
 """
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -699,6 +700,61 @@ def test_the_study_page_shows_a_trial_live_and_aborts_it(bare, console):
 
 # -- the console with its 3D view open: last, since software WebGL keeps a 2-core machine
 # busy for as long as the page is open, and the tests above need a quiet control loop.
+
+
+def _camera_pixels(page):
+    import io
+
+    from PIL import Image
+
+    png = page.locator("#camera").screenshot(timeout=60_000)
+    return np.asarray(Image.open(io.BytesIO(png)).convert("L"), dtype=float)
+
+
+def test_the_participant_screen_shows_the_slave_s_camera_and_follows_the_slave(console, browser):
+    """``/participant``: the slave's workspace from a fixed camera (MuJoCo's offscreen
+    renderer), with its key only; the console says its frame rate and latency."""
+    status = _api(console, "GET", "/participant")
+    context = browser.new_context(viewport={"width": 800, "height": 600})
+    page = context.new_page()
+    page.set_default_timeout(120_000)
+    x = None
+    try:
+        page.goto(f"{console}{status['url']}", wait_until="domcontentloaded")
+
+        def started() -> bool:  # the page's first request starts the camera
+            camera = _api(console, "GET", "/participant")
+            return bool(camera["backend"] or camera["error"])
+
+        assert _wait_for(started, 120)
+        error = _api(console, "GET", "/participant")["error"]
+        if error and not os.environ.get("HAPTWIN_REQUIRE_BROWSER"):
+            pytest.skip(f"{error}; CI installs them (HAPTWIN_REQUIRE_BROWSER=1 requires them)")
+        assert not error, error
+        page.wait_for_function("window.participantFrames >= 3", timeout=120_000)
+        before = _camera_pixels(page)
+        assert before.std() > 10, before.std()  # a picture, not a blank
+        _api(console, "PUT", "/autopilot", {"on": False})
+        _api(console, "POST", "/reset")
+        assert _wait_for(lambda: _api(console, "GET", "/state")["phase"]["slave"] == "coupled", 60)
+        x = _api(console, "GET", "/state")["master"]["x"]
+        _api(console, "PUT", "/hand", {"x": x[0], "y": x[1], "z": x[2] + 0.12})
+        assert _wait_for(lambda: _api(console, "GET", "/state")["slave"]["x"][2] > x[2] + 0.06, 30)
+        shown = page.evaluate("window.participantFrames")
+        page.wait_for_function(f"window.participantFrames >= {shown + 3}")
+        after = _camera_pixels(page)
+        moved = int((np.abs(after - before) > 40).sum())
+        page.screenshot(path=str(OUT / "participant_screen.png"))
+        assert moved > 500, moved  # the slave rose in the picture
+        watched = _api(console, "GET", "/participant")
+        assert watched["watched"] and watched["fps"] > 2, watched
+        assert watched["latency_ms"] >= watched["delay_ms"] >= 0.0
+        # the page without its key shows nothing
+        assert page.goto(f"{console}/participant").status == 401
+    finally:
+        if x is not None:
+            _api(console, "PUT", "/hand", {"x": x[0], "y": x[1], "z": x[2]})
+        context.close()
 
 
 def test_the_page_opens_with_the_token_and_streams(page):
