@@ -56,6 +56,7 @@ class Job:
     sim: SimConfig = dataclasses.field(default_factory=SimConfig)
     coupling: CouplingConfig = dataclasses.field(default_factory=CouplingConfig)
     spread: Spread = dataclasses.field(default_factory=Spread)
+    visibility: str = "direct"
 
 
 def participant_seed(study_seed: int, k: int) -> int:
@@ -85,6 +86,7 @@ def run_job(job: Job) -> dict[str, Any]:
         trial_id=job.trial_id,  # the database's id, in every telemetry row
         session_trial=job.session_trial,
         spread=job.spread,
+        visibility=job.visibility,
     )
     outcome, record = run_trial(spec)
     columns = record.columns()
@@ -98,6 +100,7 @@ def run_job(job: Job) -> dict[str, Any]:
         "condition": job.condition,
         "repetition": job.repetition,
         "direction": job.direction,
+        "visibility": job.visibility,
         "config": to_jsonable({"spec": spec, "coupling_run": outcome.coupling}),
         "outcome": to_jsonable(
             {"completed": outcome.completed, "reason": outcome.reason, "measures": measures}
@@ -129,12 +132,15 @@ def run_simulated_study(
     backend: str = "local",
     address: str | None = None,
     spread: Spread | None = None,
+    screen: tuple[str, ...] = (),
 ) -> dict[str, Any]:
     """Create, run and analyse a simulated study in ``out``; returns the analysis. Every
     trial runs the layout and coupling of ``settings`` (its condition from the design),
     on ``backend`` (``study.backends``: ``jobs`` local processes, or Ray, on the cluster
     at ``address`` if given), with simulated people of ``spread`` (default: the cited
-    one)."""
+    one); the trials of the conditions in ``screen`` are watched on the participant
+    screen (``sim.screen_view``), the others directly."""
+    screen = tuple(Condition.parse(c).value for c in screen)
     spread = spread or Spread()
     settings = settings or Settings()
     if participants < 2:
@@ -176,6 +182,7 @@ def run_simulated_study(
                     sim,
                     settings.coupling,
                     spread,
+                    "screen" if t["condition"] in screen else "direct",
                 )
             )
     started = time.monotonic()
@@ -293,6 +300,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="population file of a pilot study (haptwin calibrate): the simulated people "
         "spread as its completion time does (between people, trial to trial)",
     )
+    p.add_argument(
+        "--screen",
+        default="",
+        metavar="CONDITIONS",
+        help="conditions (comma-separated: none,position,torque) whose trials the "
+        "participant watches on the participant screen instead of directly (the "
+        "study's visibility per condition)",
+    )
     add_run_arguments(p, os.cpu_count() or 1, "parallel trials")
     p.set_defaults(func=main)
 
@@ -345,6 +360,7 @@ def main(args: argparse.Namespace) -> int:
         backend=args.backend,
         address=args.address,
         spread=spread,
+        screen=tuple(c.strip() for c in args.screen.split(",") if c.strip()),
     )
     summary = json_summary(result)
     if args.json:

@@ -17,6 +17,7 @@ from haptwin.control.config import Condition
 from haptwin.runtime.config_file import Settings, add_config_option, load_settings
 from haptwin.serialize import to_jsonable
 from haptwin.sim.headless_trial import TrialOutcome, TrialSpec, run_trial
+from haptwin.sim.screen_view import VISIBILITIES
 from haptwin.sim.sensor import SensorConfig
 from haptwin.study.measures import torque_error_split, trial_measures
 from haptwin.study.trial_log import write_log
@@ -34,6 +35,7 @@ def summary(spec: TrialSpec, outcome: TrialOutcome, measures: dict[str, Any], lo
             "sensor": spec.sim.sensor,
             "participant_seed": spec.participant_seed,
             "direction": spec.direction,
+            "visibility": spec.visibility,
             "completed": outcome.completed,
             "reason": outcome.reason,
             "completion_time_s": outcome.completion_time_s,
@@ -192,6 +194,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="forward: start hole → finish hole; back: the other way (default forward)",
     )
     add_link_options(p)
+    p.add_argument(
+        "--visibility",
+        choices=VISIBILITIES,
+        default="direct",
+        help="how the simulated operator sees the slave's side: directly, or on the "
+        "participant screen (15 Hz frames, shown 15 ms after they are taken)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=main)
 
@@ -217,6 +226,7 @@ def trial_spec(args: argparse.Namespace, settings: Settings) -> TrialSpec:
         link=link_from_args(args, seed),
         passivity=args.passivity,
         session_trial=args.session_trial,
+        visibility=args.visibility,
     )
 
 

@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from haptwin.control.ipc.layout import FIELDS, INDEX, SLICES
+from haptwin.sim.screen_view import CAMERA_FPS
 
 if TYPE_CHECKING:
     from haptwin.sim.world import SimConfig
@@ -52,7 +53,7 @@ class CameraSpec:
 
     width: int = 480
     height: int = 360
-    fps: float = 15.0
+    fps: float = CAMERA_FPS
     quality: int = 80
     distance: float = 1.4
     azimuth: float = 180.0

@@ -20,6 +20,7 @@ from haptwin.control.link.passivity import PassivityMode
 from haptwin.errors import ConfigError
 from haptwin.sim.operator import Status
 from haptwin.sim.participant import Spread
+from haptwin.sim.screen_view import check_visibility
 from haptwin.sim.session import SimSession
 from haptwin.sim.trial_record import TrialRecord
 from haptwin.sim.world import SimConfig, arm_errors_digest
@@ -47,6 +48,8 @@ class TrialSpec:
         session_trial: the participant's n-th trial of the session (practice:
             ``Participant.practice``); 1: the first.
         spread: how the simulated population spreads (``sim.participant.Spread``).
+        visibility: ``"direct"`` (the operator looks at the slave's side) or
+            ``"screen"`` (watches the participant screen: ``sim.screen_view``).
     """
 
     condition: Condition = Condition.TORQUE
@@ -62,9 +65,11 @@ class TrialSpec:
     passivity: str = "off"
     session_trial: int = 1
     spread: Spread = field(default_factory=Spread)
+    visibility: str = "direct"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "condition", Condition.parse(self.condition))
+        check_visibility(self.visibility)
         object.__setattr__(self, "passivity", PassivityMode.parse(self.passivity).value)
         object.__setattr__(self, "direction", Direction.parse(self.direction))
         if (
@@ -142,6 +147,7 @@ def run_trial(spec: TrialSpec) -> tuple[TrialOutcome, TrialRecord]:
         passivity=spec.passivity,
         session_trial=spec.session_trial,
         spread=spec.spread,
+        visibility=spec.visibility,
     )
     world, operator, geometry = session.world, session.operator, session.geometry
     session.arm_trial(spec.max_time, trial_id=spec.trial_id)

@@ -49,6 +49,7 @@ from haptwin.control.link.lockstep import ArmPair
 from haptwin.control.link.passivity import PassivityMode, check_torque_delay
 from haptwin.sim.operator_hands import Hands, OperatorHands, build_hands
 from haptwin.sim.participant import Spread
+from haptwin.sim.screen_view import ScreenView, check_visibility
 from haptwin.sim.world import SimConfig, TwinWorld
 from haptwin.task.layout import TaskLayout
 from haptwin.task.layout_edit import edited_layout
@@ -194,6 +195,7 @@ class SimSession:
         spread: Spread | None = None,
         autoconfirm: bool = True,
         startup: StartupConfig | None = None,
+        visibility: str = "direct",
     ) -> None:
         coupling = coupling or CouplingConfig()
         # torque coupling over a slow link needs passivity: refused here, before anything
@@ -221,6 +223,9 @@ class SimSession:
         self.trial = Trial(TaskGeometry(self.layout))
         self.hands: OperatorHands | None = None  # from the first _install on
         self._seen_view: TaskView | None = None  # the slave's task as the person saw it
+        #: ``"screen"``: the person watches the participant screen (``sim.screen_view``).
+        self.visibility = check_visibility(visibility)
+        self._screen = ScreenView(self.world.timestep) if visibility == "screen" else None
         self._build(participant_seed, autopilot, self.coupling)
         self.last_states = (self.world.master.read(), self.world.slave.read())
         self.last_view = self.world.task_view()
@@ -584,6 +589,8 @@ class SimSession:
         w.master.write(tau_m)
         w.slave.write(tau_s)
         seen = self._seen(view)
+        if self._screen is not None:  # on the participant screen: sampled, later
+            seen = self._screen.see(seen)
         # While coupled the hands push on the links they hold: a link-side torque sensor
         # feels them from the next step.
         tau_h, hand_force, hand_reference = hands.step(m, seen, coupled)

@@ -40,6 +40,8 @@ def study(tmp_path_factory):
             str(TRIALS),
             "--out",
             str(out),
+            "--screen",
+            "torque",  # the study's visibility: its torque trials watched on the screen
             "--json",
         ],
         capture_output=True,
@@ -95,6 +97,9 @@ def test_the_study_runs_on_one_lab_and_each_trial_counts_its_place_in_the_sessio
         spec = meta["config"]["spec"]
         # the lab's two robots (their e(q)) are the study's; each trial's sensor noise its own
         assert spec["sim"]["lab_seed"] == 3 and spec["session_trial"] == position + 1
+        # the visibility of each trial's condition, in its log
+        visibility = "screen" if meta["condition"] == "torque" else "direct"
+        assert spec["visibility"] == meta["visibility"] == visibility
     assert len({json.loads(r[1])["parquet"] for r in rows}) == len(rows)
     variance = summary["variance"]
     assert variance["participants"] == PEOPLE and variance["between_person_cv"] > 0
@@ -161,6 +166,7 @@ def test_analyze_reads_the_study_back(study, tmp_path):
     [
         (["study", "--simulated", "1"], "at least 2 participants"),
         (["study", "--simulated", "3", "--jobs", "0"], "jobs"),
+        (["study", "--simulated", "3", "--screen", "torque,telepathy"], "condition"),
         (["analyze", "/nonexistent/study"], "no study database"),
     ],
 )
