@@ -139,7 +139,7 @@ function showFaults(state) {
         + `missed deadlines ${state.loop.missed_ticks}. On a loaded machine this is the computer, not the arms.`);
     }
     if (errors.length) lines.push(`arm errors: ${errors.join(", ")}.`);
-    lines.push("The arms hold in the damped stop until you press reset.");
+    lines.push("The arms stay in the damped stop until you press reset: it slows them to rest and gives way to a push, but holds no pose; an arm whose gravity model is off can sink slowly, so keep clear of it.");
     $("stopped_detail").textContent = lines.join(" ");
   }
   if (live.estopPending && faults.includes("estop")) {
