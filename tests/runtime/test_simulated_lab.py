@@ -417,8 +417,7 @@ def test_a_lost_simulated_arm_s_process_starts_again_in_the_damped_stop_until_a_
     rows = slave.poll()
     assert len(rows) > 100 and field(rows[0], "tick") > last_tick  # its ring goes on
     assert all("stale_packet" in f for f in faults(lab).values()), faults(lab)
-    assert lab.send(cmd.Reset()).ok
-    assert wait_for(lambda: faults(lab) == {"master": [], "slave": []}, 5.0), faults(lab)
+    _reset_clears(lab, "stale_packet")
     with pytest.raises(StillRunning):
         lab.restart()
     # the master: an obstacle moved, then its process lost
@@ -434,5 +433,21 @@ def test_a_lost_simulated_arm_s_process_starts_again_in_the_damped_stop_until_a_
     assert centre.xy == pytest.approx((0.66, -0.02))
     assert lab.send(cmd.GetTrial()).ok  # the console reaches the new master
     assert all("stale_packet" in f for f in faults(lab).values()), faults(lab)
+    _reset_clears(lab, "stale_packet")
+
+
+def _reset_clears(lab, fault: str) -> None:
+    """The console's reset clears ``fault`` on both arms, and they align again. In the
+    damped stop nobody holds the master and its links' gravity error lets it sink (the
+    e-stop test above): the slave's path check may then refuse the walk into the start
+    hole's block, as a real lab's would, and latch ``startup`` until the experimenter
+    guides the master up."""
     assert lab.send(cmd.Reset()).ok
-    assert wait_for(lambda: faults(lab) == {"master": [], "slave": []}, 5.0), faults(lab)
+    assert wait_for(lambda: all(fault not in f for f in faults(lab).values()), 5.0), faults(lab)
+    assert wait_for(
+        lambda: (
+            set(phases(lab).values()) == {"coupled"}
+            or "align walk" in lab.status()["arms"]["slave"]["reason"]
+        ),
+        20.0,
+    ), lab.status()["arms"]
