@@ -113,7 +113,9 @@ def start(client, person) -> dict:
 def wait_running(client, trial: dict) -> None:
     """The database says running once the control process does, within the bound."""
     assert trial["status"] == "armed" and control(client)["state"] == "armed"
-    poll(lambda: telemetry_state(client) != "armed", "the clock starts")
+    # The command's reply can come before the row of its tick: the newest row may still
+    # say idle. The clock has started once a row says neither.
+    poll(lambda: telemetry_state(client) not in ("idle", "armed"), "the clock starts")
     started = control(client)["started_at"]
     poll(lambda: study_trial(client, trial["id"])["status"] != "armed", "running in the db")
     seen = sim_time(client)
