@@ -70,7 +70,7 @@ def test_torque_held_past_the_controller_shows_as_negative_observed_energy():
 
 def test_modes_parse_and_an_unknown_one_is_refused():
     assert make_port("off", 0.001) is None
-    assert isinstance(make_port(PassivityMode.TDPA, 0.001), TdpaPort)
+    assert isinstance(make_port(PassivityMode.TDPA, 0.001, master=True), TdpaPort)
     assert isinstance(make_port("two-layer", 0.001), TankPort)
     with pytest.raises(ConfigError):
         make_port("wave", 0.001)

@@ -114,3 +114,27 @@ def test_over_a_200_ms_link_torque_coupling_needs_passivity_and_the_tanks_comple
     for side in "ms":
         lowest = min(float(np.min(columns[f"energy_obs_{side}_{j}"])) for j in range(7))
         assert lowest >= 0.0, (side, lowest)
+
+
+@pytest.mark.slow
+def test_torque_coupling_over_the_tdpa_completes_the_task_at_100_ms_with_jitter_and_loss():
+    """Over the TDPA (the master's port at its command, the slave's on its reference,
+    their exchange counted through k_τ) the headless task under joint torque coupling
+    completes over 100 ms one way, 20 ms jitter and 5 % loss, and neither port's observed
+    energy falls below −0.01 J."""
+    from haptwin.sim.headless_trial import TrialSpec, run_trial
+
+    spec = TrialSpec(
+        condition="torque",
+        seed=3,
+        participant_seed=3,
+        max_time=60.0,
+        link=LinkConfig(delay_s=0.1, jitter_s=0.02, loss=0.05, seed=3),
+        passivity="tdpa",
+    )
+    outcome, record = run_trial(spec)
+    assert outcome.completed, outcome.reason
+    columns = record.columns()
+    for side in "ms":
+        lowest = min(float(np.min(columns[f"energy_obs_{side}_{j}"])) for j in range(7))
+        assert lowest >= -0.01, (side, lowest)

@@ -13,6 +13,7 @@ from haptwin.control.arm.safety import Fault, SafetyStage
 from haptwin.control.config import CouplingConfig
 from haptwin.control.laws.joint_pd import slave_tracking_torque
 from haptwin.control.laws.slave_saturation import SlaveReference
+from haptwin.control.laws.squash import squash
 from haptwin.control.link.packets import MasterPacket, SlavePacket
 from haptwin.control.link.passivity import EnergyPort
 from haptwin.control.model import ArmModel
@@ -49,6 +50,7 @@ class SlaveSide:
         self.dt = dt
         self._kp = np.asarray(config.slave.kp, dtype=float)
         self._kd = np.asarray(config.slave.kd, dtype=float)
+        self._theta = config.torque.squash_threshold
         self.safety = SafetyStage(config.safety, dt)
         #: energy accounting between the PD and the safety stage (``set_port``)
         self.port: EnergyPort | None = None
@@ -56,8 +58,12 @@ class SlaveSide:
         self.reference = SlaveReference(config.saturation, dt)
 
     def start(self) -> None:
-        """Coupling engages (anew): the reference starts from the next packet."""
+        """Coupling engages (anew): the reference starts from the next packet, with no
+        drift left from a passivity port's cuts (``TdpaReferencePort``)."""
         self.reference.reset()
+        drift = getattr(self.port, "drift", None)
+        if drift is not None:
+            drift[:] = 0.0
 
     def set_port(self, port: EnergyPort | None) -> None:
         """Run ``port``'s passivity accounting on every command (``None``: none)."""
@@ -86,6 +92,10 @@ class SlaveSide:
             q_ref, dq_ref = self.reference.step(
                 q, packet.q, packet.dq, packet.time, tau_ext, self.model.jacobian(q)
             )
+            if self.port is not None and hasattr(self.port, "reference"):
+                # the slave's torque on the world, as the coupling passes it on (eq. 6)
+                push = squash(tau_ext, self._theta)
+                q_ref, dq_ref = self.port.reference(q_ref, dq_ref, push, packet.energy)
             pd = slave_tracking_torque(q, state.dq, q_ref, dq_ref, self._kp, self._kd)
             age = now - packet.time
         command = pd

@@ -1,12 +1,12 @@
 """Time-domain passivity per joint over a delayed link (TDPA / TDPN).
 
 The network between the two arms is everything that computes torques from the link: the
-communication channel, the slave's PD (§IV-A), the master's real channel (eq. 3 for joint
-angle coupling, eqs. 4–6 for joint torque coupling) and the virtual fixtures (eq. 1),
-since they all reach the master's arm through one command. It meets the physical world at
-two ports per joint, one on each arm, where the power it delivers is ``τ q̇``.
+communication channel, the master's real channel (eq. 3 for joint angle coupling, eqs.
+4–6 for joint torque coupling) and the virtual fixtures (eq. 1), since they all reach
+the master's arm through one command, and the slave's reference. It meets the physical
+world at two ports per joint, one on each arm (below, "Which ports").
 
-Each side runs one ``TdpaPort`` (Ryu, Kwon & Hannaford 2004, "Stable teleoperation with
+The master runs a ``TdpaPort`` (Ryu, Kwon & Hannaford 2004, "Stable teleoperation with
 time-domain passivity control", IEEE T-RA 20(2); its delayed form, Ryu, Artigas &
 Preusche 2010, "A passive bilateral control scheme for a teleoperator with time-varying
 communication delay", Mechatronics 20; and the time-delay power network of Artigas,
@@ -39,33 +39,42 @@ scales τ₁ on that joint by a/p₁ ∈ [0, 1): it never adds torque. The energ
 command the safety stage let through (``account``), so a rate limit or a stop that held
 more torque than the controller asked for shows up as a negative W, paid back next ticks.
 
-The observer counts the energy between the arms one to one. Joint torque coupling scales
-the power between the ports by k_τ (eqs. 4–6: a joule at the slave's port is k_τ J at the
-master's), and the two-layer tanks count their exchange through it
-(``passivity_tank``, power scaling). Counted so here too (the slave's observer given
-E_in,m / k_τ), the TDPA still did not complete the headless task under joint torque
-coupling (0 of 5 at 100 ms, 20 ms jitter, 5 % loss, as unscaled), and the slave's port
-fell to −0.023 J (−0.004 J unscaled): the larger budget lets the slave hold more torque
-past the rate limit's reserve. So it stays unscaled.
+Which ports. The master's port is where the network meets the operator's hand, and
+``TdpaPort`` above runs there. The slave's is where the network meets the world: its
+reference, not its PD (``passivity_reference.TdpaReferencePort``, the position-force
+form of delayed TDPA), since the slave's motors follow the reference on their own power
+and what they spend on friction and on the gravity model's errors never reaches the
+world. (Counted at the slave's PD instead, the slave could spend only what the master
+rendered; under joint torque coupling it did not follow in free motion and completed
+0 of 5 headless trials, even at zero delay.)
 
-What it costs: the slave's PD may only spend what the master's arm put in. The operator
-puts in less than the slave spends (k_τ < 1, friction, the gravity model's errors), and
-the slave lags; in the headless task (``bench/delay_sweep.py``) it
-does not complete at zero delay, nor at 100 ms, while a shove on the held master comes to
-rest where the same coupling over 100 ms oscillates without it
-(``tests/sim/test_passivity_in_sim.py``). The two-layer tanks supply the slave from the
-operator on demand instead (``passivity_tank``), and complete the task under joint
-torque coupling at 100 ms with jitter and loss.
+Power scaling. Joint torque coupling scales the power between the ports by k_τ (eqs. 4–6:
+a joule at the slave's port is k_τ J at the master's), so the master counts its exchange
+through k_τ (``set_power_scale``, as the two-layer tanks do, ``passivity_tank``): it
+sends its input energy over k_τ and books the slave's times k_τ.
+
+Initial allowance. Each observer starts at W(0) = E₀ (``TDPA_ALLOWANCE_J``, the tanks'
+initial level): the network may give out at most E₀ more than it was given, which is
+passivity with a bounded initial storage (Willems, "Dissipative dynamical systems",
+Arch. Rational Mech. Anal. 45, 1972). Without it, every push on the world waits a round
+trip for the operator's energy, and the slave's reference drifts behind the master's
+while it waits: at 100 ms, 20 ms jitter and 5 % loss 2 of 5 headless trials completed
+with 0.1 J and 5 of 5 with 0.3 J (``bench/delay_sweep.py``).
+
+What it costs: nothing while the network stays within what it was given; the slave's
+reference lags (drifts) while it does not, and is given back when it may.
 """
 
 from __future__ import annotations
 
 import enum
+import math
 from typing import Protocol
 
 import numpy as np
 
-from haptwin.control.link.passivity_tank import TankPort
+from haptwin.control.link.passivity_reference import TdpaReferencePort
+from haptwin.control.link.passivity_tank import TankPort, power_scale
 from haptwin.errors import ConfigError, StateConflict, one_of
 
 
@@ -122,26 +131,36 @@ class TdpaPort:
             reserve; ``inf`` keeps none.
     """
 
-    def __init__(self, dt: float, rate_max: float = float("inf")) -> None:
+    def __init__(self, dt: float, rate_max: float = float("inf"), allowance: float = 0.0) -> None:
         if not (isinstance(dt, float) and 0.0 < dt <= 0.1):
             raise ConfigError("passivity.dt", f"must be in (0, 0.1] s, got {dt!r}")
         if not rate_max > 0:
             raise ConfigError("passivity.rate_max", f"must be > 0, got {rate_max!r}")
+        if not (math.isfinite(allowance) and allowance >= 0):
+            raise ConfigError("passivity.allowance", f"must be >= 0 J, got {allowance!r}")
         self.dt = dt
+        self.allowance = float(allowance)
         self._half_over_rate = 0.5 / rate_max
         self._last = np.zeros(7)
         self.e_in = np.zeros(7)
         self.e_out = np.zeros(7)
         self.peer_in = np.zeros(7)
         self._dissipated = np.zeros(7)
+        #: κ: a joule at this port is 1/κ J at the peer's (``set_power_scale``).
+        self._scale = np.ones(7)
+
+    def set_power_scale(self, scale: np.ndarray | float) -> None:
+        """Count the energy exchanged with the peer through the coupling's power scale κ
+        [-], (7,): what this port sends is 1/κ at the peer's, what it receives κ here."""
+        self._scale = power_scale(scale)
 
     @property
     def outgoing(self) -> np.ndarray:
-        return self.e_in.copy()
+        return self.e_in / self._scale
 
     @property
     def observed(self) -> np.ndarray:
-        return self.peer_in - self.e_out
+        return self.allowance + self.peer_in * self._scale - self.e_out
 
     @property
     def dissipated(self) -> np.ndarray:
@@ -162,7 +181,8 @@ class TdpaPort:
         dq = np.asarray(dq, dtype=float)
         p1 = tau * dq
         reserve = self._half_over_rate * self._last * self._last * np.abs(dq)
-        allowed = np.maximum(0.0, self.peer_in - self.e_out - reserve) / self.dt
+        owed = self.allowance + self.peer_in * self._scale - self.e_out
+        allowed = np.maximum(0.0, owed - reserve) / self.dt
         over = p1 > allowed
         if not over.any():
             return tau
@@ -192,6 +212,10 @@ MASTER_HARVEST_DAMPING = 10.0
 #: over 100 ms the arms' RMS velocity 2 s later is 0.0042 rad/s at 0.1 J, 0.0084 at 0.3 J
 #: and 0.0114 at 0.5 J (``tests/sim/test_passivity_in_sim.py``).
 TANK_LEVEL_J = 0.3
+
+
+#: E₀ [J]: each TDPA port's initial allowance (its observer starts at W(0) = E₀).
+TDPA_ALLOWANCE_J = TANK_LEVEL_J
 
 
 #: One-way delay [s] above which joint torque coupling runs only with a passivity mode on.
@@ -234,7 +258,9 @@ def make_port(
     harvests energy from the operator)."""
     mode = PassivityMode.parse(mode)
     if mode is PassivityMode.TDPA:
-        return TdpaPort(dt, rate_max)
+        if master:
+            return TdpaPort(dt, rate_max, allowance=TDPA_ALLOWANCE_J)
+        return TdpaReferencePort(dt, allowance=TDPA_ALLOWANCE_J)
     if mode is PassivityMode.TWO_LAYER:
         harvest = MASTER_HARVEST_DAMPING if master else 0.0
         return TankPort(dt, rate_max, initial=TANK_LEVEL_J, harvest_damping=harvest)
