@@ -1,8 +1,9 @@
-"""Pinocchio model of one Panda arm: 7 DoF, fingers locked, optional payload.
+"""Pinocchio model of one arm: a Panda (7 DoF, fingers locked, optional payload) or
+another 7-joint arm of ``control.urdf`` (the xArm7, a slave of other kinematics).
 
 Built from example-robot-data's URDF (``control.urdf``); nothing kinematic is copied by
-hand. All quantities are expressed in the arm's base frame (``panda_link0``), which is
-where a Franka reports ``O_T_EE``.
+hand. All quantities are expressed in the arm's base frame (``panda_link0`` on a Panda,
+which is where a Franka reports ``O_T_EE``).
 """
 
 from __future__ import annotations
@@ -11,21 +12,24 @@ import numpy as np
 import pinocchio as pin
 
 from haptwin.control.payload import Payload
-from haptwin.control.urdf import ARM_JOINTS, FINGER_JOINTS, FLANGE_JOINT, TCP_FRAME, panda_urdf_path
+from haptwin.control.urdf import PANDA, RobotDescription
 from haptwin.errors import ConfigError
 
 EE_FRAME = "ee"
 
 
-def _finger_reference(full: pin.Model, finger_opening: float) -> np.ndarray:
+def _finger_reference(
+    full: pin.Model, locked: tuple[str, ...], finger_opening: float
+) -> np.ndarray:
     q_ref = pin.neutral(full)
-    for name in FINGER_JOINTS:
+    for name in locked:
         q_ref[full.joints[full.getJointId(name)].idx_q] = finger_opening
     return q_ref
 
 
 class ArmModel:
-    """Rigid-body model of a 7-DoF Panda with its hand, as the control loop sees it.
+    """Rigid-body model of a 7-DoF arm with its tool, as the control loop sees it: a Panda
+    with its hand unless ``robot`` names another.
 
     Args:
         payload: body fixed to the hand (the peg), or ``None``.
@@ -34,6 +38,7 @@ class ArmModel:
             angles give equal end-effector poses.
         finger_opening: position [m] at which each finger joint is locked (0 to 0.04).
         armature: reflected rotor inertia of each joint [kg·m²], added to M(q).
+        robot: the arm's description (``control.urdf``): ``PANDA`` or ``XARM7``.
     """
 
     dof = 7
@@ -44,18 +49,23 @@ class ArmModel:
         tool_offset: float = 0.0,
         finger_opening: float = 0.0,
         armature: float = 0.0,
+        robot: RobotDescription = PANDA,
     ) -> None:
         if not 0.0 <= finger_opening <= 0.04:
             raise ConfigError("finger_opening", f"must lie in [0, 0.04] m, got {finger_opening}")
         if not np.isfinite(tool_offset):
             raise ConfigError("tool_offset", f"must be finite, got {tool_offset}")
-        full = pin.buildModelFromUrdf(str(panda_urdf_path()))
-        locked = [full.getJointId(name) for name in FINGER_JOINTS]
-        model = pin.buildReducedModel(full, locked, _finger_reference(full, finger_opening))
-        if [model.names[i] for i in range(1, model.njoints)] != list(ARM_JOINTS):
+        if robot.dof != self.dof:
+            raise ConfigError("robot", f"{robot.name} has {robot.dof} joints; haptwin needs 7")
+        full = pin.buildModelFromUrdf(str(robot.path()))
+        locked = [full.getJointId(name) for name in robot.locked_joints]
+        reference = _finger_reference(full, robot.locked_joints, finger_opening)
+        model = pin.buildReducedModel(full, locked, reference)
+        if [model.names[i] for i in range(1, model.njoints)] != list(robot.arm_joints):
             raise ConfigError("urdf", f"unexpected joints {list(model.names)}")
 
-        tcp_id = model.getFrameId(TCP_FRAME)
+        self.robot = robot
+        tcp_id = model.getFrameId(robot.tcp_frame)
         tcp = model.frames[tcp_id]
         ee_placement = tcp.placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, tool_offset]))
         self.ee_frame_id = model.addFrame(
@@ -63,7 +73,7 @@ class ArmModel:
         )
         self.payload = payload
         if payload is not None:
-            flange = model.getJointId(FLANGE_JOINT)
+            flange = model.getJointId(robot.flange_joint)
             if tcp.parentJoint != flange:
                 raise ConfigError("urdf", "the TCP frame does not ride on joint 7")
             inertia = pin.Inertia(payload.mass, np.asarray(payload.com), payload.inertia_matrix)

@@ -1,18 +1,21 @@
-"""Where the Panda description shipped by ``example-robot-data`` lives on disk.
+"""Where the robot descriptions shipped by ``example-robot-data`` live on disk.
 
-The robot is never hand-copied: pinocchio (``control.model``) and MuJoCo (``sim.scene``)
-both read this one URDF.
+The robots are never hand-copied: pinocchio (``control.model``) and MuJoCo (``sim.scene``)
+read these URDFs. The Panda is both arms of the paper's pair; the UFactory xArm7 is a
+slave of another kinematics (the paper's Fig. 4, ``control.laws.task_space``).
 """
 
 from __future__ import annotations
 
 import functools
 import importlib.metadata
+from dataclasses import dataclass
 from pathlib import Path
 
 from haptwin.errors import AssetError
 
-_PANDA_URDF = "cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf"
+_ROBOTS_DIR = "cmeel.prefix/share/example-robot-data/robots"
+_PANDA_URDF = f"{_ROBOTS_DIR}/panda_description/urdf/panda.urdf"
 _PACKAGE_PREFIX = "package://example-robot-data/"
 
 #: Names of the Panda's seven arm joints, in kinematic order.
@@ -52,3 +55,60 @@ def panda_urdf_text(resolve_packages: bool = True) -> str:
     if resolve_packages:
         text = text.replace(_PACKAGE_PREFIX, str(package_root()) + "/")
     return text
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """One arm's URDF in ``example-robot-data`` and the names haptwin reads in it.
+
+    Attributes:
+        name: what a lab file or the CLI calls it (``"panda"``, ``"xarm7"``).
+        urdf: the URDF's path under example-robot-data's ``robots`` folder.
+        arm_joints: the arm's joints, in kinematic order.
+        locked_joints: joints haptwin holds fixed (a gripper's fingers).
+        tcp_frame: the frame at the tool's centre point, where the end effector is.
+        flange_joint: the joint the tool and any payload ride on.
+    """
+
+    name: str
+    urdf: str
+    arm_joints: tuple[str, ...]
+    locked_joints: tuple[str, ...]
+    tcp_frame: str
+    flange_joint: str
+
+    @property
+    def dof(self) -> int:
+        """The arm's number of joints."""
+        return len(self.arm_joints)
+
+    def path(self) -> Path:
+        """The URDF's absolute path; ``AssetError`` if it is not installed."""
+        if self.name == "panda":
+            return panda_urdf_path()
+        path = package_root() / "robots" / self.urdf
+        if not path.is_file():
+            raise AssetError(f"{self.name} URDF not found at {path}")
+        return path
+
+
+PANDA = RobotDescription(
+    "panda",
+    "panda_description/urdf/panda.urdf",
+    ARM_JOINTS,
+    FINGER_JOINTS,
+    TCP_FRAME,
+    FLANGE_JOINT,
+)
+#: UFactory xArm7: 7 joints, other link lengths and joint offsets than the Panda's, its
+#: flange frame ``link_eef`` on joint 7.
+XARM7 = RobotDescription(
+    "xarm7",
+    "xarm_description/urdf/xarm7.urdf",
+    tuple(f"joint{i}" for i in range(1, 8)),
+    (),
+    "link_eef",
+    "joint7",
+)
+#: The descriptions by name.
+ROBOTS: dict[str, RobotDescription] = {r.name: r for r in (PANDA, XARM7)}
