@@ -16,6 +16,7 @@ from haptwin.control.laws.slave_saturation import SlaveReference
 from haptwin.control.laws.squash import squash
 from haptwin.control.link.packets import MasterPacket, SlavePacket
 from haptwin.control.link.passivity import EnergyPort
+from haptwin.control.link.passivity_reference import TdpaReferencePort
 from haptwin.control.model import ArmModel
 
 
@@ -52,8 +53,11 @@ class SlaveSide:
         self._kd = np.asarray(config.slave.kd, dtype=float)
         self._theta = config.torque.squash_threshold
         self.safety = SafetyStage(config.safety, dt)
-        #: energy accounting between the PD and the safety stage (``set_port``)
-        self.port: EnergyPort | None = None
+        #: energy accounting between the PD and the safety stage, or on the reference
+        #: (``set_port``)
+        self.port: EnergyPort | TdpaReferencePort | None = None
+        self._reference_port: TdpaReferencePort | None = None
+        self._command_port: EnergyPort | None = None
         #: The master's reference under the slave's bounds.
         self.reference = SlaveReference(config.saturation, dt)
 
@@ -61,13 +65,15 @@ class SlaveSide:
         """Coupling engages (anew): the reference starts from the next packet, with no
         drift left from a passivity port's cuts (``TdpaReferencePort``)."""
         self.reference.reset()
-        drift = getattr(self.port, "drift", None)
-        if drift is not None:
-            drift[:] = 0.0
+        if self._reference_port is not None:
+            self._reference_port.drift[:] = 0.0
 
-    def set_port(self, port: EnergyPort | None) -> None:
-        """Run ``port``'s passivity accounting on every command (``None``: none)."""
+    def set_port(self, port: EnergyPort | TdpaReferencePort | None) -> None:
+        """Run ``port``'s passivity accounting on every command (``None``: none): on the
+        PD's command, or, for a ``TdpaReferencePort``, on the reference it tracks."""
         self.port = port
+        self._reference_port = port if isinstance(port, TdpaReferencePort) else None
+        self._command_port = None if self._reference_port is not None else port
 
     def packet(self, state: ArmState) -> SlavePacket:
         """What the slave tells the master about itself this tick."""
@@ -92,17 +98,18 @@ class SlaveSide:
             q_ref, dq_ref = self.reference.step(
                 q, packet.q, packet.dq, packet.time, tau_ext, self.model.jacobian(q)
             )
-            if self.port is not None and hasattr(self.port, "reference"):
+            if self._reference_port is not None:
                 # the slave's torque on the world, as the coupling passes it on (eq. 6)
                 push = squash(tau_ext, self._theta)
-                q_ref, dq_ref = self.port.reference(q_ref, dq_ref, push, packet.energy)
+                q_ref, dq_ref = self._reference_port.reference(q_ref, dq_ref, push, packet.energy)
             pd = slave_tracking_torque(q, state.dq, q_ref, dq_ref, self._kp, self._kd)
             age = now - packet.time
         command = pd
-        if self.port is not None and packet is not None:
-            command = self.port.shape(pd, state.dq, packet.energy)
+        port = self._command_port
+        if port is not None and packet is not None:
+            command = port.shape(pd, state.dq, packet.energy)
         tau = self.safety.apply(command, state.dq, age, state.tau_J_d)
-        if self.port is not None:
-            self.port.account(tau, state.dq)
+        if port is not None:
+            port.account(tau, state.dq)
         flags = int(self.reference.flags) if packet is not None else 0
         return SlaveOutput(tau=tau, pd=pd, faults=self.safety.faults, saturation=flags)

@@ -68,13 +68,13 @@ reference lags (drifts) while it does not, and is given back when it may.
 from __future__ import annotations
 
 import enum
-import math
 from typing import Protocol
 
 import numpy as np
 
+from haptwin.control.link.energy_account import TdpaObserver
 from haptwin.control.link.passivity_reference import TdpaReferencePort
-from haptwin.control.link.passivity_tank import TankPort, power_scale
+from haptwin.control.link.passivity_tank import TankPort
 from haptwin.errors import ConfigError, StateConflict, one_of
 
 
@@ -121,7 +121,7 @@ class EnergyPort(Protocol):
         """Book the command ``tau`` that left the side with the velocity ``dq``."""
 
 
-class TdpaPort:
+class TdpaPort(TdpaObserver):
     """The energy observer and passivity controller of one arm's port, per joint
     (module docstring: Ryu et al. 2004, 2010; Artigas et al. 2011).
 
@@ -129,42 +129,15 @@ class TdpaPort:
         dt: tick length Δt [s].
         rate_max: the safety stage's torque-rate limit [N·m/s] (``TorqueLimits``), for the
             reserve; ``inf`` keeps none.
+        allowance: E₀ [J], where the observer starts.
     """
 
     def __init__(self, dt: float, rate_max: float = float("inf"), allowance: float = 0.0) -> None:
-        if not (isinstance(dt, float) and 0.0 < dt <= 0.1):
-            raise ConfigError("passivity.dt", f"must be in (0, 0.1] s, got {dt!r}")
+        super().__init__(dt, allowance)
         if not rate_max > 0:
             raise ConfigError("passivity.rate_max", f"must be > 0, got {rate_max!r}")
-        if not (math.isfinite(allowance) and allowance >= 0):
-            raise ConfigError("passivity.allowance", f"must be >= 0 J, got {allowance!r}")
-        self.dt = dt
-        self.allowance = float(allowance)
         self._half_over_rate = 0.5 / rate_max
         self._last = np.zeros(7)
-        self.e_in = np.zeros(7)
-        self.e_out = np.zeros(7)
-        self.peer_in = np.zeros(7)
-        self._dissipated = np.zeros(7)
-        #: κ: a joule at this port is 1/κ J at the peer's (``set_power_scale``).
-        self._scale = np.ones(7)
-
-    def set_power_scale(self, scale: np.ndarray | float) -> None:
-        """Count the energy exchanged with the peer through the coupling's power scale κ
-        [-], (7,): what this port sends is 1/κ at the peer's, what it receives κ here."""
-        self._scale = power_scale(scale)
-
-    @property
-    def outgoing(self) -> np.ndarray:
-        return self.e_in / self._scale
-
-    @property
-    def observed(self) -> np.ndarray:
-        return self.allowance + self.peer_in * self._scale - self.e_out
-
-    @property
-    def dissipated(self) -> np.ndarray:
-        return self._dissipated.copy()
 
     def shape(
         self,
@@ -174,15 +147,12 @@ class TdpaPort:
         peer_level: np.ndarray | None = None,
     ) -> np.ndarray:
         del peer_level  # the observer needs only the peer's input energy
-        if incoming is not None:
-            # jitter may reorder, loss may skip: the peer's input energy only grows
-            np.maximum(self.peer_in, incoming, out=self.peer_in)
+        self.receive(incoming)
         tau = np.asarray(tau, dtype=float)
         dq = np.asarray(dq, dtype=float)
         p1 = tau * dq
         reserve = self._half_over_rate * self._last * self._last * np.abs(dq)
-        owed = self.allowance + self.peer_in * self._scale - self.e_out
-        allowed = np.maximum(0.0, owed - reserve) / self.dt
+        allowed = np.maximum(0.0, self.observed - reserve) / self.dt
         over = p1 > allowed
         if not over.any():
             return tau
@@ -193,9 +163,7 @@ class TdpaPort:
 
     def account(self, tau: np.ndarray, dq: np.ndarray) -> None:
         self._last = np.array(tau, dtype=float)
-        p = self._last * np.asarray(dq, dtype=float)
-        self.e_out += self.dt * np.maximum(p, 0.0)
-        self.e_in += self.dt * np.maximum(-p, 0.0)
+        self.book(self._last * np.asarray(dq, dtype=float))
 
 
 #: Damping [N·m·s/rad] by which the master's tank draws energy from the operator while
@@ -252,7 +220,7 @@ def check_torque_delay(condition: str, delay_s: float, mode: PassivityMode | str
 
 def make_port(
     mode: PassivityMode | str, dt: float, rate_max: float = float("inf"), master: bool = False
-) -> EnergyPort | None:
+) -> EnergyPort | TdpaReferencePort | None:
     """The port of ``mode`` for ticks of ``dt`` [s] and the safety stage's torque-rate
     limit ``rate_max`` [N·m/s] (``None`` when off); ``master``: the master's (its tank
     harvests energy from the operator)."""

@@ -41,10 +41,9 @@ divided by k_τ and books the slave's times k_τ, so the slave's port needs no k
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from haptwin.control.link.energy_account import TdpaObserver
 from haptwin.errors import ConfigError
 
 #: Rate [1/s] at which the reference's drift δ is given back, while energy is owed.
@@ -53,45 +52,25 @@ DRIFT_RETURN = 1.0
 _TINY = 1e-9
 
 
-class TdpaReferencePort:
+class TdpaReferencePort(TdpaObserver):
     """The slave's energy observer and admittance passivity controller per joint, on its
     reference (module docstring).
 
     Args:
         dt: tick length Δt [s].
         drift_return: the rate [1/s] at which the drift δ is given back.
+        allowance: E₀ [J], where the observer starts.
     """
 
     def __init__(
         self, dt: float, drift_return: float = DRIFT_RETURN, allowance: float = 0.0
     ) -> None:
-        if not (isinstance(dt, float) and 0.0 < dt <= 0.1):
-            raise ConfigError("passivity.dt", f"must be in (0, 0.1] s, got {dt!r}")
+        super().__init__(dt, allowance)
         if not (drift_return >= 0 and drift_return * dt < 1):
             raise ConfigError("passivity.drift_return", f"must be in [0, 1/dt), got {drift_return}")
-        if not (math.isfinite(allowance) and allowance >= 0):
-            raise ConfigError("passivity.allowance", f"must be >= 0 J, got {allowance!r}")
-        self.dt = dt
-        self.allowance = float(allowance)
         self.drift_return = float(drift_return)
-        self.e_in = np.zeros(7)
-        self.e_out = np.zeros(7)
-        self.peer_in = np.zeros(7)
-        self._dissipated = np.zeros(7)
         #: δ [rad], (7,): how far the reference lags the master's, from the cuts.
         self.drift = np.zeros(7)
-
-    @property
-    def outgoing(self) -> np.ndarray:
-        return self.e_in.copy()
-
-    @property
-    def observed(self) -> np.ndarray:
-        return self.allowance + self.peer_in - self.e_out
-
-    @property
-    def dissipated(self) -> np.ndarray:
-        return self._dissipated.copy()
 
     def reference(
         self,
@@ -101,39 +80,20 @@ class TdpaReferencePort:
         incoming: np.ndarray | None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """The reference (q_d [rad], q̇_d [rad/s]) the slave's PD tracks, from the
-        master's (``q_ref``, ``dq_ref``), the world's torque on the slave ``tau_ext``
+        master's (``q_ref``, ``dq_ref``), the slave's torque on the world ``push``
         [N·m] and the master's latest ``outgoing`` (``None`` before the first); the
         tick's energy is booked here."""
-        if incoming is not None:
-            # jitter may reorder, loss may skip: the peer's input energy only grows
-            np.maximum(self.peer_in, incoming, out=self.peer_in)
+        self.receive(incoming)
         velocity = np.asarray(dq_ref, dtype=float) - self.drift_return * self.drift
         push = np.asarray(push, dtype=float)
         power = push * velocity
-        allowed = np.maximum(0.0, self.allowance + self.peer_in - self.e_out) / self.dt
+        allowed = np.maximum(0.0, self.observed) / self.dt
         over = power > allowed
         if over.any():
             cut = np.where(np.abs(push) > _TINY, push, 1.0)
-            shaped = np.where(over, allowed / cut, velocity)
             self._dissipated += np.where(over, power - allowed, 0.0) * self.dt
-            velocity = shaped
+            velocity = np.where(over, allowed / cut, velocity)
             power = push * velocity
-        self.e_out += self.dt * np.maximum(power, 0.0)
-        self.e_in += self.dt * np.maximum(-power, 0.0)
+        self.book(power)
         self.drift += self.dt * (velocity - np.asarray(dq_ref, dtype=float))
         return np.asarray(q_ref, dtype=float) + self.drift, velocity
-
-    def shape(
-        self,
-        tau: np.ndarray,
-        dq: np.ndarray,
-        incoming: np.ndarray | None,
-        peer_level: np.ndarray | None = None,
-    ) -> np.ndarray:
-        """The PD's command as it is: this port acts on the reference (``reference``)."""
-        del dq, incoming, peer_level
-        return tau
-
-    def account(self, tau: np.ndarray, dq: np.ndarray) -> None:
-        """Nothing: the port's energy is the reference's, booked in ``reference``."""
-        del tau, dq

@@ -48,18 +48,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from haptwin.control.link.energy_account import EnergyAccount
 from haptwin.errors import ConfigError
 
 
-def power_scale(scale: np.ndarray | float) -> np.ndarray:
-    """The coupling's power scale κ as a (7,) vector in (0, 1]; ``ConfigError`` otherwise."""
-    scale = np.broadcast_to(np.asarray(scale, dtype=float), (7,)).copy()
-    if not np.all((scale > 0) & (scale <= 1)):
-        raise ConfigError("passivity.power_scale", "must be in (0, 1] on every joint")
-    return scale
-
-
-class TankPort:
+class TankPort(EnergyAccount):
     """One arm's energy tank per joint (module docstring: Franken et al. 2011).
 
     Args:
@@ -85,15 +78,13 @@ class TankPort:
         harvest_damping: float = 0.0,
         harvest_below: float | None = None,
     ) -> None:
-        if not (isinstance(dt, float) and 0.0 < dt <= 0.1):
-            raise ConfigError("passivity.dt", f"must be in (0, 0.1] s, got {dt!r}")
+        super().__init__(dt)
         if not (0.0 <= low < initial <= high) or not (0.0 <= share <= 1.0):
             raise ConfigError(
                 "passivity.tank", "needs 0 <= low < initial <= high and 0 <= share <= 1"
             )
         if not (rate_max > 0 and harvest_damping >= 0):
             raise ConfigError("passivity.tank", "rate_max must be > 0, harvest_damping >= 0")
-        self.dt = dt
         self.level = np.full(7, float(initial))
         self.desired, self.low, self.high, self.share = initial, low, high, share
         self.harvest_damping = harvest_damping
@@ -101,7 +92,6 @@ class TankPort:
         self._last = np.zeros(7)
         self._sent = np.zeros(7)
         self._received = np.zeros(7)
-        self._dissipated = np.zeros(7)
         #: The peer's tank level [J], (7,), as last told; at H_d until it is.
         self._peer_level = np.full(7, float(initial))
         #: H_h: the level under which a tank is low and the harvest acts.
@@ -109,13 +99,6 @@ class TankPort:
         if not low < self.harvest_below <= initial:
             raise ConfigError("passivity.tank", "needs low < harvest_below <= initial")
         self._per_span = 1.0 / (self.harvest_below - low)  # 1 / (H_h − H_low), for λ
-        #: κ: a joule at this port is 1/κ J at the peer's (``set_power_scale``).
-        self._scale = np.ones(7)
-
-    def set_power_scale(self, scale: np.ndarray | float) -> None:
-        """Count the energy exchanged with the peer through the coupling's power scale κ
-        [-], (7,): what this tank sends is 1/κ at the peer's port, what it receives κ here."""
-        self._scale = power_scale(scale)
 
     @property
     def outgoing(self) -> np.ndarray:
@@ -124,10 +107,6 @@ class TankPort:
     @property
     def observed(self) -> np.ndarray:
         return self.level.copy()
-
-    @property
-    def dissipated(self) -> np.ndarray:
-        return self._dissipated.copy()
 
     def shape(
         self,
