@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import enum
-from typing import TypeVar
+from typing import Any, Self, TypeVar
 
 E = TypeVar("E", bound=enum.Enum)
 
@@ -30,6 +30,25 @@ def one_of(cls: type[E], value: object, parameter: str) -> E:
     except ValueError:
         valid = ", ".join(str(m.value) for m in cls)
         raise ConfigError(parameter, f"unknown {parameter} {value!r}; valid: {valid}") from None
+
+
+class NamedChoice:
+    """A mixin for an enum that configurations and requests name by value: ``parse``
+    gives the member, or a ``ConfigError`` on the ``parameter`` the class was declared
+    with (``class Condition(NamedChoice, enum.StrEnum, parameter="condition")``)."""
+
+    _parameter = "value"
+
+    def __init_subclass__(cls, parameter: str | None = None, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if parameter is not None:
+            cls._parameter = parameter
+
+    @classmethod
+    def parse(cls, value: object) -> Self:
+        """The member that is ``value`` or has it as its value; ``ConfigError`` listing
+        the valid values otherwise."""
+        return one_of(cls, value, cls._parameter)  # type: ignore[type-var]
 
 
 class AssetError(HaptwinError, FileNotFoundError):

@@ -14,11 +14,11 @@ import numpy as np
 from haptwin.control.laws.master_cap import MasterCap
 from haptwin.control.laws.slave_saturation import SaturationConfig
 from haptwin.control.limits import TorqueLimits
-from haptwin.errors import ConfigError, one_of
+from haptwin.errors import ConfigError, NamedChoice
 from haptwin.ranges import Range
 
 
-class Condition(enum.StrEnum):
+class Condition(NamedChoice, enum.StrEnum, parameter="condition"):
     """The paper's three feedback conditions (§V)."""
 
     #: Unilateral teleoperation: the master receives no torque (§IV-A).
@@ -27,11 +27,6 @@ class Condition(enum.StrEnum):
     POSITION = "position"
     #: Joint torque coupling (§IV-D/E, eqs. 4-6) plus virtual forces.
     TORQUE = "torque"
-
-    @classmethod
-    def parse(cls, value: str | Condition) -> Condition:
-        """The condition named ``value``; ``ConfigError`` lists the valid names otherwise."""
-        return one_of(cls, value, "condition")
 
 
 def _vector(name: str, values: tuple[float, ...], *, positive: bool = True) -> None:

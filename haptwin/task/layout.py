@@ -86,8 +86,28 @@ class PegConfig:
         return self.length / 2 - self.grip_depth
 
 
+class _HoledBlock:
+    """What a block with a hole from its top has: a ``height`` and a hole ``depth`` [m]."""
+
+    height: float
+    depth: float
+
+    @property
+    def bottom_z(self) -> float:
+        """Height [m] of the hole's bottom above the table (the block resting on it)."""
+        return self.height - self.depth
+
+    def _check_hole(self, where: str, positive: tuple[str, ...], height: str) -> None:
+        """``ConfigError`` unless the fields ``positive`` are > 0 and the hole is
+        shallower than the block (``height`` names the block's height in the message)."""
+        for name in positive:
+            _check_positive(f"{where}.{name}", getattr(self, name))
+        if self.depth >= self.height:
+            raise ConfigError(f"{where}.depth", f"must be smaller than {height}")
+
+
 @dataclass(frozen=True)
-class HoleBlockConfig:
+class HoleBlockConfig(_HoledBlock):
     """A fixed block on the table with a square hole from its top.
 
     Attributes:
@@ -103,19 +123,11 @@ class HoleBlockConfig:
     depth: float = 0.05
 
     def __post_init__(self) -> None:
-        for name in ("half_width", "height", "depth"):
-            _check_positive(f"hole.{name}", getattr(self, name))
-        if self.depth >= self.height:
-            raise ConfigError("hole.depth", "must be smaller than the block height")
-
-    @property
-    def bottom_z(self) -> float:
-        """Height [m] of the hole's bottom above the table."""
-        return self.height - self.depth
+        self._check_hole("hole", ("half_width", "height", "depth"), "the block height")
 
 
 @dataclass(frozen=True)
-class PuckConfig:
+class PuckConfig(_HoledBlock):
     """The sliding puck: a free square block with a hole for the peg.
 
     Attributes:
@@ -137,15 +149,8 @@ class PuckConfig:
     def __post_init__(self) -> None:
         _check_xy("puck.start_xy", self.start_xy)
         _check_xy("puck.goal_xy", self.goal_xy)
-        for name in ("goal_tolerance", "half_width", "height", "depth", "mass", "friction"):
-            _check_positive(f"puck.{name}", getattr(self, name))
-        if self.depth >= self.height:
-            raise ConfigError("puck.depth", "must be smaller than the puck height")
-
-    @property
-    def bottom_z(self) -> float:
-        """Height [m] of the puck hole's bottom above the table when the puck rests on it."""
-        return self.height - self.depth
+        names = ("goal_tolerance", "half_width", "height", "depth", "mass", "friction")
+        self._check_hole("puck", names, "the puck height")
 
 
 @dataclass(frozen=True)

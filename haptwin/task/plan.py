@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from haptwin.errors import one_of
+from haptwin.errors import NamedChoice
 from haptwin.task.layout import TaskLayout
 
 #: Height [m] above a block or puck top at which the peg travels between holes.
@@ -32,16 +32,11 @@ FINE_RADIUS = 0.02
 FINE_HEIGHT = TRAVEL_CLEARANCE
 
 
-class Direction(enum.StrEnum):
+class Direction(NamedChoice, enum.StrEnum, parameter="direction"):
     """Which way a trial goes: the paper's participants went start → finish and back."""
 
     FORWARD = "forward"
     BACK = "back"
-
-    @classmethod
-    def parse(cls, value: object) -> Direction:
-        """A ``Direction`` from itself or its name; ``ConfigError`` otherwise."""
-        return one_of(cls, value, "direction")
 
     @classmethod
     def of_trial(cls, index: int) -> Direction:

@@ -75,20 +75,15 @@ import numpy as np
 from haptwin.control.link.energy_account import TdpaObserver
 from haptwin.control.link.passivity_reference import TdpaReferencePort
 from haptwin.control.link.passivity_tank import TankPort
-from haptwin.errors import ConfigError, StateConflict, one_of
+from haptwin.errors import ConfigError, NamedChoice, StateConflict
 
 
-class PassivityMode(enum.Enum):
+class PassivityMode(NamedChoice, enum.Enum, parameter="passivity"):
     """Which energy accounting each side runs."""
 
     OFF = "off"
     TDPA = "tdpa"
     TWO_LAYER = "two-layer"
-
-    @classmethod
-    def parse(cls, value: PassivityMode | str) -> PassivityMode:
-        """``value`` as a mode; ``ConfigError`` for an unknown name."""
-        return one_of(cls, value, "passivity")
 
 
 class EnergyPort(Protocol):
