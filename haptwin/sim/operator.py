@@ -90,12 +90,39 @@ SLIDE_SPEED = 0.08
 CORRECTION_GAIN = 1.5
 CORRECTION_LEAK_S = 3.0
 CORRECTION_MAX = 0.04
+#: Phase margin [rad] the person keeps in the correction loop through the link's round
+#: trip (``correction_gain``).
+CORRECTION_PHASE_MARGIN = math.pi / 4
 #: Time constant [s] with which the hand builds up or relaxes a push.
 PUSH_TIME_CONSTANT = 0.15
 #: Smallest gap [m] the hand acts on while the peg's tip is above the puck's floor: a
 #: person does not see a tenth of a millimetre, only that the peg is not down yet.
 FLOOR_SEEN = 0.002
 _INSERTS = frozenset({Segment.INSERT_PUCK, Segment.INSERT_FINISH})
+
+
+def correction_gain(round_trip_s: float) -> float:
+    """The integral correction's gain k_c [1/s] through a link of ``round_trip_s`` [s].
+
+    The person closes the correction loop on what they see of the slave, which a
+    correction reaches one round trip later. By the crossover model of the human
+    operator (McRuer & Jex, "A review of quasi-linear pilot models", IEEE Trans. Human
+    Factors in Electronics 8(3), 1967), a person sets the loop's crossover so that the
+    delay's phase lag ω_c τ leaves a margin, and crosses over lower when a delay is
+    added; an integrator crosses over at its gain, so
+
+        k_c = min(CORRECTION_GAIN, (π/2 − φ_m) / τ),   φ_m = ``CORRECTION_PHASE_MARGIN``.
+
+    Moving on at the nominal gain through a 1 s round trip, the loop sits at its
+    stability limit and the person chases the slave around each goal (the move-and-wait
+    strategy operators take under such delays is the same adaptation, Ferrell, "Remote
+    manipulation with transmission delay", IEEE Trans. HFE 6, 1965).
+    """
+    if not (math.isfinite(round_trip_s) and round_trip_s >= 0):
+        raise ValueError(f"round trip must be a finite time >= 0 s, got {round_trip_s!r}")
+    if round_trip_s == 0:
+        return CORRECTION_GAIN
+    return min(CORRECTION_GAIN, (0.5 * math.pi - CORRECTION_PHASE_MARGIN) / round_trip_s)
 
 
 @dataclass(frozen=True, slots=True)
@@ -164,6 +191,8 @@ class SimulatedOperator:
         self.regrabs = 0
         self.replans = 0
         self.correction = np.zeros(3)
+        #: k_c [1/s] of the correction (``correction_gain``; ``set_round_trip``).
+        self.correction_gain = CORRECTION_GAIN
         self.reference = np.zeros(3)
         #: Offset p [m], (3,), of the hand's reference past the surface it pushes on.
         self.push = np.zeros(3)
@@ -177,6 +206,11 @@ class SimulatedOperator:
         self._planned_slide: list[np.ndarray] | None = None
         #: The peg's tip has been on the puck's floor since the slide began.
         self._on_floor = False
+
+    def set_round_trip(self, seconds: float) -> None:
+        """The link's round trip [s] through which the person sees the slave react
+        (``correction_gain``)."""
+        self.correction_gain = correction_gain(seconds)
 
     # -- plan ------------------------------------------------------------------------
 
@@ -339,7 +373,7 @@ class SimulatedOperator:
         planned, peg = self.reference.tolist(), view.peg_tip.tolist()
         dt, bound = self.dt, CORRECTION_MAX
         inside = self.status is Status.RUNNING and self._inside_hole(view)
-        gain = 0.0 if inside else CORRECTION_GAIN
+        gain = 0.0 if inside else self.correction_gain
         correction = [
             min(max(c + dt * (gain * (p - x) - c / CORRECTION_LEAK_S), -bound), bound)
             for c, p, x in zip(self.correction.tolist(), planned, peg, strict=True)

@@ -293,6 +293,7 @@ class SimSession:
         self.pair = pair
         pair.set_layout(self.layout, self.layout_version)
         self.participant_seed = hands.participant_seed
+        hands.operator.set_round_trip(2 * self.link.delay_s if self.link is not None else 0.0)
         if self.hands is None:
             self.hands = OperatorHands(self.world.master, hands, autopilot)
         else:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from haptwin.control.model import ArmModel
-from haptwin.sim.operator import CORRECTION_MAX, SimulatedOperator
+from haptwin.sim.operator import CORRECTION_GAIN, CORRECTION_MAX, SimulatedOperator, correction_gain
 from haptwin.sim.participant import Participant
 from haptwin.task.layout import TaskLayout
 from haptwin.task.plan import Segment, TaskGeometry, TaskView
@@ -81,3 +81,19 @@ def test_down_a_hole_the_hand_keeps_pushing_until_the_peg_is_at_the_bottom(opera
         -0.000006
     )
     assert operator._bottom_correction(0.0, 0.05, view(0.0515, floor_z=0.05)) == 0.0
+
+
+@pytest.mark.parametrize(
+    ("round_trip", "gain"),
+    [(0.0, CORRECTION_GAIN), (0.2, CORRECTION_GAIN), (1.0, math.pi / 4), (2.0, math.pi / 8)],
+)
+def test_the_correction_crosses_over_lower_through_a_longer_round_trip(round_trip, gain):
+    # k_c = min(1.5, (π/2 − π/4) / τ): the nominal gain up to τ ≈ 0.52 s
+    assert correction_gain(round_trip) == pytest.approx(gain)
+
+
+@pytest.mark.parametrize("bad", [-0.1, math.nan, math.inf])
+def test_a_round_trip_that_is_no_time_is_refused(operator, bad):
+    with pytest.raises(ValueError, match="round trip"):
+        operator.set_round_trip(bad)
+    assert operator.correction_gain == CORRECTION_GAIN

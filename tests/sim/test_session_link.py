@@ -1,6 +1,8 @@
 """The simulated link changed live (``cmd.SetLink``): the sides run on the new link, the
 arms align again, a latched stop stays latched, and a refused change changes nothing."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -9,6 +11,7 @@ from haptwin.control.ipc import commands as cmd
 from haptwin.control.ipc.lab_link import Phase
 from haptwin.control.ipc.layout import field
 from haptwin.errors import HaptwinError
+from haptwin.sim.operator import CORRECTION_GAIN
 from haptwin.sim.session import SimSession
 
 
@@ -33,6 +36,15 @@ def test_the_sides_run_on_the_new_link_and_measure_its_delay(session):
     assert field(row, "link_delay_s") == pytest.approx(0.040)
     assert field(row, "link_loss_m") == 0.0
     assert session.pair.master.port is not None  # tdpa on both sides
+
+
+def test_the_simulated_person_corrects_more_slowly_through_a_long_round_trip(session):
+    assert session.operator.correction_gain == CORRECTION_GAIN  # no link delay
+    session.apply(cmd.SetLink(delay_ms=500.0, jitter_ms=20.0, loss=0.05, passivity="two-layer"))
+    # (π/2 − π/4) / 1 s: a 45° margin over the 1 s round trip
+    assert session.operator.correction_gain == pytest.approx(math.pi / 4)
+    session.apply(cmd.SetLink(delay_ms=0.0, passivity="off"))
+    assert session.operator.correction_gain == CORRECTION_GAIN
     session.apply(cmd.SetLink())  # back to no delay, passivity off
     for _ in range(20):
         row = session.tick()
