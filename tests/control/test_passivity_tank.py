@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from haptwin.control.link.passivity import MASTER_TANK_LEVEL_J, TANK_LEVEL_J, make_port
 from haptwin.control.link.passivity_tank import TankPort
 from haptwin.errors import ConfigError
 
@@ -76,6 +77,38 @@ def test_a_master_tank_harvests_only_when_its_tank_or_the_slave_s_is_low():
     assert tank.shape(np.zeros(7), joint0(1.0), None)[0] == pytest.approx(-2.0)
     slave[0] = 0.075  # a quarter of the way down from H_h
     assert tank.shape(np.zeros(7), joint0(1.0), None, slave)[0] == pytest.approx(-2.0 * 0.25)
+
+
+def test_a_master_tank_judges_the_slave_low_by_the_slave_s_own_threshold():
+    """A small master tank (H_d 0.05 J, its own H_h 0.025 J) harvests for a slave whose
+    tank of 0.3 J is low below 0.15 J: λ = (0.15 − H_s) / (0.15 − H_low)."""
+    tank = TankPort(
+        DT,
+        initial=0.05,
+        low=0.0,
+        high=0.5,
+        share=0.0,
+        harvest_damping=2.0,
+        peer_harvest_below=0.15,
+    )
+    slave = np.full(7, 0.2)  # above 0.15: no damping, though above the master's H_d too
+    assert np.all(tank.shape(np.zeros(7), np.ones(7), None, slave) == 0.0)
+    slave[0] = 0.1  # a third of the way down from 0.15 to H_low = 0
+    tau = tank.shape(np.zeros(7), np.ones(7), None, slave)
+    assert tau[0] == pytest.approx(-2.0 / 3)
+    assert np.all(tau[1:] == 0.0)
+    tank.level[1] = 0.0125  # the master's own tank halfway down from its H_h on joint 1
+    assert tank.shape(np.zeros(7), np.ones(7), None)[1] == pytest.approx(-2.0 * 0.5)
+    with pytest.raises(ConfigError, match="peer_harvest_below"):
+        TankPort(DT, initial=0.05, low=0.01, peer_harvest_below=0.01)
+
+
+def test_make_port_gives_the_master_a_small_tank_that_passes_the_operator_s_energy_on():
+    master = make_port("two-layer", DT, master=True)
+    slave = make_port("two-layer", DT)
+    assert master.desired == MASTER_TANK_LEVEL_J < slave.desired == TANK_LEVEL_J
+    assert master.peer_harvest_below == slave.harvest_below == TANK_LEVEL_J / 2
+    assert slave.harvest_damping == 0.0 < master.harvest_damping
 
 
 def test_an_impossible_tank_is_refused():

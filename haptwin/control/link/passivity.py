@@ -175,6 +175,13 @@ MASTER_HARVEST_DAMPING = 10.0
 #: over 100 ms the arms' RMS velocity 2 s later is 0.0042 rad/s at 0.1 J, 0.0084 at 0.3 J
 #: and 0.0114 at 0.5 J (``tests/sim/test_passivity_in_sim.py``).
 TANK_LEVEL_J = 0.3
+#: H_d [J] of the master's tank, which passes on to the slave all it holds above it. The
+#: master's motors only render, and rendering to a hand that holds still costs nothing;
+#: the slave's follow the master against friction and its gravity model's errors, so the
+#: operator's energy is of use at the slave, not kept at the master. With the master's
+#: tank at ``TANK_LEVEL_J`` as well, at 500 ms one way the master kept up to 0.17 J that
+#: the starved slave lacked, and the task completed 1 of 5 seeds within 90 s.
+MASTER_TANK_LEVEL_J = 0.05
 
 
 #: E₀ [J]: each TDPA port's initial allowance (its observer starts at W(0) = E₀).
@@ -225,6 +232,13 @@ def make_port(
             return TdpaPort(dt, rate_max, allowance=TDPA_ALLOWANCE_J)
         return TdpaReferencePort(dt, allowance=TDPA_ALLOWANCE_J)
     if mode is PassivityMode.TWO_LAYER:
-        harvest = MASTER_HARVEST_DAMPING if master else 0.0
-        return TankPort(dt, rate_max, initial=TANK_LEVEL_J, harvest_damping=harvest)
+        if master:
+            return TankPort(
+                dt,
+                rate_max,
+                initial=MASTER_TANK_LEVEL_J,
+                harvest_damping=MASTER_HARVEST_DAMPING,
+                peer_harvest_below=TANK_LEVEL_J / 2,
+            )
+        return TankPort(dt, rate_max, initial=TANK_LEVEL_J)
     return None

@@ -20,14 +20,17 @@ with the port's power into the arm p(n) = τ(n) q̇(n):
   b · λ on the joint (on the master: from the operator, Franken et al.'s energy
   injection; b = 0 on the slave, which should not be slowed), on demand:
 
-      λ = clip((H_h − min(H, H_peer)) / (H_h − H_low), 0, 1),   H_h = H_d / 2,
+      λ = clip(max((H_h − H) / (H_h − H_low), (H_h' − H_peer) / (H_h' − H_low)), 0, 1),
 
-  with H_peer the peer's tank level as its last record told (its observed energy, which
-  the record carries anyway). The master must harvest for the slave too: it sends only
-  its surplus above H_d, and the operator's work against the rendered torque alone is
-  less than the slave's PD spends on friction and on its gravity model's errors, so
-  the slave's tank drains unless the master refills it. While both tanks hold at least
-  H_h, nothing is damped: passivity costs the operator nothing when nothing needs it
+  with H_h = H_d / 2 (this tank's low mark), H_h' the peer's own low mark and H_peer the
+  peer's tank level as its last record told (its observed energy, which the record
+  carries anyway). The master must harvest for the slave too: the operator's work
+  against the rendered torque alone is less than the slave's PD spends on friction and
+  on its gravity model's errors, so the slave's tank drains unless the master refills
+  it. The master's own tank is the smaller (``passivity.MASTER_TANK_LEVEL_J``): it sends
+  all it holds above its H_d, since its motors only render and the energy is of use at
+  the slave. While both tanks hold at least their low marks, nothing is damped:
+  passivity costs the operator nothing when nothing needs it
   (the harvest used to act whenever the master's tank was below H_max, about always,
   and cost 36–58 % of the torque error at zero delay, ``bench/delay_sweep.py``);
 - a tank above H_max discards the excess (the bound that keeps a long free motion from
@@ -65,6 +68,8 @@ class TankPort(EnergyAccount):
         harvest_damping: b [N·m·s/rad], none while this tank and the peer's hold at least
             ``harvest_below``, full when either is at H_low (0 on the slave).
         harvest_below: H_h [J], the level under which a tank is low; ``None``: H_d / 2.
+        peer_harvest_below: H_h' [J], the level under which the peer's tank is low (the
+            peer's own H_h); ``None``: this tank's.
     """
 
     def __init__(
@@ -77,6 +82,7 @@ class TankPort(EnergyAccount):
         share: float = 0.2,
         harvest_damping: float = 0.0,
         harvest_below: float | None = None,
+        peer_harvest_below: float | None = None,
     ) -> None:
         super().__init__(dt)
         if not (0.0 <= low < initial <= high) or not (0.0 <= share <= 1.0):
@@ -99,6 +105,13 @@ class TankPort(EnergyAccount):
         if not low < self.harvest_below <= initial:
             raise ConfigError("passivity.tank", "needs low < harvest_below <= initial")
         self._per_span = 1.0 / (self.harvest_below - low)  # 1 / (H_h − H_low), for λ
+        #: H_h of the peer's tank: the level under which the peer is low (its own H_h).
+        self.peer_harvest_below = (
+            self.harvest_below if peer_harvest_below is None else float(peer_harvest_below)
+        )
+        if not low < self.peer_harvest_below:
+            raise ConfigError("passivity.tank", "needs low < peer_harvest_below")
+        self._per_peer_span = 1.0 / (self.peer_harvest_below - low)
 
     @property
     def outgoing(self) -> np.ndarray:
@@ -127,8 +140,9 @@ class TankPort(EnergyAccount):
         tau = np.asarray(tau, dtype=float)
         dq = np.asarray(dq, dtype=float)
         if self.harvest_damping > 0:
-            lowest = np.minimum(self.level, self._peer_level)
-            lack = np.clip((self.harvest_below - lowest) * self._per_span, 0.0, 1.0)
+            own = (self.harvest_below - self.level) * self._per_span
+            peer = (self.peer_harvest_below - self._peer_level) * self._per_peer_span
+            lack = np.clip(np.maximum(own, peer), 0.0, 1.0)
             tau = tau - self.harvest_damping * lack * dq
         need = tau * dq * self.dt
         reserve = self._half_over_rate * self._last * self._last * np.abs(dq)
