@@ -162,12 +162,11 @@ class TdpaPort(TdpaObserver):
 
 
 #: Damping [N·m·s/rad] by which the master's tank draws energy from the operator while
-#: its tank or the slave's is low (``passivity_tank``: from none at H_h to all of it at
-#: H_low). Torque coupling in the headless task (``bench/delay_sweep.py``, seeds 0–4),
-#: with the tanks at ``TANK_LEVEL_J`` and the power scaled by k_τ: at 0 ms all complete at
-#: 1.00–1.04× the torque error of passivity off; at 100 ms, 20 ms jitter, 5 % loss all
-#: complete at 1.12–1.29× the no-delay, no-passivity figure; at 200 ms 3 of 5 complete.
-#: 5.0 left the slave short at 100 ms (3 of 5 with 0.1 J tanks).
+#: its tank or the slave's is low (``passivity_tank``: from none at the low mark to all
+#: of it at H_low). 5.0 left the slave short at 100 ms (3 of 5 with 0.1 J tanks); 20
+#: completed one more seed at 500 ms (of the two that failed) at the price of more drag
+#: whenever the slave runs low. What the tanks give against delay is in
+#: ``bench/results/delay_transparency.json``.
 MASTER_HARVEST_DAMPING = 10.0
 #: H_d [J], each tank's desired (and initial) level. A fuller tank bridges more of the
 #: round trip before the master's refill arrives (0.5 J: 4 of 5 complete at 200 ms) but
@@ -178,10 +177,13 @@ TANK_LEVEL_J = 0.3
 #: H_d [J] of the master's tank, which passes on to the slave all it holds above it. The
 #: master's motors only render, and rendering to a hand that holds still costs nothing;
 #: the slave's follow the master against friction and its gravity model's errors, so the
-#: operator's energy is of use at the slave, not kept at the master. With the master's
-#: tank at ``TANK_LEVEL_J`` as well, at 500 ms one way the master kept up to 0.17 J that
-#: the starved slave lacked, and the task completed 1 of 5 seeds within 90 s.
-MASTER_TANK_LEVEL_J = 0.05
+#: operator's energy is of use at the slave, not kept at the master. Torque coupling in
+#: the headless task, 500 ms one way, 20 ms jitter, 5 % loss, seeds 0–4: with the
+#: master's tank at ``TANK_LEVEL_J`` the master kept up to 0.17 J that the starved slave
+#: lacked, and 1 of 5 completed; at 0.15 J and at 0.05 J, 3 of 5. At 0 ms the smaller
+#: tank runs empty while it renders: 0.05 J cost 1.05–1.29× the torque error of
+#: passivity off, 0.15 J 1.01–1.09× (``bench/delay_sweep.py``).
+MASTER_TANK_LEVEL_J = 0.15
 
 
 #: E₀ [J]: each TDPA port's initial allowance (its observer starts at W(0) = E₀).
